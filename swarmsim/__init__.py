@@ -1,0 +1,28 @@
+"""swarmsim: collective decision making by robot swarms in communication-constrained environments.
+
+>>> import swarmsim
+>>> scenario = swarmsim.load_scenario("scenarios/continuous.yaml", ["decision.strategy=dmmd"])
+>>> sim = swarmsim.make_simulation(scenario, seed=7)
+>>> while not sim.done:
+...     sim.step()
+>>> sim.result().outcome
+"""
+
+from swarmsim.errors import ScenarioError
+from swarmsim.scenario import Scenario, load_scenario
+from swarmsim.simulation import Simulation, Snapshot
+
+__version__ = "0.1.0"
+
+
+def make_simulation(scenario: Scenario, seed=None, record_trace: bool = False) -> Simulation:
+    """A :class:`Simulation`, with ``comms.map_file`` (if any) read from disk."""
+    quality = None
+    if scenario.comms.map_file:
+        from swarmsim.mapfile import load_quality_map
+
+        quality = load_quality_map(scenario.comms.map_file, scenario.arena.size)
+    return Simulation(scenario, seed=seed, quality_map=quality, record_trace=record_trace)
+
+
+__all__ = ["Scenario", "ScenarioError", "Simulation", "Snapshot", "load_scenario", "make_simulation", "__version__"]

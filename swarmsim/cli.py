@@ -1,0 +1,234 @@
+"""The ``swarmsim`` command line: run, batch, sweep, plot, serve, check.
+
+Exit status: 0 success, 2 bad input (one line on stderr, no traceback), 1 anything else.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+from swarmsim.errors import ScenarioError, UsageError
+
+EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT = 0, 1, 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports a usage error as one line and exit code 2."""
+
+    def error(self, message: str):  # noqa: D401 - argparse API
+        raise UsageError(f"{self.prog}: {message}")
+
+
+def _nonneg_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {value}")
+    return value
+
+
+def _pos_int(text: str) -> int:
+    value = _nonneg_int(text)
+    if value == 0:
+        raise argparse.ArgumentTypeError("expected a positive integer, got 0")
+    return value
+
+
+def _port(text: str) -> int:
+    value = _nonneg_int(text)
+    if not 1 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"port must be in 1..65535, got {value}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="swarmsim", description="Collective decision making in communication-constrained environments.")
+    parser.add_argument("--version", action="version", version=f"swarmsim {_version()}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    def scenario_args(p, seed_help="seed of the run (default: run.seed of the scenario)"):
+        p.add_argument("scenario", help="scenario YAML file")
+        p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                       help="override a dotted scenario key, e.g. decision.strategy=dmmd (repeatable)")
+        p.add_argument("--seed", type=_nonneg_int, default=None, help=seed_help)
+
+    p = sub.add_parser("run", help="one headless run")
+    scenario_args(p)
+    p.add_argument("--replicate", type=_nonneg_int, default=None,
+                   help="reproduce replicate I of a batch seeded with --seed (SeedSequence(seed).spawn(n)[I])")
+    p.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
+    p.add_argument("--trace", type=Path, default=None, metavar="FILE", help="write the per-timestep series as CSV")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar even on a terminal")
+
+    p = sub.add_parser("batch", help="seeded replicates in parallel, resumable")
+    scenario_args(p, "root seed: replicate i is seeded from SeedSequence(ROOT).spawn(N)[i] (default: run.seed)")
+    p.add_argument("--replicates", type=_pos_int, required=True)
+    p.add_argument("--workers", type=_pos_int, default=None, help="worker processes (default: one per core)")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR")
+    p.add_argument("--backend", choices=("local", "ray"), default="local")
+    p.add_argument("--ray-address", default=None, help="Ray cluster address (default: start a local Ray)")
+    p.add_argument("--no-progress", action="store_true")
+
+    p = sub.add_parser("sweep", help="a grid of overrides times replicates (the paper's figures)")
+    p.add_argument("sweep_file", type=Path)
+    p.add_argument("--out", type=Path, required=True, metavar="DIR")
+    p.add_argument("--workers", type=_pos_int, default=None)
+    p.add_argument("--replicates", type=_pos_int, default=None, help="override the sweep file's replicates")
+    p.add_argument("--backend", choices=("local", "ray"), default="local")
+    p.add_argument("--ray-address", default=None)
+    p.add_argument("--no-progress", action="store_true")
+
+    p = sub.add_parser("plot", help="paper-style figures from batch or sweep results")
+    p.add_argument("results", type=Path, metavar="DIR")
+    p.add_argument("--out", type=Path, default=None, metavar="FILE")
+
+    p = sub.add_parser("serve", help="the live viewer in the browser")
+    scenario_args(p)
+    p.add_argument("--host", default="127.0.0.1")
+    p.add_argument("--port", type=_port, default=8080)
+    p.add_argument("--share", action="store_true", help="show viser's share button (off by default)")
+
+    p = sub.add_parser("check", help="determinism checker: same scenario + seed = identical run")
+    scenario_args(p)
+    p.add_argument("--steps", type=_pos_int, default=300, help="timesteps to compare (default 300)")
+    return parser
+
+
+def _version() -> str:
+    from swarmsim import __version__
+
+    return __version__
+
+
+def _load(args):
+    from swarmsim.scenario import load_scenario
+
+    return load_scenario(args.scenario, args.overrides)
+
+
+def cmd_run(args) -> int:
+    from swarmsim.rng import replicate_seed
+    from swarmsim.runner import run_once
+
+    scenario = _load(args)
+    seed = scenario.run.seed if args.seed is None else args.seed
+    run_seed = replicate_seed(seed, args.replicate) if args.replicate is not None else seed
+    if args.trace is not None and args.trace.parent and not args.trace.parent.exists():
+        raise UsageError(f"--trace {args.trace}: folder {args.trace.parent} does not exist")
+    if scenario.comms.map_file:
+        from swarmsim.mapfile import load_quality_map
+
+        load_quality_map(scenario.comms.map_file, scenario.arena.size)
+    bar = None
+    on_step = None
+    if sys.stderr.isatty() and not args.no_progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=scenario.run.max_steps, unit="step", file=sys.stderr, leave=False)
+        last = [0]
+
+        def on_step(t):
+            if t - last[0] >= 100:
+                bar.update(t - last[0])
+                last[0] = t
+
+    try:
+        row, trace = run_once(scenario, run_seed, replicate=args.replicate, record_trace=args.trace is not None, on_step=on_step)
+    finally:
+        if bar is not None:
+            bar.close()
+    row["seed"] = seed
+    if args.trace is not None:
+        from swarmsim.io import write_trace_csv
+
+        write_trace_csv(args.trace, trace)
+    if args.json:
+        print(json.dumps(_jsonable(row)))
+    else:
+        when = f"at step {row['consensus_step']}" if row["consensus_step"] is not None else f"after {row['steps_run']} steps"
+        print(f"{row['outcome']}: consensus belief {row['consensus_belief']} {when}; "
+              f"estimate error {row['estimate_error']:.3f}; {row['wall_s']:.2f} s; hash {row['trajectory_hash'][:16]}")
+    return EXIT_OK
+
+
+def _jsonable(row: dict) -> dict:
+    out = {}
+    for k, v in row.items():
+        if isinstance(v, float) and not math.isfinite(v):
+            v = None
+        out[k] = v
+    return out
+
+
+def cmd_batch(args) -> int:
+    from swarmsim.batch import run_batch
+
+    return run_batch(
+        scenario_path=args.scenario, overrides=args.overrides, replicates=args.replicates,
+        workers=args.workers, root_seed=args.seed, out_dir=args.out, backend=args.backend,
+        ray_address=args.ray_address, progress=not args.no_progress,
+    )
+
+
+def cmd_sweep(args) -> int:
+    from swarmsim.sweep import run_sweep
+
+    return run_sweep(
+        sweep_file=args.sweep_file, out_dir=args.out, workers=args.workers, replicates=args.replicates,
+        backend=args.backend, ray_address=args.ray_address, progress=not args.no_progress,
+    )
+
+
+def cmd_plot(args) -> int:
+    from swarmsim.plots import plot_results
+
+    written = plot_results(args.results, args.out)
+    for path in written:
+        print(path)
+    return EXIT_OK
+
+
+def cmd_serve(args) -> int:
+    from viewer.server import serve
+
+    scenario = _load(args)
+    return serve(scenario, host=args.host, port=args.port, seed=args.seed, share=args.share,
+                 scenario_path=args.scenario, overrides=args.overrides)
+
+
+def cmd_check(args) -> int:
+    from swarmsim.check import check_determinism
+
+    scenario = _load(args)
+    seed = scenario.run.seed if args.seed is None else args.seed
+    report = check_determinism(args.scenario, args.overrides, seed, args.steps)
+    print(report.message)
+    return EXIT_OK if report.ok else EXIT_FAIL
+
+
+COMMANDS = {"run": cmd_run, "batch": cmd_batch, "sweep": cmd_sweep, "plot": cmd_plot, "serve": cmd_serve, "check": cmd_check}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``swarmsim`` console script."""
+    try:
+        args = build_parser().parse_args(argv)
+        return COMMANDS[args.command](args)
+    except (ScenarioError, UsageError) as exc:
+        print(f"error: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return EXIT_FAIL
+
+
+if __name__ == "__main__":
+    sys.exit(main())

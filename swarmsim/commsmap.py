@@ -1,0 +1,208 @@
+"""Each robot's communication map: the observation store (Algorithm 4) and the GP backends.
+
+The store keeps at most ``gp.capacity`` observations (position, obs_c, time) per
+robot. Below capacity a new observation is appended. At capacity, if the new
+point's distance to its nearest stored point is greater than the smallest
+nearest-neighbour distance inside the store, one of the two points of that
+closest pair (chosen at random) is replaced by it.
+
+The GP has zero prior mean and the kernel ``variance * Matern(length_scale, nu)``
+of scikit-learn, with ``gp.noise`` added to the diagonal. Two backends give the
+same mean and standard deviation:
+
+- :class:`SklearnGP`, one ``GaussianProcessRegressor(optimizer=None)`` per robot
+  (the correctness oracle);
+- :class:`BatchedGP` (default), the same mathematics for many robots at once
+  (stacked Cholesky factors and batched triangular solves), refitting a robot
+  only when its store changed since its last fit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import solve_triangular
+
+from swarmsim.scenario import GpConfig
+
+
+class ObservationStore:
+    """Stores of all robots as arrays: ``pos (N, cap, 2)``, ``value``, ``time``, ``count``."""
+
+    def __init__(self, count: int, capacity: int):
+        self.capacity = int(capacity)
+        self.pos = np.zeros((count, capacity, 2))
+        self.value = np.zeros((count, capacity))
+        self.time = np.zeros((count, capacity), dtype=np.int64)
+        self.count = np.zeros(count, dtype=np.int64)
+        self.version = np.zeros(count, dtype=np.int64)  # bumped on every change
+        self._pair = np.full((count, capacity, capacity), np.inf)  # pairwise distances, inf unused
+        self.nn_dist = np.full((count, capacity), np.inf)  # nearest-neighbour distance in store
+
+    def add(self, idx: np.ndarray, points: np.ndarray, values: np.ndarray, t: int, rng: np.random.Generator) -> None:
+        """Offer one observation to each robot in ``idx`` (Algorithm 4).
+
+        Draws one uniform per robot that is at capacity, whether or not it replaces.
+        """
+        if len(idx) == 0:
+            return
+        full = self.count[idx] >= self.capacity
+        self._append(idx[~full], points[~full], values[~full], t)
+        if full.any():
+            self._replace(idx[full], points[full], values[full], t, rng.random(int(full.sum())))
+
+    def _distances(self, idx: np.ndarray, points: np.ndarray) -> np.ndarray:
+        delta = self.pos[idx] - points[:, None, :]
+        dist = np.hypot(delta[..., 0], delta[..., 1])
+        dist[np.arange(self.capacity)[None, :] >= self.count[idx][:, None]] = np.inf
+        return dist
+
+    def _write(self, idx: np.ndarray, slot: np.ndarray, points, values, t, dist: np.ndarray) -> None:
+        dist[np.arange(len(idx)), slot] = np.inf
+        self.pos[idx, slot] = points
+        self.value[idx, slot] = values
+        self.time[idx, slot] = t
+        self._pair[idx, slot, :] = dist
+        self._pair[idx, :, slot] = dist
+        self.version[idx] += 1
+
+    def _append(self, idx: np.ndarray, points: np.ndarray, values: np.ndarray, t: int) -> None:
+        if len(idx) == 0:
+            return
+        slot = self.count[idx].copy()
+        dist = self._distances(idx, points)
+        self._write(idx, slot, points, values, t, dist)
+        self.count[idx] += 1
+        self.nn_dist[idx] = np.minimum(self.nn_dist[idx], dist)
+        self.nn_dist[idx, slot] = dist.min(axis=1)
+
+    def _replace(self, idx: np.ndarray, points, values, t: int, u: np.ndarray) -> None:
+        dist = self._distances(idx, points)
+        nearest_new = dist.min(axis=1)
+        closest_a = np.argmin(self.nn_dist[idx], axis=1)
+        closest = self.nn_dist[idx, closest_a]
+        go = nearest_new > closest
+        if not go.any():
+            return
+        idx, dist, a, u = idx[go], dist[go], closest_a[go], u[go]
+        b = np.argmin(self._pair[idx, a, :], axis=1)
+        slot = np.where(u < 0.5, a, b)
+        self._write(idx, slot, points[go], values[go], t, dist)
+        self.nn_dist[idx] = self._pair[idx].min(axis=2)
+
+    def observations(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Copies of robot i's stored positions, values and times."""
+        n = int(self.count[i])
+        return self.pos[i, :n].copy(), self.value[i, :n].copy(), self.time[i, :n].copy()
+
+
+def matern(dist: np.ndarray, cfg: GpConfig) -> np.ndarray:
+    """``variance * Matern(nu)`` of scaled distance, as scikit-learn computes it."""
+    r = dist / cfg.length_scale
+    if cfg.nu == 0.5:
+        k = np.exp(-r)
+    elif cfg.nu == 1.5:
+        s = np.sqrt(3.0) * r
+        k = (1.0 + s) * np.exp(-s)
+    else:
+        s = np.sqrt(5.0) * r
+        k = (1.0 + s + s * s / 3.0) * np.exp(-s)
+    return cfg.variance * k
+
+
+def _pairwise(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    diff = a[..., :, None, :] - b[..., None, :, :]
+    return np.sqrt(np.einsum("...k,...k->...", diff, diff))
+
+
+class GPBackend:
+    """The interface shared by the GP backends: predict mean and std for some robots."""
+
+    def __init__(self, cfg: GpConfig, count: int):
+        self.cfg = cfg
+        self.count = count
+        self.fitted_version = np.full(count, -1, dtype=np.int64)
+        self.fits = 0  # number of robot refits, for benchmarks and tests
+
+    def predict(self, store: ObservationStore, idx: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and std of robots ``idx`` at ``points`` of shape ``(len(idx), P, 2)``."""
+        raise NotImplementedError
+
+
+class BatchedGP(GPBackend):
+    """Stacked Cholesky factors for all robots, refitted only when a store changed."""
+
+    def __init__(self, cfg: GpConfig, count: int, capacity: int):
+        super().__init__(cfg, count)
+        self.chol = np.tile(np.eye(capacity), (count, 1, 1))
+        self.alpha = np.zeros((count, capacity))
+
+    def _refit(self, store: ObservationStore, idx: np.ndarray) -> None:
+        cap = store.capacity
+        n = store.count[idx]
+        valid = np.arange(cap)[None, :] < n[:, None]
+        both = valid[:, :, None] & valid[:, None, :]
+        pos = store.pos[idx]
+        k = np.where(both, matern(_pairwise(pos, pos), self.cfg), 0.0)
+        diag = np.where(valid, self.cfg.variance + self.cfg.noise, 1.0)
+        k[:, np.arange(cap), np.arange(cap)] = diag
+        chol = np.linalg.cholesky(k)
+        y = np.where(valid, store.value[idx], 0.0)
+        z = solve_triangular(chol, y[..., None], lower=True)
+        alpha = solve_triangular(chol, z, lower=True, trans="T")[..., 0]
+        self.chol[idx] = chol
+        self.alpha[idx] = alpha
+        self.fitted_version[idx] = store.version[idx]
+        self.fits += len(idx)
+
+    def predict(self, store, idx, points):
+        idx = np.asarray(idx, dtype=np.intp)
+        stale = idx[self.fitted_version[idx] != store.version[idx]]
+        if len(stale):
+            self._refit(store, np.unique(stale))
+        cap = store.capacity
+        valid = np.arange(cap)[None, :] < store.count[idx][:, None]
+        ks = np.where(valid[:, None, :], matern(_pairwise(points, store.pos[idx]), self.cfg), 0.0)
+        mean = np.einsum("rpc,rc->rp", ks, self.alpha[idx])
+        v = solve_triangular(self.chol[idx], np.swapaxes(ks, 1, 2), lower=True)
+        var = self.cfg.variance - np.einsum("rcp,rcp->rp", v, v)
+        return mean, np.sqrt(np.maximum(var, 0.0))
+
+
+class SklearnGP(GPBackend):
+    """One scikit-learn ``GaussianProcessRegressor(optimizer=None)`` per robot."""
+
+    def __init__(self, cfg: GpConfig, count: int, capacity: int):
+        super().__init__(cfg, count)
+        from sklearn.gaussian_process import GaussianProcessRegressor
+        from sklearn.gaussian_process.kernels import ConstantKernel, Matern
+
+        kernel = ConstantKernel(cfg.variance, constant_value_bounds="fixed") * Matern(
+            length_scale=cfg.length_scale, length_scale_bounds="fixed", nu=cfg.nu
+        )
+        self._models = [
+            GaussianProcessRegressor(kernel=kernel, alpha=cfg.noise, optimizer=None, normalize_y=False)
+            for _ in range(count)
+        ]
+
+    def predict(self, store, idx, points):
+        mean = np.zeros(points.shape[:2])
+        std = np.full(points.shape[:2], np.sqrt(self.cfg.variance))
+        for row, i in enumerate(np.asarray(idx)):
+            n = int(store.count[i])
+            if n == 0:
+                continue
+            model = self._models[i]
+            if self.fitted_version[i] != store.version[i]:
+                model.fit(store.pos[i, :n], store.value[i, :n])
+                self.fitted_version[i] = store.version[i]
+                self.fits += 1
+            mean[row], std[row] = model.predict(points[row], return_std=True)
+        return mean, std
+
+
+BACKENDS = {"batched": BatchedGP, "sklearn": SklearnGP}
+
+
+def make_backend(cfg: GpConfig, count: int) -> GPBackend:
+    """The backend named by ``gp.backend``."""
+    return BACKENDS[cfg.backend](cfg, count, cfg.capacity)

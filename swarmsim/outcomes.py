@@ -1,0 +1,90 @@
+"""Outcomes of a run (SPEC section 8): consensus, estimate error, trajectory hash, trace."""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+
+import numpy as np
+
+TRACE_COLUMNS = ("t", "fraction_one", "fraction_d", "mean_obs_c", "messages_delivered", "locked_fraction")
+
+
+def consensus_belief(beliefs: np.ndarray) -> int | None:
+    """The common belief if every robot holds the same one, else None."""
+    if len(beliefs) == 0:
+        return None
+    first = int(beliefs[0])
+    return first if bool(np.all(beliefs == first)) else None
+
+
+def estimate_error(estimates: np.ndarray, true_ratio: float) -> float:
+    """Median over robots of |estimate - true| / true (absolute error when true is 0)."""
+    err = np.abs(np.asarray(estimates, dtype=float) - true_ratio)
+    if true_ratio > 0:
+        err = err / true_ratio
+    return float(np.median(err))
+
+
+def classify(belief: int | None, dominant: int | None) -> str:
+    """``correct``, ``incorrect`` or ``none`` (no consensus). With no dominant feature any consensus is incorrect."""
+    if belief is None:
+        return "none"
+    return "correct" if dominant is not None and belief == dominant else "incorrect"
+
+
+class TrajectoryHash:
+    """sha256 over every timestep's positions (float64), states (int8) and beliefs (int8)."""
+
+    def __init__(self) -> None:
+        self._h = hashlib.sha256()
+
+    def update(self, positions: np.ndarray, states: np.ndarray, beliefs: np.ndarray) -> None:
+        self._h.update(np.ascontiguousarray(positions, dtype=np.float64).tobytes())
+        self._h.update(np.ascontiguousarray(states, dtype=np.int8).tobytes())
+        self._h.update(np.ascontiguousarray(beliefs, dtype=np.int8).tobytes())
+
+    def hexdigest(self) -> str:
+        return self._h.copy().hexdigest()
+
+
+@dataclass
+class Trace:
+    """Per-timestep series of a run, one list per column of :data:`TRACE_COLUMNS`."""
+
+    columns: dict[str, list] = field(default_factory=lambda: {c: [] for c in TRACE_COLUMNS})
+
+    def append(self, **row) -> None:
+        for name in TRACE_COLUMNS:
+            self.columns[name].append(row[name])
+
+    def __len__(self) -> int:
+        return len(self.columns["t"])
+
+    def as_arrays(self) -> dict[str, np.ndarray]:
+        return {k: np.asarray(v) for k, v in self.columns.items()}
+
+    def rows(self):
+        """Iterate the trace as tuples in column order."""
+        return zip(*(self.columns[c] for c in TRACE_COLUMNS), strict=True)
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """What a finished (or stopped) run reports."""
+
+    seed: int
+    outcome: str
+    consensus_step: int | None
+    consensus_belief: int | None
+    correct: bool
+    steps_run: int
+    estimate_error: float
+    trajectory_hash: str
+    true_fill_ratio: float
+    mean_estimate: float
+    locked_fraction: float
+    messages_delivered: int
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__)

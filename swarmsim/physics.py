@@ -1,0 +1,154 @@
+"""Physics: a pymunk arena with four static walls and one dynamic circle per robot.
+
+Each timestep the controller sets every robot's velocity toward its waypoint
+(capped at ``max_speed`` units per step) plus a short-range avoidance term, and
+pymunk resolves the remaining contacts. One timestep is ``substeps`` calls of
+``space.step(1 / substeps)``, so velocities are in units per timestep.
+Bodies are read and written through pymunk's batch API.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pymunk
+import pymunk.batch as pbatch
+
+WALL_THICKNESS = 2.0
+COLLISION_SLOP = 0.05
+
+
+def place_robots(count: int, size: float, radius: float, rng: np.random.Generator) -> np.ndarray:
+    """Uniformly random, non-overlapping start positions (rejection sampling on a grid)."""
+    cell = 2.0 * radius
+    grid: dict[tuple[int, int], list[int]] = {}
+    out = np.empty((count, 2))
+    lo, hi = radius, size - radius
+    placed = 0
+    attempts = 0
+    limit = 1000 * count + 10000
+    while placed < count:
+        attempts += 1
+        if attempts > limit:
+            raise ValueError(f"could not place {count} robots of radius {radius} in a {size}x{size} arena")
+        p = rng.uniform(lo, hi, size=2)
+        gx, gy = int(p[0] // cell), int(p[1] // cell)
+        ok = True
+        for nx in (gx - 1, gx, gx + 1):
+            for ny in (gy - 1, gy, gy + 1):
+                for j in grid.get((nx, ny), ()):
+                    if (out[j, 0] - p[0]) ** 2 + (out[j, 1] - p[1]) ** 2 < cell * cell:
+                        ok = False
+                        break
+                if not ok:
+                    break
+            if not ok:
+                break
+        if ok:
+            out[placed] = p
+            grid.setdefault((gx, gy), []).append(placed)
+            placed += 1
+    return out
+
+
+def steer(
+    positions: np.ndarray,
+    waypoints: np.ndarray,
+    pair_i: np.ndarray,
+    pair_j: np.ndarray,
+    pair_d: np.ndarray,
+    max_speed: float,
+    avoid_distance: float,
+) -> np.ndarray:
+    """Velocities toward the waypoints plus repulsion from robots closer than ``avoid_distance``.
+
+    ``pair_i, pair_j, pair_d`` list unordered pairs (i < j) with their distances; pairs
+    beyond ``avoid_distance`` are ignored. The result is capped at ``max_speed``.
+    """
+    delta = waypoints - positions
+    dist = np.hypot(delta[:, 0], delta[:, 1])
+    speed = np.minimum(dist, max_speed)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        velocity = np.where(dist[:, None] > 1e-12, delta * (speed / dist)[:, None], 0.0)
+    if avoid_distance > 0 and len(pair_d):
+        near = (pair_d < avoid_distance) & (pair_d > 1e-12)
+        if near.any():
+            i, j, d = pair_i[near], pair_j[near], pair_d[near]
+            away = (positions[i] - positions[j]) / d[:, None]
+            push = away * (max_speed * (avoid_distance - d) / avoid_distance)[:, None]
+            np.add.at(velocity, i, push)
+            np.add.at(velocity, j, -push)
+    norm = np.hypot(velocity[:, 0], velocity[:, 1])
+    scale = np.where(norm > max_speed, max_speed / np.maximum(norm, 1e-300), 1.0)
+    return velocity * scale[:, None]
+
+
+class Arena:
+    """The pymunk space: static walls around ``[0, size]^2`` and the robots' bodies."""
+
+    def __init__(self, size: float, start: np.ndarray, radius: float, substeps: int = 2):
+        self.size = float(size)
+        self.radius = float(radius)
+        self.substeps = int(substeps)
+        self.count = len(start)
+        self.space = pymunk.Space()
+        self.space.gravity = (0.0, 0.0)
+        self.space.collision_slop = COLLISION_SLOP
+        self.space.iterations = 10
+        self._add_walls()
+        self.bodies = []
+        for x, y in start:
+            body = pymunk.Body(1.0, float("inf"))
+            body.position = (float(x), float(y))
+            shape = pymunk.Circle(body, self.radius)
+            shape.elasticity = 0.0
+            shape.friction = 0.0
+            self.space.add(body, shape)
+            self.bodies.append(body)
+        self._buffer = pbatch.Buffer()
+        self._order = self._batch_order()
+        self._pos_fields = pbatch.BodyFields.POSITION
+        self._vel_fields = pbatch.BodyFields.VELOCITY
+        self._is_robot = self._order >= 0
+        self._robot_order = self._order[self._is_robot]
+        self._rows = np.zeros((len(self._order), 2))
+
+    def _add_walls(self) -> None:
+        s, t = self.size, WALL_THICKNESS
+        # Thick segments whose inner surface lies exactly on the arena boundary.
+        walls = [((-t, -t), (s + t, -t)), ((-t, s + t), (s + t, s + t)), ((-t, -t), (-t, s + t)), ((s + t, -t), (s + t, s + t))]
+        for a, b in walls:
+            seg = pymunk.Segment(self.space.static_body, a, b, t)
+            seg.elasticity = 0.0
+            seg.friction = 0.0
+            self.space.add(seg)
+
+    def _batch_order(self) -> np.ndarray:
+        """Robot index of each batch record (pymunk's native order need not be insertion order)."""
+        buf = pbatch.Buffer()
+        pbatch.get_space_bodies(self.space, pbatch.BodyFields.BODY_ID, buf)
+        ids = np.frombuffer(memoryview(buf.int_buf()).cast("B"), dtype=np.uintp).copy()
+        index = {body.id: k for k, body in enumerate(self.bodies)}
+        # The static body can appear among the records; -1 marks records that are not robots.
+        return np.array([index.get(int(i), -1) for i in ids], dtype=np.intp)
+
+    def positions(self) -> np.ndarray:
+        """A fresh ``(count, 2)`` array of robot positions."""
+        self._buffer.clear()
+        pbatch.get_space_bodies(self.space, self._pos_fields, self._buffer)
+        rows = np.frombuffer(memoryview(self._buffer.float_buf()).cast("B"), dtype=np.float64).reshape(-1, 2)
+        out = np.empty((self.count, 2))
+        out[self._robot_order] = rows[self._is_robot]
+        return out
+
+    def set_velocities(self, velocity: np.ndarray) -> None:
+        """Set every robot's velocity (units per timestep)."""
+        self._rows[self._is_robot] = velocity[self._robot_order]
+        buf = pbatch.Buffer()
+        buf.set_float_buf(self._rows.tobytes())
+        pbatch.set_space_bodies(self.space, self._vel_fields, buf)
+
+    def step(self) -> None:
+        """Advance one timestep."""
+        dt = 1.0 / self.substeps
+        for _ in range(self.substeps):
+            self.space.step(dt)

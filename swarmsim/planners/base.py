@@ -1,0 +1,101 @@
+"""The planner interface and the geometry every planner shares (SPEC section 7).
+
+The window is the ``planner.window`` square centred on the robot, split into
+``planner.areas`` equal squares (3 x 3 by default). An area's reward is summed
+over a regular ``samples x samples`` lattice of points (the centres of a
+subdivision of the area); points outside the arena are dropped, and an area
+whose centroid lies outside the arena is never a candidate. The centre area is
+not a candidate unless ``planner.include_centre``.
+
+Rewards: in D, the sum of the GP mean (clipped to [0, 1]); in E, the sum of
+``1 - sigma / sqrt(variance)`` (``certainty``) or ``sigma / sqrt(variance)``
+(``uncertainty``). A planner only turns rewards into a choice.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from swarmsim.scenario import PlannerConfig
+
+TIE_TOLERANCE = 1e-9
+
+
+@dataclass(frozen=True)
+class WindowLayout:
+    """Offsets, relative to the robot, of each area's centroid and of its lattice points."""
+
+    centroids: np.ndarray  # (A, 2)
+    points: np.ndarray  # (A, S*S, 2)
+    centre: int  # index of the area that contains the robot
+
+    @classmethod
+    def from_config(cls, cfg: PlannerConfig) -> WindowLayout:
+        side_n = math.isqrt(cfg.areas)
+        side = cfg.window / side_n
+        ticks = (np.arange(side_n) + 0.5) * side - cfg.window / 2
+        cx, cy = np.meshgrid(ticks, ticks, indexing="ij")
+        centroids = np.stack([cx.ravel(), cy.ravel()], axis=1)
+        sub = (np.arange(cfg.samples) + 0.5) * (side / cfg.samples) - side / 2
+        px, py = np.meshgrid(sub, sub, indexing="ij")
+        lattice = np.stack([px.ravel(), py.ravel()], axis=1)
+        points = centroids[:, None, :] + lattice[None, :, :]
+        centre = int(np.argmin(np.hypot(centroids[:, 0], centroids[:, 1])))
+        return cls(centroids=centroids, points=points, centre=centre)
+
+
+@dataclass(frozen=True)
+class Candidates:
+    """The areas around each planning robot: centroids, which may be chosen, and lattice points."""
+
+    centroids: np.ndarray  # (k, A, 2) absolute
+    valid: np.ndarray  # (k, A) bool
+    points: np.ndarray  # (k, A, S*S, 2) absolute
+    point_valid: np.ndarray  # (k, A, S*S) bool
+
+
+def candidates(positions: np.ndarray, layout: WindowLayout, size: float, include_centre: bool) -> Candidates:
+    """The candidate areas of robots at ``positions`` in a ``size x size`` arena."""
+    centroids = positions[:, None, :] + layout.centroids[None]
+    inside = np.all((centroids >= 0) & (centroids <= size), axis=2)
+    if not include_centre:
+        inside[:, layout.centre] = False
+    points = positions[:, None, None, :] + layout.points[None]
+    point_valid = np.all((points >= 0) & (points <= size), axis=3)
+    return Candidates(centroids=centroids, valid=inside, points=points, point_valid=point_valid)
+
+
+def area_rewards(
+    mean: np.ndarray, std: np.ndarray, point_valid: np.ndarray, exploring: np.ndarray, explore_reward: str, variance: float
+) -> np.ndarray:
+    """Per-area rewards from GP predictions at the lattice points, shape ``(k, A)``."""
+    sd = std / math.sqrt(variance)
+    e_term = 1.0 - sd if explore_reward == "certainty" else sd
+    d_term = np.clip(mean, 0.0, 1.0)
+    per_point = np.where(exploring[:, None, None], e_term, d_term)
+    return np.where(point_valid, per_point, 0.0).sum(axis=2)
+
+
+def pick_among(mask: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """For each row, the ``floor(u * count)``-th True entry of ``mask`` (uniform among them)."""
+    counts = mask.sum(axis=1)
+    k = np.minimum((u * counts).astype(np.int64), np.maximum(counts - 1, 0))
+    rank = np.cumsum(mask, axis=1) - 1
+    return np.argmax(mask & (rank == k[:, None]), axis=1)
+
+
+class Planner:
+    """Turns per-area rewards into one chosen area per robot.
+
+    ``needs_rewards = False`` lets the simulation skip the GP prediction entirely.
+    Every planner draws exactly one uniform per planning robot.
+    """
+
+    name = "base"
+    needs_rewards = True
+
+    def choose(self, rewards: np.ndarray | None, valid: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        raise NotImplementedError

@@ -1,0 +1,15 @@
+"""RB, the random baseline: a candidate area uniformly at random."""
+
+from __future__ import annotations
+
+from swarmsim.planners.base import Planner, pick_among
+
+
+class RandomBaseline(Planner):
+    """Choose a candidate uniformly at random; no GP is consulted."""
+
+    name = "rb"
+    needs_rewards = False
+
+    def choose(self, rewards, valid, rng):
+        return pick_among(valid, rng.random(len(valid)))

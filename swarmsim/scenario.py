@@ -1,0 +1,350 @@
+"""Scenario: the typed, frozen model of every parameter of SPEC.md, and its loading.
+
+A scenario is a YAML file whose sections and keys are the parameter names of
+SPEC.md. Every key has a default, so an empty file is a valid scenario. Unknown
+keys, wrong types and out-of-range values are errors that name the file, the
+dotted key and the reason, and suggest the closest valid key for a misspelling.
+
+`load_scenario` reads a file; `scenario_from_dict` validates a mapping;
+`apply_overrides` applies ``--set KEY=VALUE`` strings. All of them raise
+:class:`ScenarioError`, whose message is a single line.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from swarmsim.errors import ScenarioError
+
+_STRICT = ConfigDict(extra="forbid", frozen=True, strict=False, allow_inf_nan=False)
+
+
+class _Section(BaseModel):
+    model_config = _STRICT
+
+
+class ArenaConfig(_Section):
+    """The square arena, ``size x size`` units, one grid cell per unit."""
+
+    size: int = Field(64, ge=4, le=4096)
+
+
+class SwarmConfig(_Section):
+    """The robots as a group: how many, and how they start."""
+
+    count: int = Field(36, ge=1, le=20000)
+    initial_belief: Literal["random", "balanced"] = "random"
+    initial_phase: Literal["random", "zero"] = "random"
+
+
+class RobotConfig(_Section):
+    """One robot's body and motion."""
+
+    radius: float = Field(0.5, gt=0, le=10)
+    max_speed: float = Field(0.5, gt=0, le=10)
+    arrive_tolerance: float = Field(0.5, gt=0, le=100)
+    avoid_distance: float = Field(1.5, ge=0, le=100)
+    substeps: int = Field(2, ge=1, le=50)
+
+
+class RadioConfig(_Section):
+    """Heartbeats and acknowledgements within a fixed range."""
+
+    range: float = Field(5.0, gt=0, le=1000)
+    loss_model: Literal["sender", "both"] = "sender"
+
+
+class FeaturesConfig(_Section):
+    """The floor features the swarm must judge."""
+
+    fill_ratio: float = Field(0.65, ge=0, le=1)
+
+
+class CommsConfig(_Section):
+    """The communication-quality map q_c."""
+
+    denied_ratio: float = Field(0.5, ge=0, le=1)
+    layout: Literal["continuous", "distributed", "uniform"] = "continuous"
+    patch_size: int = Field(4, ge=1, le=4096)
+    patch_shape: Literal["square", "disc"] = "square"
+    edge_quality: float = Field(0.3, ge=0, le=1)
+    falloff: float = Field(8.0, gt=0, le=10000)
+    map_file: str | None = None
+
+    @model_validator(mode="before")
+    @classmethod
+    def _uniform_has_no_denied_cells(cls, data: Any) -> Any:
+        if isinstance(data, Mapping) and data.get("layout") == "uniform":
+            data = dict(data)
+            ratio = data.get("denied_ratio", 0)
+            if not isinstance(ratio, bool) and isinstance(ratio, int | float) and ratio != 0:
+                raise ValueError("layout 'uniform' has no denied cells; denied_ratio must be 0 or unset")
+            data["denied_ratio"] = 0.0 if ratio in (0, None) else ratio
+        return data
+
+
+class DecisionConfig(_Section):
+    """The exploration/dissemination loop and the decision strategy."""
+
+    strategy: str = "dc"
+    explore_steps: int = Field(60, ge=1, le=1_000_000)
+    disseminate_steps: int = Field(120, ge=1, le=1_000_000)
+
+    @field_validator("strategy")
+    @classmethod
+    def _known_strategy(cls, value: str) -> str:
+        from swarmsim.strategies import STRATEGIES
+
+        return _check_registered(value, STRATEGIES, "strategy")
+
+
+class DmmdConfig(_Section):
+    """DMMD's majority rule."""
+
+    tie: Literal["keep", "one"] = "keep"
+
+
+class MfdmConfig(_Section):
+    """MFDM's concentration, contact memory and lock-in."""
+
+    memory: int = Field(180, ge=0, le=1_000_000)
+    lock_steps: int = Field(30, ge=1, le=1_000_000)
+    lock_threshold: float = Field(0.1, gt=0, lt=0.5)
+    concentration_init: float = Field(0.5, ge=0, le=1)
+    concentration_rate: float = Field(0.1, gt=0, le=1)
+
+
+class GpConfig(_Section):
+    """Each robot's Gaussian-process map of communication quality."""
+
+    capacity: int = Field(100, ge=1, le=2000)
+    nu: Literal[0.5, 1.5, 2.5] = 1.5
+    length_scale: float = Field(4.0, gt=0, le=1e6)
+    variance: float = Field(1.0, gt=0, le=1e6)
+    noise: float = Field(1e-4, gt=0, le=1e3)
+    backend: Literal["batched", "sklearn"] = "batched"
+
+
+class PlannerConfig(_Section):
+    """Where a robot moves next: the window, its areas and the choice rule."""
+
+    movement: str = "rb"
+    window: float = Field(10.0, gt=0, le=10000)
+    areas: int = Field(9, ge=1, le=10000)
+    samples: int = Field(4, ge=1, le=64)
+    include_centre: bool = False
+    explore_reward: Literal["certainty", "uncertainty"] = "certainty"
+    replan_after: int = Field(40, ge=1, le=1_000_000)
+
+    @field_validator("movement")
+    @classmethod
+    def _known_planner(cls, value: str) -> str:
+        from swarmsim.planners import PLANNERS
+
+        return _check_registered(value, PLANNERS, "movement")
+
+    @field_validator("areas")
+    @classmethod
+    def _square_number(cls, value: int) -> int:
+        side = math.isqrt(value)
+        if side * side != value:
+            raise ValueError(f"must be a square number (1, 4, 9, 16, ...), got {value}")
+        return value
+
+
+class RunConfig(_Section):
+    """How long a run lasts and how it is seeded."""
+
+    max_steps: int = Field(9000, ge=1, le=100_000_000)
+    stop_at_consensus: bool = True
+    seed: int = Field(0, ge=0, le=2**63 - 1)
+
+
+class Scenario(_Section):
+    """A complete, validated, immutable scenario. ``Scenario()`` is the SPEC default."""
+
+    arena: ArenaConfig = ArenaConfig()
+    swarm: SwarmConfig = SwarmConfig()
+    robot: RobotConfig = RobotConfig()
+    radio: RadioConfig = RadioConfig()
+    features: FeaturesConfig = FeaturesConfig()
+    comms: CommsConfig = CommsConfig()
+    decision: DecisionConfig = DecisionConfig()
+    dmmd: DmmdConfig = DmmdConfig()
+    mfdm: MfdmConfig = MfdmConfig()
+    gp: GpConfig = GpConfig()
+    planner: PlannerConfig = PlannerConfig()
+    run: RunConfig = RunConfig()
+
+    @model_validator(mode="after")
+    def _robots_fit(self) -> Scenario:
+        size, r, n = self.arena.size, self.robot.radius, self.swarm.count
+        if 2 * r >= size:
+            raise ValueError(f"robot.radius {r} does not fit in a {size}x{size} arena")
+        covered = n * math.pi * r * r / ((size - 2 * r) ** 2)
+        if covered > 0.35:
+            raise ValueError(
+                f"swarm.count {n} robots of radius {r} do not fit in a {size}x{size} arena "
+                f"(they would cover {covered:.0%} of it; at most 35% is allowed)"
+            )
+        return self
+
+    def to_dict(self) -> dict[str, Any]:
+        """The scenario as a plain nested dict (every key, defaults included)."""
+        return self.model_dump(mode="json")
+
+
+def _check_registered(value: str, registry: Mapping[str, Any], what: str) -> str:
+    if value in registry:
+        return value
+    names = sorted(registry)
+    close = difflib.get_close_matches(value, names, n=1)
+    hint = f" (did you mean '{close[0]}'?)" if close else ""
+    raise ValueError(f"unknown {what} '{value}'; choose one of {', '.join(names)}{hint}")
+
+
+def _section_fields(loc: tuple[Any, ...]) -> list[str]:
+    model: type[BaseModel] = Scenario
+    for part in loc[:-1]:
+        field = model.model_fields.get(str(part))
+        if field is None or not (isinstance(field.annotation, type) and issubclass(field.annotation, BaseModel)):
+            return []
+        model = field.annotation
+    return list(model.model_fields)
+
+
+def _format_errors(error: ValidationError) -> str:
+    parts = []
+    for err in error.errors():
+        loc = tuple(p for p in err["loc"] if p != "__root__")
+        key = ".".join(str(p) for p in loc) or "(top level)"
+        if err["type"] == "extra_forbidden":
+            close = difflib.get_close_matches(str(loc[-1]), _section_fields(loc), n=1)
+            if len(loc) == 1:
+                close = close or difflib.get_close_matches(str(loc[-1]), list(Scenario.model_fields), n=1)
+            hint = f" (did you mean '{'.'.join([*map(str, loc[:-1]), close[0]])}'?)" if close else ""
+            parts.append(f"{key}: unknown key{hint}")
+        else:
+            msg = err["msg"].removeprefix("Value error, ")
+            parts.append(f"{key}: {msg}")
+    return "; ".join(parts)
+
+
+def scenario_from_dict(data: Any, source: str = "<scenario>") -> Scenario:
+    """Validate a mapping (as read from YAML) into a :class:`Scenario`."""
+    if data is None:
+        data = {}
+    if not isinstance(data, Mapping):
+        raise ScenarioError(f"{source}: a scenario must be a mapping of sections, got {type(data).__name__}")
+    for name, section in data.items():
+        if not isinstance(name, str):
+            raise ScenarioError(f"{source}: section names must be strings, got {name!r}")
+        if section is None:
+            raise ScenarioError(f"{source}: {name}: empty section (remove it or give it keys)")
+    try:
+        return Scenario.model_validate(data)
+    except ValidationError as exc:
+        raise ScenarioError(f"{source}: {_format_errors(exc)}") from None
+    except RecursionError:
+        raise ScenarioError(f"{source}: document is nested too deeply") from None
+
+
+def read_yaml(path: str | Path) -> Any:
+    """Read a YAML document safely, turning every failure into a one-line ScenarioError."""
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise ScenarioError(f"{path}: is a directory, not a scenario file") from None
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read ({exc.strerror})") from None
+    if len(raw) > 10_000_000:
+        raise ScenarioError(f"{path}: file is too large to be a scenario ({len(raw)} bytes)")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ScenarioError(f"{path}: not a text file (invalid UTF-8)") from None
+    if "\x00" in text:
+        raise ScenarioError(f"{path}: not a text file (contains NUL bytes)")
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ScenarioError(f"{path}: malformed YAML{where}: {problem}") from None
+    except RecursionError:
+        raise ScenarioError(f"{path}: document is nested too deeply") from None
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """Split ``KEY=VALUE`` into a dotted key path and a YAML-parsed value."""
+    if "=" not in text:
+        raise ScenarioError(f"--set {text!r}: expected KEY=VALUE, e.g. decision.strategy=dmmd")
+    key, _, value_text = text.partition("=")
+    key = key.strip()
+    parts = key.split(".")
+    if len(parts) != 2 or not all(parts):
+        raise ScenarioError(f"--set {text!r}: KEY must be SECTION.NAME, e.g. decision.strategy")
+    try:
+        value = yaml.safe_load(value_text) if value_text.strip() else None
+    except yaml.YAMLError:
+        value = value_text
+    if isinstance(value, Mapping | list):
+        raise ScenarioError(f"--set {key}: value must be a single scalar, got {value_text!r}")
+    return parts, value
+
+
+def merge_overrides(data: Any, overrides: Iterable[str]) -> dict[str, Any]:
+    """Apply ``KEY=VALUE`` strings to a raw scenario mapping (not yet validated)."""
+    merged: dict[str, Any] = {k: dict(v) if isinstance(v, Mapping) else v for k, v in (data or {}).items()}
+    for text in overrides:
+        (section, name), value = parse_override(text)
+        target = merged.setdefault(section, {})
+        if not isinstance(target, dict):
+            raise ScenarioError(f"--set {section}.{name}: section '{section}' is not a mapping")
+        target[name] = value
+    return merged
+
+
+def load_scenario(path: str | Path | None = None, overrides: Iterable[str] = ()) -> Scenario:
+    """Load and validate a scenario file, with ``--set`` style overrides applied on top.
+
+    ``path=None`` starts from the SPEC defaults. A relative ``comms.map_file`` is
+    resolved against the scenario file's folder.
+    """
+    overrides = list(overrides)
+    source = str(path) if path is not None else "<defaults>"
+    data = read_yaml(path) if path is not None else {}
+    if data is not None and not isinstance(data, Mapping):
+        raise ScenarioError(f"{source}: a scenario must be a mapping of sections, got {type(data).__name__}")
+    if overrides:
+        merged = merge_overrides(data, overrides)
+        source = f"{source} (with --set)"
+    else:
+        merged = data
+    scenario = scenario_from_dict(merged, source)
+    map_file = scenario.comms.map_file
+    if map_file and path is not None and not Path(map_file).is_absolute():
+        resolved = str((Path(path).parent / map_file).resolve())
+        comms = scenario.comms.model_copy(update={"map_file": resolved})
+        scenario = scenario.model_copy(update={"comms": comms})
+    return scenario
+
+
+def overridden_keys(overrides: Iterable[str]) -> dict[str, Any]:
+    """The dotted keys and parsed values of ``--set`` strings, for recording in results."""
+    out = {}
+    for text in overrides:
+        parts, value = parse_override(text)
+        out[".".join(parts)] = value
+    return out

@@ -1,0 +1,293 @@
+"""Simulation: the state of one run and its fixed-step loop.
+
+Each :meth:`Simulation.step` is one timestep of the paper's Algorithm 1 for all
+robots at once: radio (heartbeats, acknowledgements, obs_c), observation store,
+decision work (E/D, beliefs), planning and movement. The simulation owns all
+mutable state; the outside world reads it through :meth:`snapshot` (copies) and
+:meth:`predict_map`, and never writes into it. Nothing here does I/O.
+
+>>> from swarmsim import Scenario, Simulation
+>>> sim = Simulation(Scenario(), seed=1)
+>>> sim.step(); sim.snapshot().t
+1
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from swarmsim.commsmap import ObservationStore, make_backend
+from swarmsim.decision import (
+    DISSEMINATION,
+    DecisionLoop,
+    DecisionState,
+    initial_beliefs,
+    initial_phases,
+)
+from swarmsim.outcomes import (
+    RunResult,
+    Trace,
+    TrajectoryHash,
+    classify,
+    consensus_belief,
+    estimate_error,
+)
+from swarmsim.physics import Arena, place_robots, steer
+from swarmsim.planners import PLANNERS
+from swarmsim.planners.base import WindowLayout, area_rewards, candidates
+from swarmsim.radio import exchange, neighbour_pairs
+from swarmsim.rng import Streams, as_seed_sequence
+from swarmsim.scenario import Scenario
+from swarmsim.strategies import STRATEGIES
+from swarmsim.world import cells_of, make_world
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a = np.array(a, copy=True)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """A read-only view of the run after ``t`` completed timesteps (all arrays are copies)."""
+
+    t: int
+    positions: np.ndarray  # (N, 2)
+    waypoints: np.ndarray  # (N, 2)
+    state: np.ndarray  # (N,) 0 = E, 1 = D
+    belief: np.ndarray  # (N,)
+    locked: np.ndarray  # (N,) bool (MFDM)
+    concentration: np.ndarray  # (N,) NaN unless MFDM
+    estimate: np.ndarray  # (N,) estimate of the feature-1 ratio
+    obs_c: np.ndarray  # (N,) this step's observation, NaN where none
+    store_count: np.ndarray  # (N,) observations held
+    links: np.ndarray  # (M, 2) delivered heartbeats this step, (sender, receiver)
+    messages_delivered: int
+    fraction_one: float
+    fraction_d: float
+    consensus_step: int | None
+    consensus_belief: int | None
+    outcome: str | None  # None while the run goes on
+    done: bool
+
+
+class Simulation:
+    """One seeded run of a scenario.
+
+    ``seed`` is an int or a ``numpy.random.SeedSequence`` (a batch replicate's child);
+    ``None`` takes ``scenario.run.seed``. ``quality_map`` replaces the generated q_c
+    (see :func:`swarmsim.mapfile.load_quality_map`). ``record_trace`` keeps the
+    per-timestep series of SPEC section 8.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        seed: int | np.random.SeedSequence | None = None,
+        quality_map: np.ndarray | None = None,
+        record_trace: bool = False,
+    ):
+        if scenario.comms.map_file and quality_map is None:
+            raise ValueError("scenario sets comms.map_file: load it with swarmsim.mapfile.load_quality_map "
+                             "and pass it as quality_map (or use swarmsim.make_simulation)")
+        self.scenario = scenario
+        self.seed_sequence = as_seed_sequence(scenario.run.seed if seed is None else seed)
+        self.seed = int(self.seed_sequence.entropy)
+        self.streams = Streams(self.seed_sequence)
+        sc = scenario
+        n, size = sc.swarm.count, sc.arena.size
+        self.count = n
+        self.maps = make_world(sc, self.streams.maps, quality_map)
+        start = place_robots(n, size, sc.robot.radius, self.streams.placement)
+        self.arena = Arena(size, start, sc.robot.radius, sc.robot.substeps)
+        self.positions = self.arena.positions()
+        beliefs = initial_beliefs(n, sc.swarm.initial_belief, self.streams.beliefs)
+        phases = initial_phases(n, sc.swarm.initial_phase, sc.decision.explore_steps, self.streams.beliefs)
+        self.decisions = DecisionState.initial(n, beliefs, phases, sc.decision.explore_steps)
+        self.strategy = STRATEGIES[sc.decision.strategy](sc)
+        self.strategy.setup(self.decisions)
+        self.loop = DecisionLoop(self.strategy, sc.decision.explore_steps, sc.decision.disseminate_steps)
+        self.store = ObservationStore(n, sc.gp.capacity)
+        self.gp = make_backend(sc.gp, n)
+        self.planner = PLANNERS[sc.planner.movement]()
+        self.layout = WindowLayout.from_config(sc.planner)
+        self.waypoints = self.positions.copy()
+        self.has_waypoint = np.zeros(n, dtype=bool)
+        self.since_plan = np.zeros(n, dtype=np.int64)
+        self.t = 0
+        self.obs_c = np.full(n, np.nan)
+        self.links = np.empty((0, 2), dtype=np.intp)
+        self.messages_delivered = 0
+        self.total_messages = 0
+        self.trace = Trace() if record_trace else None
+        self._hash = TrajectoryHash()
+        self._hash.update(self.positions, self.decisions.state, self.decisions.belief)
+        self.consensus_step: int | None = None
+        self.consensus_value: int | None = None
+        self._check_consensus()
+
+    # -- the loop -------------------------------------------------------------------------
+
+    @property
+    def done(self) -> bool:
+        """True once ``run.max_steps`` steps ran, or at consensus when ``run.stop_at_consensus``."""
+        if self.t >= self.scenario.run.max_steps:
+            return True
+        return self.scenario.run.stop_at_consensus and self.consensus_step is not None
+
+    def step(self) -> None:
+        """Advance one timestep (even past ``done``: the caller decides when to stop)."""
+        sc = self.scenario
+        d = self.decisions
+        pos = self.positions
+        reach = max(sc.radio.range, sc.robot.avoid_distance)
+        near = neighbour_pairs(pos, reach)
+        radio_pairs = near.within(sc.radio.range) if sc.robot.avoid_distance > sc.radio.range else near
+
+        ix, iy = cells_of(pos, sc.arena.size)
+        ex = exchange(radio_pairs, self.maps.quality[ix, iy], sc.radio.loss_model, self.streams.radio)
+        self.obs_c = ex.obs_c
+        observing = np.flatnonzero(~np.isnan(ex.obs_c))
+        self.store.add(observing, pos[observing], ex.obs_c[observing], self.t, self.streams.store)
+
+        delivered = ex.heartbeat
+        sender, receiver = ex.sender[delivered], ex.receiver[delivered]
+        self.links = np.stack([sender, receiver], axis=1)
+        self.messages_delivered = ex.messages_delivered
+        self.total_messages += ex.messages_delivered
+        self.loop.step(d, self.t, sender, receiver, self.maps.features[ix, iy], self.streams.strategy)
+
+        self._plan(pos)
+        velocity = steer(pos, self.waypoints, near.i, near.j, near.distance, sc.robot.max_speed, sc.robot.avoid_distance)
+        self.arena.set_velocities(velocity)
+        self.arena.step()
+        self.since_plan += 1
+        self.positions = self.arena.positions()
+        self.t += 1
+
+        self._hash.update(self.positions, d.state, d.belief)
+        self._check_consensus()
+        if self.trace is not None:
+            self.trace.append(
+                t=self.t,
+                fraction_one=float(d.belief.mean()),
+                fraction_d=float((d.state == DISSEMINATION).mean()),
+                mean_obs_c=float(np.nanmean(ex.obs_c)) if len(observing) else float("nan"),
+                messages_delivered=ex.messages_delivered,
+                locked_fraction=float(d.locked.mean()),
+            )
+
+    def _plan(self, pos: np.ndarray) -> None:
+        sc = self.scenario
+        gap = np.hypot(*(self.waypoints - pos).T)
+        need = ~self.has_waypoint | (gap <= sc.robot.arrive_tolerance) | (self.since_plan >= sc.planner.replan_after)
+        idx = np.flatnonzero(need)
+        if len(idx) == 0:
+            return
+        cand = candidates(pos[idx], self.layout, sc.arena.size, sc.planner.include_centre)
+        rewards = None
+        if self.planner.needs_rewards:
+            k, a, s, _ = cand.points.shape
+            mean, std = self.gp.predict(self.store, idx, cand.points.reshape(k, a * s, 2))
+            exploring = self.decisions.state[idx] != DISSEMINATION
+            rewards = area_rewards(
+                mean.reshape(k, a, s), std.reshape(k, a, s), cand.point_valid, exploring,
+                sc.planner.explore_reward, sc.gp.variance,
+            )
+        choice = self.planner.choose(rewards, cand.valid, self.streams.planner)
+        target = cand.centroids[np.arange(len(idx)), choice]
+        stuck = ~cand.valid.any(axis=1)
+        target[stuck] = pos[idx][stuck]
+        r = sc.robot.radius
+        self.waypoints[idx] = np.clip(target, r, sc.arena.size - r)
+        self.has_waypoint[idx] = True
+        self.since_plan[idx] = 0
+
+    def _check_consensus(self) -> None:
+        if self.consensus_step is None:
+            value = consensus_belief(self.decisions.belief)
+            if value is not None:
+                self.consensus_step = self.t
+                self.consensus_value = value
+
+    def run(self, max_steps: int | None = None, callback=None) -> RunResult:
+        """Step until :attr:`done` (or ``max_steps`` more steps); ``callback(sim)`` after each step."""
+        limit = None if max_steps is None else self.t + max_steps
+        while not self.done and (limit is None or self.t < limit):
+            self.step()
+            if callback is not None:
+                callback(self)
+        return self.result()
+
+    # -- reading ------------------------------------------------------------------------------
+
+    @property
+    def trajectory_hash(self) -> str:
+        """Hex sha256 over every timestep so far (equal hashes mean identical runs)."""
+        return self._hash.hexdigest()
+
+    @property
+    def outcome(self) -> str | None:
+        """``correct``/``incorrect``/``none`` once :attr:`done`, else None."""
+        if not self.done:
+            return None
+        return classify(self.consensus_value, self.maps.dominant_feature)
+
+    def result(self) -> RunResult:
+        """The outcomes of the run so far (SPEC section 8)."""
+        d = self.decisions
+        outcome = classify(self.consensus_value, self.maps.dominant_feature)
+        return RunResult(
+            seed=self.seed,
+            outcome=outcome,
+            consensus_step=self.consensus_step,
+            consensus_belief=self.consensus_value,
+            correct=outcome == "correct",
+            steps_run=self.t,
+            estimate_error=estimate_error(d.estimate, self.maps.true_fill_ratio),
+            trajectory_hash=self.trajectory_hash,
+            true_fill_ratio=self.maps.true_fill_ratio,
+            mean_estimate=float(d.estimate.mean()),
+            locked_fraction=float(d.locked.mean()),
+            messages_delivered=self.total_messages,
+        )
+
+    def snapshot(self) -> Snapshot:
+        """Copies of the current state, safe to hand to another thread."""
+        d = self.decisions
+        return Snapshot(
+            t=self.t,
+            positions=_frozen(self.positions),
+            waypoints=_frozen(self.waypoints),
+            state=_frozen(d.state),
+            belief=_frozen(d.belief),
+            locked=_frozen(d.locked),
+            concentration=_frozen(d.concentration),
+            estimate=_frozen(d.estimate),
+            obs_c=_frozen(self.obs_c),
+            store_count=_frozen(self.store.count),
+            links=_frozen(self.links),
+            messages_delivered=self.messages_delivered,
+            fraction_one=float(d.belief.mean()),
+            fraction_d=float((d.state == DISSEMINATION).mean()),
+            consensus_step=self.consensus_step,
+            consensus_belief=self.consensus_value,
+            outcome=self.outcome,
+            done=self.done,
+        )
+
+    def predict_map(self, robots, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """GP mean and std of ``robots`` at ``points`` (P, 2); arrays of shape (len(robots), P).
+
+        Reading a map never changes the run: refits are deterministic functions of the stores.
+        """
+        robots = np.atleast_1d(np.asarray(robots, dtype=np.intp))
+        pts = np.broadcast_to(np.asarray(points, dtype=float), (len(robots), *np.shape(points)))
+        return self.gp.predict(self.store, robots, np.ascontiguousarray(pts))
+
+    def observations(self, robot: int):
+        """Copies of one robot's stored (positions, obs_c values, times)."""
+        return self.store.observations(robot)

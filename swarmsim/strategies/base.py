@@ -1,0 +1,71 @@
+"""The strategy interface: what a collective decision-making strategy decides.
+
+A strategy is one module with one class derived from :class:`Strategy`, registered
+in :data:`swarmsim.strategies.STRATEGIES`. All methods work on arrays over robots:
+``idx`` is the index array of the robots concerned.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from swarmsim.decision import DecisionState
+
+
+class Strategy:
+    """Base class: the estimate of the last E period, no modulation, no belief change."""
+
+    name = "base"
+
+    def __init__(self, scenario):
+        self.scenario = scenario
+
+    def setup(self, d: DecisionState) -> None:
+        """Initialise any strategy-specific arrays of ``d`` (called once)."""
+
+    def end_exploration(self, d: DecisionState, idx: np.ndarray) -> np.ndarray:
+        """Update the estimate from the E period just ended; return the modulation g."""
+        self.update_estimate_last_period(d, idx)
+        return np.ones(len(idx))
+
+    def end_dissemination(self, d: DecisionState, idx: np.ndarray, rng: np.random.Generator) -> None:
+        """Apply the belief update at the end of D (B is cleared afterwards by the loop)."""
+
+    def on_beliefs(self, d: DecisionState, receivers: np.ndarray, senders: np.ndarray, t: int) -> None:
+        """Called with the beliefs taken this step (senders in D), in ascending pair order."""
+
+    def after_step(self, d: DecisionState, t: int) -> None:
+        """Called at the end of every timestep."""
+
+    @staticmethod
+    def update_estimate_last_period(d: DecisionState, idx: np.ndarray) -> None:
+        """estimate = fraction of feature-1 samples in the E period just ended."""
+        total = d.samples_total[idx]
+        has = total > 0
+        d.estimate[idx[has]] = d.samples_one[idx[has]] / total[has]
+
+
+def majority(d: DecisionState, idx: np.ndarray, tie: str) -> np.ndarray:
+    """Majority over the latest belief of each distinct sender in B plus the robot's own.
+
+    Ties keep the robot's own belief (``tie='keep'``) or choose 1 (``tie='one'``).
+    """
+    has = d.b_has[idx]
+    ones = (has & (d.b_belief[idx] == 1)).sum(axis=1) + (d.belief[idx] == 1)
+    zeros = (has & (d.b_belief[idx] == 0)).sum(axis=1) + (d.belief[idx] == 0)
+    tied = d.belief[idx] if tie == "keep" else np.ones(len(idx), dtype=np.int8)
+    return np.where(ones > zeros, 1, np.where(zeros > ones, 0, tied)).astype(np.int8)
+
+
+def pick_random_sender(d: DecisionState, idx: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """One sender chosen uniformly from each robot's B; -1 where B is empty.
+
+    Draws one uniform per robot in ``idx`` whether or not its B is empty.
+    """
+    has = d.b_has[idx]
+    counts = has.sum(axis=1)
+    u = rng.random(len(idx))
+    k = np.minimum((u * counts).astype(np.int64), np.maximum(counts - 1, 0))
+    rank = np.cumsum(has, axis=1) - 1
+    chosen = np.where(counts > 0, np.argmax(has & (rank == k[:, None]), axis=1), -1)
+    return chosen
