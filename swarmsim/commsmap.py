@@ -35,6 +35,7 @@ class ObservationStore:
         self.time = np.zeros((count, capacity), dtype=np.int64)
         self.count = np.zeros(count, dtype=np.int64)
         self.version = np.zeros(count, dtype=np.int64)  # bumped on every change
+        self.slot_version = np.zeros((count, capacity), dtype=np.int64)  # bumped when a slot is written
         self._pair = np.full((count, capacity, capacity), np.inf)  # pairwise distances, inf unused
         self.nn_dist = np.full((count, capacity), np.inf)  # nearest-neighbour distance in store
 
@@ -64,6 +65,7 @@ class ObservationStore:
         self._pair[idx, slot, :] = dist
         self._pair[idx, :, slot] = dist
         self.version[idx] += 1
+        self.slot_version[idx, slot] += 1
 
     def _append(self, idx: np.ndarray, points: np.ndarray, values: np.ndarray, t: int) -> None:
         if len(idx) == 0:
@@ -89,6 +91,10 @@ class ObservationStore:
         self._write(idx, slot, points[go], values[go], t, dist)
         self.nn_dist[idx] = self._pair[idx].min(axis=2)
 
+    def pair_distances(self, robots: np.ndarray, slots: np.ndarray) -> np.ndarray:
+        """Distances from slot ``slots[m]`` of robot ``robots[m]`` to all its slots, inf where unused."""
+        return self._pair[robots, slots, :]
+
     def observations(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Copies of robot i's stored positions, values and times."""
         n = int(self.count[i])
@@ -96,22 +102,30 @@ class ObservationStore:
 
 
 def matern(dist: np.ndarray, cfg: GpConfig) -> np.ndarray:
-    """``variance * Matern(nu)`` of scaled distance, as scikit-learn computes it."""
-    r = dist / cfg.length_scale
+    """``variance * Matern(nu)`` of distance, as scikit-learn computes it (a new array)."""
     if cfg.nu == 0.5:
-        k = np.exp(-r)
+        k = np.exp(-dist / cfg.length_scale)
     elif cfg.nu == 1.5:
-        s = np.sqrt(3.0) * r
-        k = (1.0 + s) * np.exp(-s)
+        s = dist * (np.sqrt(3.0) / cfg.length_scale)
+        k = np.exp(-s)
+        k *= 1.0 + s
     else:
-        s = np.sqrt(5.0) * r
-        k = (1.0 + s + s * s / 3.0) * np.exp(-s)
-    return cfg.variance * k
+        s = dist * (np.sqrt(5.0) / cfg.length_scale)
+        k = np.exp(-s)
+        k *= 1.0 + s + s * s / 3.0
+    if cfg.variance != 1.0:
+        k *= cfg.variance
+    return k
 
 
 def _pairwise(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    diff = a[..., :, None, :] - b[..., None, :, :]
-    return np.sqrt(np.einsum("...k,...k->...", diff, diff))
+    """Euclidean distances between the point sets ``a (..., P, 2)`` and ``b (..., C, 2)``."""
+    dx = a[..., :, None, 0] - b[..., None, :, 0]
+    dy = a[..., :, None, 1] - b[..., None, :, 1]
+    dx *= dx
+    dy *= dy
+    dx += dy
+    return np.sqrt(dx, out=dx)
 
 
 class GPBackend:
@@ -127,6 +141,10 @@ class GPBackend:
         """Mean and std of robots ``idx`` at ``points`` of shape ``(len(idx), P, 2)``."""
         raise NotImplementedError
 
+    def predict_mean(self, store: ObservationStore, idx: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """The mean alone (what a robot in D plans with); backends may skip the variance."""
+        return self.predict(store, idx, points)[0]
+
 
 class BatchedGP(GPBackend):
     """Stacked Cholesky factors for all robots, refitted only when a store changed."""
@@ -135,35 +153,56 @@ class BatchedGP(GPBackend):
         super().__init__(cfg, count)
         self.chol = np.tile(np.eye(capacity), (count, 1, 1))
         self.alpha = np.zeros((count, capacity))
+        # Kernel matrices of the stores, updated row by row for the slots written since the last fit.
+        self.kmat = np.zeros((count, capacity, capacity))
+        self.k_slot_version = np.zeros((count, capacity), dtype=np.int64)
+
+    def _update_kernel(self, store: ObservationStore, idx: np.ndarray) -> None:
+        rows, slots = np.nonzero(store.slot_version[idx] != self.k_slot_version[idx])
+        if len(rows) == 0:
+            return
+        robots = idx[rows]
+        dist = store.pair_distances(robots, slots)
+        used = np.isfinite(dist)
+        krow = matern(np.where(used, dist, 0.0), self.cfg)
+        krow[~used] = 0.0
+        self.kmat[robots, slots, :] = krow
+        self.kmat[robots, :, slots] = krow
+        self.k_slot_version[robots, slots] = store.slot_version[robots, slots]
 
     def _refit(self, store: ObservationStore, idx: np.ndarray) -> None:
         cap = store.capacity
-        n = store.count[idx]
-        valid = np.arange(cap)[None, :] < n[:, None]
-        both = valid[:, :, None] & valid[:, None, :]
-        pos = store.pos[idx]
-        k = np.where(both, matern(_pairwise(pos, pos), self.cfg), 0.0)
+        valid = np.arange(cap)[None, :] < store.count[idx][:, None]
+        self._update_kernel(store, idx)
+        k = self.kmat[idx]
         diag = np.where(valid, self.cfg.variance + self.cfg.noise, 1.0)
         k[:, np.arange(cap), np.arange(cap)] = diag
         chol = np.linalg.cholesky(k)
         y = np.where(valid, store.value[idx], 0.0)
-        z = solve_triangular(chol, y[..., None], lower=True)
-        alpha = solve_triangular(chol, z, lower=True, trans="T")[..., 0]
+        z = solve_triangular(chol, y[..., None], lower=True, check_finite=False)
+        alpha = solve_triangular(chol, z, lower=True, trans="T", check_finite=False)[..., 0]
         self.chol[idx] = chol
         self.alpha[idx] = alpha
         self.fitted_version[idx] = store.version[idx]
         self.fits += len(idx)
 
-    def predict(self, store, idx, points):
-        idx = np.asarray(idx, dtype=np.intp)
+    def _cross(self, store: ObservationStore, idx: np.ndarray, points: np.ndarray) -> np.ndarray:
         stale = idx[self.fitted_version[idx] != store.version[idx]]
         if len(stale):
             self._refit(store, np.unique(stale))
-        cap = store.capacity
-        valid = np.arange(cap)[None, :] < store.count[idx][:, None]
-        ks = np.where(valid[:, None, :], matern(_pairwise(points, store.pos[idx]), self.cfg), 0.0)
+        valid = np.arange(store.capacity)[None, :] < store.count[idx][:, None]
+        return np.where(valid[:, None, :], matern(_pairwise(points, store.pos[idx]), self.cfg), 0.0)
+
+    def predict_mean(self, store, idx, points):
+        idx = np.asarray(idx, dtype=np.intp)
+        ks = self._cross(store, idx, points)
+        return np.einsum("rpc,rc->rp", ks, self.alpha[idx])
+
+    def predict(self, store, idx, points):
+        idx = np.asarray(idx, dtype=np.intp)
+        ks = self._cross(store, idx, points)
         mean = np.einsum("rpc,rc->rp", ks, self.alpha[idx])
-        v = solve_triangular(self.chol[idx], np.swapaxes(ks, 1, 2), lower=True)
+        v = solve_triangular(self.chol[idx], np.swapaxes(ks, 1, 2), lower=True, check_finite=False)
         var = self.cfg.variance - np.einsum("rcp,rcp->rp", v, v)
         return mean, np.sqrt(np.maximum(var, 0.0))
 

@@ -190,13 +190,7 @@ class Simulation:
         cand = candidates(pos[idx], self.layout, sc.arena.size, sc.planner.include_centre)
         rewards = None
         if self.planner.needs_rewards:
-            k, a, s, _ = cand.points.shape
-            mean, std = self.gp.predict(self.store, idx, cand.points.reshape(k, a * s, 2))
-            exploring = self.decisions.state[idx] != DISSEMINATION
-            rewards = area_rewards(
-                mean.reshape(k, a, s), std.reshape(k, a, s), cand.point_valid, exploring,
-                sc.planner.explore_reward, sc.gp.variance,
-            )
+            rewards = self._rewards(idx, cand)
         choice = self.planner.choose(rewards, cand.valid, self.streams.planner)
         target = cand.centroids[np.arange(len(idx)), choice]
         stuck = ~cand.valid.any(axis=1)
@@ -205,6 +199,23 @@ class Simulation:
         self.waypoints[idx] = np.clip(target, r, sc.arena.size - r)
         self.has_waypoint[idx] = True
         self.since_plan[idx] = 0
+
+    def _rewards(self, idx: np.ndarray, cand) -> np.ndarray:
+        """Area rewards from each robot's GP; robots in D need only the mean."""
+        sc = self.scenario
+        k, a, s, _ = cand.points.shape
+        points = cand.points.reshape(k, a * s, 2)
+        exploring = self.decisions.state[idx] != DISSEMINATION
+        mean = np.zeros((k, a * s))
+        std = np.zeros((k, a * s))
+        if exploring.any():
+            mean[exploring], std[exploring] = self.gp.predict(self.store, idx[exploring], points[exploring])
+        if not exploring.all():
+            mean[~exploring] = self.gp.predict_mean(self.store, idx[~exploring], points[~exploring])
+        return area_rewards(
+            mean.reshape(k, a, s), std.reshape(k, a, s), cand.point_valid, exploring,
+            sc.planner.explore_reward, sc.gp.variance,
+        )
 
     def _check_consensus(self) -> None:
         if self.consensus_step is None:
