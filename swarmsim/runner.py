@@ -6,6 +6,7 @@ import time
 from collections.abc import Callable
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from swarmsim import make_simulation
 from swarmsim.outcomes import Trace
@@ -27,11 +28,13 @@ def run_once(
 ) -> tuple[dict, Trace | None]:
     """Run to the end; return the result row (``run --json`` fields) and the trace if asked."""
     start = time.perf_counter()
-    sim = make_simulation(scenario, seed=seed, record_trace=record_trace)
-    while not sim.done:
-        sim.step()
-        if on_step is not None:
-            on_step(sim.t)
+    # The per-robot matrices are small (capacity x capacity): threaded BLAS only adds overhead.
+    with threadpool_limits(limits=1):
+        sim = make_simulation(scenario, seed=seed, record_trace=record_trace)
+        while not sim.done:
+            sim.step()
+            if on_step is not None:
+                on_step(sim.t)
     row = sim.result().as_dict()
     row["replicate"] = replicate
     row["wall_s"] = round(time.perf_counter() - start, 4)

@@ -201,21 +201,28 @@ class Simulation:
         self.since_plan[idx] = 0
 
     def _rewards(self, idx: np.ndarray, cand) -> np.ndarray:
-        """Area rewards from each robot's GP; robots in D need only the mean."""
+        """Area rewards from each robot's GP; robots in D need only the mean.
+
+        Areas that no robot of this batch may choose (the centre, outside the arena)
+        are not predicted; their reward is 0 and they stay invalid.
+        """
         sc = self.scenario
         k, a, s, _ = cand.points.shape
-        points = cand.points.reshape(k, a * s, 2)
+        needed = np.flatnonzero(cand.valid.any(axis=0))
+        points = cand.points[:, needed].reshape(k, len(needed) * s, 2)
         exploring = self.decisions.state[idx] != DISSEMINATION
-        mean = np.zeros((k, a * s))
-        std = np.zeros((k, a * s))
+        mean = np.zeros((k, len(needed) * s))
+        std = np.zeros((k, len(needed) * s))
         if exploring.any():
             mean[exploring], std[exploring] = self.gp.predict(self.store, idx[exploring], points[exploring])
         if not exploring.all():
             mean[~exploring] = self.gp.predict_mean(self.store, idx[~exploring], points[~exploring])
-        return area_rewards(
-            mean.reshape(k, a, s), std.reshape(k, a, s), cand.point_valid, exploring,
-            sc.planner.explore_reward, sc.gp.variance,
+        rewards = np.zeros((k, a))
+        rewards[:, needed] = area_rewards(
+            mean.reshape(k, len(needed), s), std.reshape(k, len(needed), s), cand.point_valid[:, needed],
+            exploring, sc.planner.explore_reward, sc.gp.variance,
         )
+        return rewards
 
     def _check_consensus(self) -> None:
         if self.consensus_step is None:
