@@ -34,18 +34,25 @@ def classify(belief: int | None, dominant: int | None) -> str:
 
 
 class TrajectoryHash:
-    """sha256 over every timestep's positions (float64), states (int8) and beliefs (int8)."""
+    """A sha256 chain over every timestep's positions (float64), states (int8) and beliefs (int8).
+
+    ``digest_t = sha256(digest_{t-1} || positions || states || beliefs)``, starting from 32
+    zero bytes. Equal final digests mean identical trajectories; the chain is a few bytes
+    of state, so a simulation that holds it can be copied and pickled.
+    """
 
     def __init__(self) -> None:
-        self._h = hashlib.sha256()
+        self._digest = bytes(32)
 
     def update(self, positions: np.ndarray, states: np.ndarray, beliefs: np.ndarray) -> None:
-        self._h.update(np.ascontiguousarray(positions, dtype=np.float64).tobytes())
-        self._h.update(np.ascontiguousarray(states, dtype=np.int8).tobytes())
-        self._h.update(np.ascontiguousarray(beliefs, dtype=np.int8).tobytes())
+        h = hashlib.sha256(self._digest)
+        h.update(np.ascontiguousarray(positions, dtype=np.float64).tobytes())
+        h.update(np.ascontiguousarray(states, dtype=np.int8).tobytes())
+        h.update(np.ascontiguousarray(beliefs, dtype=np.int8).tobytes())
+        self._digest = h.digest()
 
     def hexdigest(self) -> str:
-        return self._h.copy().hexdigest()
+        return self._digest.hex()
 
 
 @dataclass
