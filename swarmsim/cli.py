@@ -73,7 +73,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True, metavar="DIR")
     p.add_argument("--backend", choices=("local", "ray"), default="local")
     p.add_argument("--ray-address", default=None, help="Ray cluster address (default: start a local Ray)")
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress bar (default: on a terminal; SWARMSIM_PROGRESS=always forces it)")
+    p.add_argument("--retry-errors", action="store_true", help="on resume, run failed (error) replicates again")
 
     p = sub.add_parser("sweep", help="a grid of overrides times replicates (the paper's figures)")
     p.add_argument("sweep_file", type=Path)
@@ -81,12 +83,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=_pos_int, default=None)
     p.add_argument("--replicates", type=_pos_int, default=None, help="override the sweep file's replicates")
     p.add_argument("--backend", choices=("local", "ray"), default="local")
-    p.add_argument("--ray-address", default=None)
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--ray-address", default=None, help="Ray cluster address (default: start a local Ray)")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress bar (default: on a terminal; SWARMSIM_PROGRESS=always forces it)")
+    p.add_argument("--retry-errors", action="store_true", help="on resume, run failed (error) replicates again")
 
     p = sub.add_parser("plot", help="paper-style figures from batch or sweep results")
     p.add_argument("results", type=Path, metavar="DIR")
-    p.add_argument("--out", type=Path, default=None, metavar="FILE")
+    p.add_argument("--out", type=Path, default=None, metavar="FILE",
+                   help="figure file (.png/.pdf/.svg); the estimates figure goes beside it as FILE-estimates "
+                        "(default: DIR/consensus.png and DIR/estimates.png)")
 
     p = sub.add_parser("serve", help="the live viewer in the browser")
     scenario_args(p)
@@ -97,6 +103,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("check", help="determinism checker: same scenario + seed = identical run")
     scenario_args(p)
     p.add_argument("--steps", type=_pos_int, default=300, help="timesteps to compare (default 300)")
+    p.add_argument("--gp-oracle", action="store_true",
+                   help="also compare a run with gp.backend=sklearn (slow; the reference GP)")
     return parser
 
 
@@ -121,6 +129,8 @@ def cmd_run(args) -> int:
     run_seed = replicate_seed(seed, args.replicate) if args.replicate is not None else seed
     if args.trace is not None and args.trace.parent and not args.trace.parent.exists():
         raise UsageError(f"--trace {args.trace}: folder {args.trace.parent} does not exist")
+    if args.trace is not None and args.trace.is_dir():
+        raise UsageError(f"--trace {args.trace}: is a directory, expected a CSV file name")
     if scenario.comms.map_file:
         from swarmsim.mapfile import load_quality_map
 
@@ -172,7 +182,7 @@ def cmd_batch(args) -> int:
     return run_batch(
         scenario_path=args.scenario, overrides=args.overrides, replicates=args.replicates,
         workers=args.workers, root_seed=args.seed, out_dir=args.out, backend=args.backend,
-        ray_address=args.ray_address, progress=not args.no_progress,
+        ray_address=args.ray_address, progress=not args.no_progress, retry_errors=args.retry_errors,
     )
 
 
@@ -182,6 +192,7 @@ def cmd_sweep(args) -> int:
     return run_sweep(
         sweep_file=args.sweep_file, out_dir=args.out, workers=args.workers, replicates=args.replicates,
         backend=args.backend, ray_address=args.ray_address, progress=not args.no_progress,
+        retry_errors=args.retry_errors,
     )
 
 
@@ -207,7 +218,7 @@ def cmd_check(args) -> int:
 
     scenario = _load(args)
     seed = scenario.run.seed if args.seed is None else args.seed
-    report = check_determinism(args.scenario, args.overrides, seed, args.steps)
+    report = check_determinism(args.scenario, args.overrides, seed, args.steps, gp_oracle=args.gp_oracle)
     print(report.message)
     return EXIT_OK if report.ok else EXIT_FAIL
 

@@ -10,6 +10,7 @@ the viewer call :func:`load_quality_map` and hand the array to ``Simulation``.
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -24,18 +25,23 @@ def load_quality_map(path: str | Path, size: int) -> np.ndarray:
         raise ScenarioError(f"comms.map_file: {path}: no such file")
     try:
         if path.suffix.lower() == ".npy":
-            quality = np.load(path, allow_pickle=False)
+            # Memory-mapped: a header that declares a huge shape is rejected before anything is read.
+            quality = np.load(path, mmap_mode="r", allow_pickle=False)
         else:
             from PIL import Image
 
-            with Image.open(path) as image:
-                grey = np.asarray(image.convert("L"), dtype=np.float64) / 255.0
+            with warnings.catch_warnings():
+                warnings.simplefilter("error", Image.DecompressionBombWarning)
+                with Image.open(path) as image:
+                    grey = np.asarray(image.convert("L"), dtype=np.float64) / 255.0
             quality = np.flipud(grey).T
     except Exception as exc:  # any decoder failure is bad input
         raise ScenarioError(f"comms.map_file: {path}: cannot read map ({exc})") from None
-    quality = np.asarray(quality, dtype=np.float64)
+    if quality.dtype.kind not in "biuf":  # strings, complex, datetimes, ...
+        raise ScenarioError(f"comms.map_file: {path}: values must be real numbers, got {quality.dtype}")
     if quality.shape != (size, size):
         raise ScenarioError(f"comms.map_file: {path}: shape {quality.shape}, the arena needs ({size}, {size})")
+    quality = np.array(quality, dtype=np.float64)  # a copy in memory, detached from the file
     if not np.all(np.isfinite(quality)) or quality.min() < 0 or quality.max() > 1:
         raise ScenarioError(f"comms.map_file: {path}: values must lie in [0, 1]")
     return quality

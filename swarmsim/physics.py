@@ -85,7 +85,7 @@ def steer(
 class Arena:
     """The pymunk space: static walls around ``[0, size]^2`` and the robots' bodies."""
 
-    def __init__(self, size: float, start: np.ndarray, radius: float, substeps: int = 2):
+    def __init__(self, size: float, start: np.ndarray, radius: float, substeps: int = 20):
         self.size = float(size)
         self.radius = float(radius)
         self.substeps = int(substeps)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import re
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any, Literal
@@ -23,7 +24,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from swarmsim.errors import ScenarioError
 
-_STRICT = ConfigDict(extra="forbid", frozen=True, strict=False, allow_inf_nan=False)
+# Strict: YAML `true` is not a number and "5" is not 5; an int is still accepted for a float.
+_STRICT = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
 
 
 class _Section(BaseModel):
@@ -51,7 +53,7 @@ class RobotConfig(_Section):
     max_speed: float = Field(0.5, gt=0, le=10)
     arrive_tolerance: float = Field(0.5, gt=0, le=100)
     avoid_distance: float = Field(1.5, ge=0, le=100)
-    substeps: int = Field(2, ge=1, le=50)
+    substeps: int = Field(20, ge=1, le=200)
 
 
 class RadioConfig(_Section):
@@ -187,11 +189,11 @@ class Scenario(_Section):
     def _robots_fit(self) -> Scenario:
         size, r, n = self.arena.size, self.robot.radius, self.swarm.count
         if 2 * r >= size:
-            raise ValueError(f"robot.radius {r} does not fit in a {size}x{size} arena")
+            raise ValueError(f"robot.radius: {r} does not fit in a {size}x{size} arena")
         covered = n * math.pi * r * r / ((size - 2 * r) ** 2)
         if covered > 0.35:
             raise ValueError(
-                f"swarm.count {n} robots of radius {r} do not fit in a {size}x{size} arena "
+                f"swarm.count: {n} robots of radius {r} do not fit in a {size}x{size} arena "
                 f"(they would cover {covered:.0%} of it; at most 35% is allowed)"
             )
         return self
@@ -220,6 +222,9 @@ def _section_fields(loc: tuple[Any, ...]) -> list[str]:
     return list(model.model_fields)
 
 
+_KEYED_MESSAGE = re.compile(r"^([a-z_]+\.[a-z_]+): (.*)$", re.S)
+
+
 def _format_errors(error: ValidationError) -> str:
     parts = []
     for err in error.errors():
@@ -233,6 +238,9 @@ def _format_errors(error: ValidationError) -> str:
             parts.append(f"{key}: unknown key{hint}")
         else:
             msg = err["msg"].removeprefix("Value error, ")
+            named = _KEYED_MESSAGE.match(msg) if not loc else None
+            if named:  # a check across sections names its own key
+                key, msg = named.group(1), named.group(2)
             parts.append(f"{key}: {msg}")
     return "; ".join(parts)
 
@@ -254,6 +262,30 @@ def scenario_from_dict(data: Any, source: str = "<scenario>") -> Scenario:
         raise ScenarioError(f"{source}: {_format_errors(exc)}") from None
     except RecursionError:
         raise ScenarioError(f"{source}: document is nested too deeply") from None
+    except UnicodeError:  # lone surrogates from a non-UTF-8 command line
+        raise ScenarioError(f"{source}: a key or value is not valid Unicode text") from None
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that rejects a key given twice in one mapping (plain PyYAML keeps the last)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            if isinstance(key_node, yaml.ScalarNode) and key_node.tag != "tag:yaml.org,2002:merge":
+                if key_node.value in seen:
+                    raise yaml.constructor.ConstructorError(
+                        None, None, f"duplicate key {key_node.value!r}", key_node.start_mark)
+                seen.add(key_node.value)
+        return super().construct_mapping(node, deep=deep)
+
+
+def _safe_load_unique(text: str) -> Any:
+    loader = _UniqueKeyLoader(text)
+    try:
+        return loader.get_single_data()
+    finally:
+        loader.dispose()
 
 
 def read_yaml(path: str | Path) -> Any:
@@ -276,7 +308,7 @@ def read_yaml(path: str | Path) -> Any:
     if "\x00" in text:
         raise ScenarioError(f"{path}: not a text file (contains NUL bytes)")
     try:
-        return yaml.safe_load(text)
+        return _safe_load_unique(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
@@ -284,6 +316,9 @@ def read_yaml(path: str | Path) -> Any:
         raise ScenarioError(f"{path}: malformed YAML{where}: {problem}") from None
     except RecursionError:
         raise ScenarioError(f"{path}: document is nested too deeply") from None
+    except Exception as exc:  # a safe constructor's own failure (bad !!timestamp, 5000-digit int, ...)
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ScenarioError(f"{path}: malformed YAML: {reason}") from None
 
 
 def parse_override(text: str) -> tuple[list[str], Any]:
@@ -297,7 +332,7 @@ def parse_override(text: str) -> tuple[list[str], Any]:
         raise ScenarioError(f"--set {text!r}: KEY must be SECTION.NAME, e.g. decision.strategy")
     try:
         value = yaml.safe_load(value_text) if value_text.strip() else None
-    except yaml.YAMLError:
+    except Exception:  # not YAML (or a constructor failed): validate the raw text as given
         value = value_text
     if isinstance(value, Mapping | list):
         raise ScenarioError(f"--set {key}: value must be a single scalar, got {value_text!r}")

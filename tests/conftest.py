@@ -1,0 +1,112 @@
+"""Shared helpers for the engine-core tests.
+
+Fixtures only; nothing here is autouse, so other test modules are unaffected.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from swarmsim.decision import DecisionState
+from swarmsim.scenario import Scenario, scenario_from_dict
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def nest(flat: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """``{"decision.strategy": "dc"}`` -> ``{"decision": {"strategy": "dc"}}``."""
+    out: dict[str, dict[str, Any]] = {}
+    for key, value in flat.items():
+        section, name = key.split(".")
+        out.setdefault(section, {})[name] = value
+    return out
+
+
+@pytest.fixture
+def make_scenario():
+    """Factory: a validated Scenario from dotted keys, e.g. ``make_scenario({"arena.size": 16})``."""
+
+    def factory(flat: dict[str, Any] | None = None) -> Scenario:
+        return scenario_from_dict(nest(flat or {}), "<test>")
+
+    return factory
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    """A fixed-seed generator (never the numpy global state)."""
+    return np.random.default_rng(20240611)
+
+
+class FixedDraws:
+    """A stand-in for ``numpy.random.Generator`` whose ``random`` returns chosen numbers.
+
+    Lets a test fix every uniform that a function draws, so its expectation can be
+    computed by hand. ``random(shape)`` consumes the next ``prod(shape)`` values.
+    """
+
+    def __init__(self, values):
+        self.values = np.asarray(values, dtype=float).ravel()
+        self.used = 0
+
+    def random(self, size=None):
+        n = 1 if size is None else int(np.prod(size))
+        out = self.values[self.used : self.used + n]
+        assert len(out) == n, "test supplied too few draws"
+        self.used += n
+        return float(out[0]) if size is None else out.reshape(size)
+
+
+@pytest.fixture
+def fixed_draws():
+    """Factory for :class:`FixedDraws`."""
+    return FixedDraws
+
+
+@pytest.fixture
+def decision_state():
+    """Factory: a DecisionState of ``len(beliefs)`` robots, all in E at phase 0 unless told otherwise."""
+
+    def factory(beliefs, estimate=None, state=None, explore_steps: int = 60) -> DecisionState:
+        beliefs = np.asarray(beliefs, dtype=np.int8)
+        n = len(beliefs)
+        d = DecisionState.initial(n, beliefs, np.zeros(n, dtype=np.int64), explore_steps)
+        if estimate is not None:
+            d.estimate[:] = estimate
+        if state is not None:
+            d.state[:] = state
+        return d
+
+    return factory
+
+
+def run_cli(*args: str, cwd: Path = REPO, timeout: float = 120) -> subprocess.CompletedProcess:
+    """``python -m swarmsim ARGS`` in a subprocess (no terminal, so no progress bar)."""
+    env = dict(os.environ, PYTHONHASHSEED="0")
+    return subprocess.run(
+        [sys.executable, "-m", "swarmsim", *args],
+        cwd=cwd, capture_output=True, text=True, timeout=timeout, env=env, check=False,
+    )
+
+
+@pytest.fixture
+def one_blas_thread():
+    """Single-threaded BLAS, as ``runner.run_once`` uses: the GP's small matrices gain nothing
+    from threads, and on a shared machine threads only slow the tests down."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        yield
+
+
+@pytest.fixture
+def cli():
+    """The :func:`run_cli` helper as a fixture."""
+    return run_cli

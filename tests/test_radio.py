@@ -1,0 +1,255 @@
+"""Radio (SPEC section 3): neighbours, heartbeats, acknowledgements, loss and obs_c (eq. 1)."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from swarmsim.radio import Neighbours, delivery_probabilities, exchange, neighbour_pairs
+
+
+def brute_pairs(positions: np.ndarray, radius: float) -> set[tuple[int, int]]:
+    out = set()
+    for a, b in itertools.combinations(range(len(positions)), 2):
+        if np.hypot(*(positions[a] - positions[b])) <= radius:
+            out.add((a, b))
+    return out
+
+
+def disjoint_pairs(m: int) -> Neighbours:
+    """m separate pairs (2k, 2k+1); the exchange itself never looks at positions."""
+    i = np.arange(0, 2 * m, 2)
+    return Neighbours(i, i + 1, np.ones(m))
+
+
+def binomial_ok(successes: int, n: int, p: float, sigmas: float = 5.0) -> bool:
+    """|successes - n p| within `sigmas` standard deviations (for a fixed seed: a loose bound)."""
+    return abs(successes - n * p) <= sigmas * np.sqrt(n * p * (1 - p))
+
+
+def brute_obs(ex, n: int) -> np.ndarray:
+    """Eq. 1 from the delivery flags, with explicit Python sets of robot ids."""
+    acks = [set() for _ in range(n)]
+    heard = [set() for _ in range(n)]
+    for s, r, hb, ack in zip(ex.sender, ex.receiver, ex.heartbeat, ex.ack, strict=True):
+        if hb:
+            heard[r].add(int(s))
+        if ack:
+            acks[s].add(int(r))
+    return np.array([len(acks[i]) / len(acks[i] | heard[i]) if acks[i] | heard[i] else np.nan for i in range(n)])
+
+
+# -- neighbour sets ---------------------------------------------------------------------------
+
+
+def test_neighbours_boundary_distance_is_in_range():
+    # (0,0)-(3,4) is exactly 5.0 = CR: in range; (0,0)-(5.0001,0) is not;
+    # (3,4)-(5.0001,0): sqrt(2.0001^2 + 16) = 4.472 < 5: in range
+    pos = np.array([[0.0, 0.0], [3.0, 4.0], [5.0001, 0.0]])
+    pairs = neighbour_pairs(pos, 5.0)
+    assert list(zip(pairs.i.tolist(), pairs.j.tolist(), strict=True)) == [(0, 1), (1, 2)]
+    assert pairs.distance.tolist() == pytest.approx([5.0, np.hypot(2.0001, 4.0)])
+
+
+def test_neighbours_hand_built_set():
+    #  0 (0,0)  1 (4,0)  2 (8,0)  3 (4,3)  4 (20,20)
+    #  0-1: 4   0-2: 8   0-3: 5   1-2: 4   1-3: 3   2-3: 5   4: alone
+    pos = np.array([[0.0, 0.0], [4.0, 0.0], [8.0, 0.0], [4.0, 3.0], [20.0, 20.0]])
+    pairs = neighbour_pairs(pos, 5.0)
+    assert set(zip(pairs.i.tolist(), pairs.j.tolist(), strict=True)) == {(0, 1), (0, 3), (1, 2), (1, 3), (2, 3)}
+    closer = neighbour_pairs(pos, 4.0)  # 4.0 exactly is still in range
+    assert set(zip(closer.i.tolist(), closer.j.tolist(), strict=True)) == {(0, 1), (1, 2), (1, 3)}
+
+
+def test_neighbours_match_brute_force(rng):
+    for _ in range(5):
+        pos = rng.uniform(0, 20, (60, 2))
+        pairs = neighbour_pairs(pos, 5.0)
+        got = list(zip(pairs.i.tolist(), pairs.j.tolist(), strict=True))
+        assert got == sorted(got)  # deterministic (i, j) order, i < j
+        assert set(got) == brute_pairs(pos, 5.0)
+        assert pairs.distance == pytest.approx(np.hypot(*(pos[pairs.i] - pos[pairs.j]).T))
+
+
+def test_neighbours_within_subsets():
+    pos = np.array([[0.0, 0.0], [1.0, 0.0], [4.0, 0.0]])
+    near = neighbour_pairs(pos, 5.0).within(1.0)
+    assert (near.i.tolist(), near.j.tolist()) == ([0], [1])
+
+
+@pytest.mark.parametrize("n", [0, 1])
+def test_neighbours_of_fewer_than_two_robots(n):
+    assert len(neighbour_pairs(np.zeros((n, 2)), 5.0)) == 0
+
+
+# -- delivery ---------------------------------------------------------------------------------
+
+
+def test_q_one_delivers_everything(rng):
+    pairs = neighbour_pairs(np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [30.0, 30.0]]), 5.0)
+    ex = exchange(pairs, np.ones(4), "sender", rng)
+    assert ex.heartbeat.all() and ex.ack.all()
+    # robots 0, 1, 2 hear each other and get every ack: obs_c = 2 / 2 = 1; robot 3 is alone
+    assert ex.obs_c[:3].tolist() == [1.0, 1.0, 1.0]
+    assert np.isnan(ex.obs_c[3])
+    assert ex.heartbeats_delivered == 6 and ex.acks_delivered == 6 and ex.messages_delivered == 12
+
+
+def test_q_zero_sender_is_never_heard_and_never_acks(rng):
+    # robot 0 at q = 0, robot 1 at q = 1 (loss model 'sender'):
+    #   0 -> 1 heartbeat: p = q(0) = 0, never; so 1 never acks it.
+    #   1 -> 0 heartbeat: p = q(1) = 1, always; 0's ack to 1 has p = q(0) = 0, never.
+    # robot 0: acks {} , heartbeats {1}: obs = 0 / 1 = 0
+    # robot 1: acks {} , heartbeats {} : no observation (NaN)
+    pairs = Neighbours(np.array([0]), np.array([1]), np.array([1.0]))
+    for _ in range(50):
+        ex = exchange(pairs, np.array([0.0, 1.0]), "sender", rng)
+        assert ex.heartbeat.tolist() == [False, True]  # pair order: 0->1, then 1->0
+        assert ex.ack.tolist() == [False, False]
+        assert ex.obs_c[0] == 0.0 and np.isnan(ex.obs_c[1])
+
+
+def test_both_zero_gives_no_observation(rng):
+    ex = exchange(disjoint_pairs(10), np.zeros(20), "sender", rng)
+    assert not ex.heartbeat.any() and not ex.ack.any()
+    assert np.isnan(ex.obs_c).all()
+    assert ex.heard.tolist() == [0] * 20
+
+
+def test_q_half_heartbeats_and_acks_statistically():
+    # 5000 pairs, q = 0.5 everywhere, loss 'sender': 10000 heartbeats with p = 0.5, and each
+    # delivered heartbeat acknowledged with p = 0.5 (so P(ack) = 0.25 overall).
+    m = 5000
+    ex = exchange(disjoint_pairs(m), np.full(2 * m, 0.5), "sender", np.random.default_rng(1))
+    hb, ack = int(ex.heartbeat.sum()), int(ex.ack.sum())
+    assert binomial_ok(hb, 2 * m, 0.5)
+    assert binomial_ok(ack, hb, 0.5)
+    assert not (ex.ack & ~ex.heartbeat).any()
+
+
+def test_loss_model_both_multiplies_qualities():
+    # q = 0.5 at every robot, loss 'both': heartbeat p = 0.5 * 0.5 = 0.25 and ack p = 0.25
+    m = 5000
+    ex = exchange(disjoint_pairs(m), np.full(2 * m, 0.5), "both", np.random.default_rng(2))
+    hb, ack = int(ex.heartbeat.sum()), int(ex.ack.sum())
+    assert binomial_ok(hb, 2 * m, 0.25)
+    assert binomial_ok(ack, hb, 0.25)
+
+
+def test_loss_model_both_with_a_dead_receiver():
+    # 'both': a sender at q = 1 cannot reach a receiver at q = 0 (p = 1 * 0), unlike 'sender'
+    pairs = Neighbours(np.array([0]), np.array([1]), np.array([1.0]))
+    rng = np.random.default_rng(0)
+    q = np.array([1.0, 0.0])
+    assert not exchange(pairs, q, "both", rng).heartbeat.any()
+    assert exchange(pairs, q, "sender", rng).heartbeat.tolist() == [True, False]
+
+
+def test_ack_uses_the_receivers_quality():
+    # pairs (sender s = 2k at q_s, receiver r = 2k+1 at q_r); look only at the s -> r direction
+    m = 4000
+    pairs = disjoint_pairs(m)
+    rng = np.random.default_rng(3)
+    # q_s = 1, q_r = 0.4: every s -> r heartbeat arrives; its ack (r -> s) arrives w.p. 0.4
+    q = np.tile([1.0, 0.4], m)
+    ex = exchange(pairs, q, "sender", rng)
+    fwd_hb, fwd_ack = ex.heartbeat[:m], ex.ack[:m]
+    assert fwd_hb.all()
+    assert binomial_ok(int(fwd_ack.sum()), m, 0.4)
+    # q_s = 0.4, q_r = 1: a heartbeat arrives w.p. 0.4, and then its ack always does
+    q = np.tile([0.4, 1.0], m)
+    ex = exchange(pairs, q, "sender", rng)
+    fwd_hb, fwd_ack = ex.heartbeat[:m], ex.ack[:m]
+    assert binomial_ok(int(fwd_hb.sum()), m, 0.4)
+    assert np.array_equal(fwd_ack, fwd_hb)
+
+
+def test_delivery_probabilities():
+    qs, qr = np.array([0.2, 1.0]), np.array([0.5, 0.0])
+    assert delivery_probabilities(qs, qr, "sender").tolist() == [0.2, 1.0]
+    assert delivery_probabilities(qs, qr, "both").tolist() == [0.1, 0.0]
+    with pytest.raises(ValueError, match="loss model"):
+        delivery_probabilities(qs, qr, "receiver")
+
+
+# -- obs_c, eq. 1 -----------------------------------------------------------------------------
+
+
+def test_obs_c_hand_computed_three_robots(fixed_draws):
+    # Robots 0, 1, 2 all in range, q = 0.5 each, loss 'sender'. Pairs (0,1), (0,2), (1,2);
+    # ordered pairs in Exchange order: 0->1, 0->2, 1->2, 1->0, 2->0, 2->1.
+    # Heartbeat draws (arrives iff < 0.5):  .1  .1  .9  .1  .1  .1  -> only 1->2 is lost
+    # Ack draws (arrives iff hb and < 0.5): .1  .9  .1  .1  .1  .1
+    #   0->1 acked by 1 (yes)   0->2 acked by 2 (no, .9)   1->2 (no heartbeat: no ack even at .1)
+    #   1->0 acked by 0 (yes)   2->0 acked by 0 (yes)       2->1 acked by 1 (yes)
+    # robot 0: heartbeats from {1, 2}, acks from {1}      -> |{1}| / |{1, 2}|   = 1/2
+    # robot 1: heartbeats from {0, 2}, acks from {0}      -> |{0}| / |{0, 2}|   = 1/2
+    # robot 2: heartbeats from {0},    acks from {0, 1}   -> |{0,1}| / |{0, 1}| = 1
+    pairs = neighbour_pairs(np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]), 5.0)
+    draws = fixed_draws([[0.1, 0.1, 0.9, 0.1, 0.1, 0.1], [0.1, 0.9, 0.1, 0.1, 0.1, 0.1]])
+    ex = exchange(pairs, np.full(3, 0.5), "sender", draws)
+    assert ex.sender.tolist() == [0, 0, 1, 1, 2, 2]
+    assert ex.receiver.tolist() == [1, 2, 2, 0, 0, 1]
+    assert ex.heartbeat.tolist() == [True, True, False, True, True, True]
+    assert ex.ack.tolist() == [True, False, False, True, True, True]
+    assert ex.acks_received.tolist() == [1, 1, 2]
+    assert ex.heard.tolist() == [2, 2, 2]
+    assert ex.obs_c.tolist() == [0.5, 0.5, 1.0]
+    assert draws.used == 12  # 2 * 2 * 3 uniforms
+
+
+def test_obs_c_counts_each_robot_once():
+    # robot 0 both hears robot 1 and gets its ack: the union {1} has one element, obs = 1 / 1
+    pairs = Neighbours(np.array([0]), np.array([1]), np.array([1.0]))
+    ex = exchange(pairs, np.ones(2), "sender", np.random.default_rng(0))
+    assert ex.heard.tolist() == [1, 1]
+    assert ex.obs_c.tolist() == [1.0, 1.0]
+
+
+def test_obs_c_matches_sets_on_random_swarms():
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        n = int(rng.integers(2, 40))
+        pos = rng.uniform(0, 15, (n, 2))
+        q = rng.choice([0.0, 0.3, 0.7, 1.0], size=n)
+        ex = exchange(neighbour_pairs(pos, 5.0), q, str(rng.choice(["sender", "both"])), rng)
+        expected = brute_obs(ex, n)
+        assert np.array_equal(np.isnan(ex.obs_c), np.isnan(expected))
+        ok = ~np.isnan(expected)
+        assert ex.obs_c[ok] == pytest.approx(expected[ok])
+        assert np.all((ex.obs_c[ok] >= 0) & (ex.obs_c[ok] <= 1))
+
+
+def test_counts_are_consistent():
+    # an ack from j to i exists only for a heartbeat of i that j received
+    rng = np.random.default_rng(6)
+    pos = rng.uniform(0, 10, (40, 2))
+    q = rng.uniform(0, 1, 40)
+    for model in ("sender", "both"):
+        ex = exchange(neighbour_pairs(pos, 5.0), q, model, rng)
+        assert not (ex.ack & ~ex.heartbeat).any()
+        for i in range(40):
+            sent_and_received = int((ex.heartbeat & (ex.sender == i)).sum())
+            assert ex.acks_received[i] <= sent_and_received
+            assert ex.acks_received[i] <= ex.heard[i]
+            assert ex.acks_received[i] == int((ex.ack & (ex.sender == i)).sum())
+        assert ex.messages_delivered == int(ex.heartbeat.sum() + ex.ack.sum())
+
+
+def test_exchange_draws_a_fixed_number_of_uniforms():
+    # 4 uniforms per unordered pair whatever the outcome, so the radio stream's position
+    # depends only on the pair count
+    pairs = disjoint_pairs(7)
+    for q in (np.zeros(14), np.ones(14), np.full(14, 0.5)):
+        a, b = np.random.default_rng(9), np.random.default_rng(9)
+        exchange(pairs, q, "sender", a)
+        b.random((2, 14))
+        assert a.random() == b.random()
+
+
+def test_no_pairs_means_no_observations(rng):
+    ex = exchange(neighbour_pairs(np.array([[0.0, 0.0], [50.0, 50.0]]), 5.0), np.ones(2), "sender", rng)
+    assert ex.messages_delivered == 0
+    assert np.isnan(ex.obs_c).all()

@@ -1,0 +1,373 @@
+"""Strategies (SPEC section 5), hand-computed on small DecisionState arrays."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from swarmsim.decision import DISSEMINATION, EXPLORATION, DecisionLoop
+from swarmsim.strategies import STRATEGIES
+from swarmsim.strategies.base import Strategy, majority, pick_random_sender
+from swarmsim.strategies.dc import DirectComparison
+from swarmsim.strategies.dmmd import DirectModulationMajority
+from swarmsim.strategies.dmvd import DirectModulationVoter
+from swarmsim.strategies.mfdm import MultiFeature
+
+NONE = np.empty(0, dtype=np.intp)
+
+
+def put_b(d, receiver: int, sender: int, belief: int, rho: float = 0.5) -> None:
+    d.b_has[receiver, sender] = True
+    d.b_belief[receiver, sender] = belief
+    d.b_rho[receiver, sender] = rho
+
+
+def test_registry():
+    assert {"dc", "dmmd", "mfdm", "dmvd"} <= set(STRATEGIES)
+    for name, cls in STRATEGIES.items():
+        assert issubclass(cls, Strategy) and cls.name == name
+
+
+# -- DC ---------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("their_belief", "their_rho", "expected"),
+    [
+        (1, 0.8, 1),  # 0.8 > 0.7: adopt
+        (1, 0.7, 0),  # equal is not strictly better: keep
+        (1, 0.6, 0),  # worse: keep
+        (0, 0.9, 0),  # better but the same belief: still 0
+    ],
+)
+def test_dc_adopts_only_a_strictly_better_estimate(decision_state, make_scenario, fixed_draws, their_belief, their_rho, expected):
+    # robot 0 believes 0 with a feature-1 estimate of 0.3, so its rho = 1 - 0.3 = 0.7
+    d = decision_state([0, 1], estimate=[0.3, 0.5])
+    put_b(d, 0, 1, their_belief, their_rho)
+    DirectComparison(make_scenario()).end_dissemination(d, np.array([0]), fixed_draws([0.5]))
+    assert d.belief[0] == expected
+
+
+def test_dc_keeps_its_belief_when_b_is_empty(decision_state, make_scenario, fixed_draws):
+    d = decision_state([1, 0, 0], estimate=[0.1, 0.9, 0.9])
+    draws = fixed_draws([0.3, 0.7])
+    DirectComparison(make_scenario()).end_dissemination(d, np.array([0, 1]), draws)
+    assert d.belief.tolist() == [1, 0, 0]
+    assert draws.used == 2  # one uniform per robot, B empty or not
+
+
+def test_dc_picks_one_sender_of_b_by_the_uniform(decision_state, make_scenario, fixed_draws):
+    # robot 0 (belief 0, rho 0.7) holds senders 1 (belief 1, rho 0.9) and 3 (belief 1, rho 0.2).
+    # u * |B| = u * 2: u = 0.2 -> k = 0 -> sender 1 -> adopt; u = 0.6 -> k = 1 -> sender 3 -> keep
+    for u, expected in [(0.2, 1), (0.6, 0)]:
+        d = decision_state([0, 1, 0, 1], estimate=[0.3, 0.9, 0.5, 0.2])
+        put_b(d, 0, 1, 1, 0.9)
+        put_b(d, 0, 3, 1, 0.2)
+        DirectComparison(make_scenario()).end_dissemination(d, np.array([0]), fixed_draws([u]))
+        assert d.belief[0] == expected
+
+
+def test_pick_random_sender_is_uniform_over_b(decision_state):
+    d = decision_state([0] * 6)
+    for s in (1, 3, 4):
+        put_b(d, 0, s, 1)
+    rows = np.zeros(6000, dtype=np.intp)  # robot 0, 6000 times
+    chosen = pick_random_sender(d, rows, np.random.default_rng(8))
+    assert set(np.unique(chosen)) == {1, 3, 4}
+    counts = np.array([(chosen == s).sum() for s in (1, 3, 4)])
+    chi2 = ((counts - 2000) ** 2 / 2000).sum()
+    assert chi2 < 13.8  # chi-square, 2 df, 99.9 % quantile
+    assert pick_random_sender(d, np.array([2]), np.random.default_rng(0)).tolist() == [-1]
+
+
+def test_dc_estimate_and_modulation(decision_state, make_scenario):
+    # 15 feature-1 samples of 60: estimate 0.25; robot 0 believes 0 -> rho 0.75; g = 1
+    d = decision_state([0, 1])
+    d.samples_one[:] = [15, 15]
+    d.samples_total[:] = [60, 60]
+    g = DirectComparison(make_scenario()).end_exploration(d, np.array([0, 1]))
+    assert g.tolist() == [1.0, 1.0]
+    assert d.estimate.tolist() == [0.25, 0.25]
+    assert d.rho.tolist() == [0.75, 0.25]
+
+
+def test_estimate_without_samples_is_kept(decision_state, make_scenario):
+    d = decision_state([0], estimate=[0.4])
+    DirectComparison(make_scenario()).end_exploration(d, np.array([0]))
+    assert d.estimate[0] == 0.4
+
+
+# -- DMMD -------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("own", "received", "keep", "one"),
+    [
+        (1, [0], 1, 1),  # 1 vs 1 (own counted): tie -> keep 1 / one 1
+        (0, [1], 0, 1),  # tie: keep -> 0, one -> 1
+        (1, [0, 0], 0, 0),  # 1 vs 2
+        (0, [1, 1], 1, 1),  # 2 vs 1
+        (1, [0, 0, 1], 1, 1),  # 2 vs 2: tie
+        (0, [1, 1, 0], 0, 1),  # 2 vs 2: tie
+        (0, [], 0, 0),  # B empty: own belief only, 0 vs 1 for zero
+        (1, [], 1, 1),
+    ],
+)
+def test_dmmd_majority_includes_own_belief_and_ties(decision_state, make_scenario, own, received, keep, one):
+    for tie, expected in (("keep", keep), ("one", one)):
+        d = decision_state([own] + [0] * len(received))
+        for k, b in enumerate(received, start=1):
+            put_b(d, 0, k, b)
+        DirectModulationMajority(make_scenario({"dmmd.tie": tie})).end_dissemination(d, np.array([0]), None)
+        assert d.belief[0] == expected, (tie, own, received)
+
+
+def test_dmmd_counts_each_distinct_sender_once(make_scenario):
+    # Robot 0 believes 0 and is in D for 20 steps. Robot 1 (belief 1) sends on each of the
+    # 20 steps; robots 2 and 3 (belief 0) once each. Per sender: ones 1, zeros 2 + own 1 = 3
+    # -> 0. Counting messages would give ones 20 -> 1.
+    from swarmsim.decision import DecisionState
+
+    d = DecisionState.initial(4, np.array([0, 1, 0, 0]), np.zeros(4, dtype=np.int64), 60)
+    d.state[:] = DISSEMINATION
+    d.phase_len[:] = [20, 10**6, 10**6, 10**6]
+    loop = DecisionLoop(DirectModulationMajority(make_scenario()), 60, 120)
+    rng = np.random.default_rng(0)
+    for t in range(20):
+        sender, receiver = [1], [0]
+        if t == 5:
+            sender, receiver = [1, 2], [0, 0]
+        if t == 9:
+            sender, receiver = [1, 3], [0, 0]
+        loop.step(d, t, np.array(sender), np.array(receiver), np.zeros(4, dtype=np.int8), rng)
+    assert d.state[0] == EXPLORATION  # its D ended on step 19
+    assert d.belief[0] == 0
+
+
+def test_dmmd_uses_the_latest_belief_of_a_sender(decision_state, make_scenario):
+    from swarmsim.decision import record_beliefs
+
+    d = decision_state([0, 1, 1], state=[1, 1, 1])
+    record_beliefs(d, np.array([1, 2]), np.array([0, 0]))
+    d.belief[1] = 0  # robot 1 changes its mind and sends again
+    record_beliefs(d, np.array([1]), np.array([0]))
+    # B of robot 0: {1: 0, 2: 1}; with its own 0: zeros 2, ones 1 -> 0
+    DirectModulationMajority(make_scenario()).end_dissemination(d, np.array([0]), None)
+    assert d.belief[0] == 0
+
+
+def test_dmmd_modulation_is_rho(decision_state, make_scenario):
+    # 15 / 60 feature-1 samples: estimate 0.25; belief 0 -> g = rho = 0.75, belief 1 -> 0.25
+    d = decision_state([0, 1])
+    d.samples_one[:] = 15
+    d.samples_total[:] = 60
+    g = DirectModulationMajority(make_scenario()).end_exploration(d, np.array([0, 1]))
+    assert g.tolist() == [0.75, 0.25]
+
+
+def test_dmmd_d_length_through_the_loop(decision_state, make_scenario):
+    # estimate 0.25 and belief 0 -> g = 0.75 -> D lasts round(120 * 0.75) = 90 steps
+    d = decision_state([0])
+    loop = DecisionLoop(DirectModulationMajority(make_scenario()), 60, 120)
+    rng = np.random.default_rng(0)
+    for t in range(60):
+        loop.step(d, t, NONE, NONE, np.array([int(t % 4 == 0)]), rng)  # 15 of 60 samples
+    assert d.state[0] == DISSEMINATION and d.phase_len[0] == 90
+
+
+def test_majority_helper_on_many_robots(decision_state):
+    d = decision_state([1, 0, 1, 0])
+    put_b(d, 0, 1, 0)
+    put_b(d, 0, 3, 0)  # robot 0: own 1 vs 0, 0 -> 0
+    put_b(d, 1, 2, 1)  # robot 1: own 0 vs 1 -> tie
+    assert majority(d, np.array([0, 1, 2]), "keep").tolist() == [0, 0, 1]
+    assert majority(d, np.array([0, 1, 2]), "one").tolist() == [0, 1, 1]
+
+
+# -- DMVD (the extra strategy) ----------------------------------------------------------------
+
+
+def test_dmvd_copies_a_random_sender(decision_state, make_scenario, fixed_draws):
+    d = decision_state([0, 1, 0])
+    put_b(d, 0, 1, 1, 0.1)  # a worse estimate still wins: the voter model ignores rho
+    DirectModulationVoter(make_scenario()).end_dissemination(d, np.array([0, 2]), fixed_draws([0.5, 0.5]))
+    assert d.belief.tolist() == [1, 1, 0]  # robot 2 had an empty B
+
+
+# -- MFDM -------------------------------------------------------------------------------------
+
+
+def mfdm(decision_state, make_scenario, beliefs, **cfg):
+    strategy = MultiFeature(make_scenario({f"mfdm.{k}": v for k, v in cfg.items()}))
+    d = decision_state(beliefs)
+    strategy.setup(d)
+    return strategy, d
+
+
+def test_mfdm_estimate_is_cumulative_and_g_is_the_confidence(decision_state, make_scenario):
+    strategy, d = mfdm(decision_state, make_scenario, [0, 1])
+    # first E: 6 of 10 samples show feature 1 -> rho_1 = 0.6, g = max(0.6, 0.4) = 0.6
+    d.samples_one[:], d.samples_total[:] = 6, 10
+    assert strategy.end_exploration(d, np.array([0, 1])).tolist() == pytest.approx([0.6, 0.6])
+    # second E: 2 of 10 -> cumulative 8 / 20 = 0.4, g = max(0.4, 0.6) = 0.6 whatever the belief
+    d.samples_one[:], d.samples_total[:] = 2, 10
+    assert strategy.end_exploration(d, np.array([0, 1])).tolist() == pytest.approx([0.6, 0.6])
+    assert d.estimate.tolist() == pytest.approx([0.4, 0.4])
+
+
+def test_mfdm_concentration_update(decision_state, make_scenario):
+    strategy, d = mfdm(decision_state, make_scenario, [0, 1, 0])
+    assert d.concentration.tolist() == [0.5, 0.5, 0.5]
+    strategy.on_beliefs(d, np.array([0]), np.array([1]), t=0)  # b = 1: 0.9 * 0.5 + 0.1 = 0.55
+    assert d.concentration[0] == pytest.approx(0.55)
+    strategy.on_beliefs(d, np.array([0]), np.array([2]), t=1)  # b = 0: 0.9 * 0.55 = 0.495
+    assert d.concentration[0] == pytest.approx(0.495)
+    assert d.concentration[1:].tolist() == [0.5, 0.5]
+
+
+def test_mfdm_only_senders_unheard_for_180_steps_count(decision_state, make_scenario):
+    strategy, d = mfdm(decision_state, make_scenario, [0, 1])
+    strategy.on_beliefs(d, np.array([0]), np.array([1]), t=100)  # 0.55
+    strategy.on_beliefs(d, np.array([0]), np.array([1]), t=280)  # 180 steps later: heard within the last 180
+    assert d.concentration[0] == pytest.approx(0.55)
+    strategy, d = mfdm(decision_state, make_scenario, [0, 1])
+    strategy.on_beliefs(d, np.array([0]), np.array([1]), t=100)  # 0.55
+    strategy.on_beliefs(d, np.array([0]), np.array([1]), t=281)  # 181 later: 0.9 * 0.55 + 0.1 = 0.595
+    assert d.concentration[0] == pytest.approx(0.595)
+
+
+def test_mfdm_every_reception_refreshes_the_memory(decision_state, make_scenario):
+    strategy, d = mfdm(decision_state, make_scenario, [0, 1])
+    for t in (0, 150, 300, 450):  # gaps of 150: only the first reception is fresh
+        strategy.on_beliefs(d, np.array([0]), np.array([1]), t=t)
+    assert d.concentration[0] == pytest.approx(0.55)
+
+
+def test_mfdm_fresh_senders_of_one_step_apply_in_ascending_order(decision_state, make_scenario):
+    # senders 2 (b = 1) and 1 (b = 0) in the same step, given in that order.
+    # ascending: sender 1 first: 0.9 * 0.5 = 0.45, then sender 2: 0.9 * 0.45 + 0.1 = 0.505
+    # (the other order would give 0.9 * 0.55 = 0.495)
+    strategy, d = mfdm(decision_state, make_scenario, [0, 0, 1])
+    strategy.on_beliefs(d, np.array([0, 0]), np.array([2, 1]), t=0)
+    assert d.concentration[0] == pytest.approx(0.505)
+
+
+def test_mfdm_locks_after_exactly_30_steps_beyond_the_threshold(decision_state, make_scenario):
+    strategy, d = mfdm(decision_state, make_scenario, [1])
+    d.concentration[0] = 0.05
+    for step in range(1, 31):
+        assert not d.locked[0], step
+        strategy.after_step(d, step)
+    assert d.locked[0]  # on the 30th consecutive step
+
+
+def test_mfdm_threshold_is_inclusive_and_symmetric(decision_state, make_scenario):
+    for value in (0.1, 0.9, 0.95, 0.0, 1.0):
+        strategy, d = mfdm(decision_state, make_scenario, [0])
+        d.concentration[0] = value
+        for step in range(30):
+            strategy.after_step(d, step)
+        assert d.locked[0], value
+    strategy, d = mfdm(decision_state, make_scenario, [0])
+    d.concentration[0] = 0.11
+    for step in range(100):
+        strategy.after_step(d, step)
+    assert not d.locked[0]
+
+
+def test_mfdm_streak_restarts_when_interrupted(decision_state, make_scenario):
+    strategy, d = mfdm(decision_state, make_scenario, [0])
+    t = 0
+    for value, steps in ((0.05, 29), (0.5, 1), (0.05, 29)):
+        d.concentration[0] = value
+        for _ in range(steps):
+            strategy.after_step(d, t)
+            t += 1
+    assert not d.locked[0]
+    strategy.after_step(d, t)  # the 30th consecutive step of the second run
+    assert d.locked[0]
+
+
+def test_mfdm_switching_sides_restarts_the_streak(decision_state, make_scenario):
+    strategy, d = mfdm(decision_state, make_scenario, [0])
+    for value, steps in ((0.05, 29), (0.95, 29)):
+        d.concentration[0] = value
+        for step in range(steps):
+            strategy.after_step(d, step)
+    assert not d.locked[0]
+
+
+def test_mfdm_lock_through_fresh_senders(make_scenario):
+    # Robot 0 (belief 1, in E) hears one new sender of belief 0 per step, senders 1..16 on
+    # steps 0..15: C_k = 0.5 * 0.9^k. 0.9^15 = 0.2059 > 0.2 and 0.9^16 = 0.1853 <= 0.2, so
+    # C first drops to <= 0.1 on step 15 (C = 0.0926) and stays there. The 30th step at or
+    # below 0.1 is step 15 + 29 = 44: locked after step 44, not after step 43.
+    from swarmsim.decision import DecisionState
+
+    n = 17
+    strategy = MultiFeature(make_scenario({"decision.strategy": "mfdm"}))
+    d = DecisionState.initial(n, np.array([1] + [0] * 16), np.zeros(n, dtype=np.int64), 60)
+    strategy.setup(d)
+    d.state[1:] = DISSEMINATION
+    d.phase_len[:] = 10**6  # nobody's period ends during the test
+    loop = DecisionLoop(strategy, 60, 120)
+    rng = np.random.default_rng(0)
+    for t in range(45):
+        sender, receiver = ([t + 1], [0]) if t < 16 else ([], [])
+        loop.step(d, t, np.array(sender, dtype=np.intp), np.array(receiver, dtype=np.intp), np.zeros(n, dtype=np.int8), rng)
+        if t == 14:
+            assert d.concentration[0] == pytest.approx(0.5 * 0.9**15)
+        if t == 43:
+            assert not d.locked[0]
+    assert d.concentration[0] == pytest.approx(0.5 * 0.9**16)
+    assert d.locked[0]
+    assert d.belief[0] == 1  # the lock keeps the robot's current belief, not C's side
+
+
+def test_mfdm_locked_robot_never_changes_belief(decision_state, make_scenario):
+    strategy, d = mfdm(decision_state, make_scenario, [1, 1, 0, 0, 0])
+    for s in (2, 3, 4):  # B of robots 0 and 1: three zeros -> majority 0
+        put_b(d, 0, s, 0)
+        put_b(d, 1, s, 0)
+    d.locked[0] = True
+    strategy.end_dissemination(d, np.array([0, 1]), None)
+    assert d.belief[:2].tolist() == [1, 0]  # robot 0 is locked; robot 1 follows the majority
+
+
+def test_mfdm_locked_robot_keeps_cycling_and_broadcasting(make_scenario):
+    # C starts at 0.95 and nobody talks for 30 steps: robot 0 locks belief 1. Then robots
+    # 1 and 2 (belief 0) tell it their belief whenever they are in D, and it tells robot 1.
+    from swarmsim.decision import DecisionState
+
+    strategy = MultiFeature(make_scenario({"mfdm.concentration_init": 0.95}))
+    d = DecisionState.initial(3, np.array([1, 0, 0]), np.zeros(3, dtype=np.int64), 5)
+    strategy.setup(d)
+    loop = DecisionLoop(strategy, 5, 4)
+    rng = np.random.default_rng(0)
+    states, heard_from_0 = [], 0
+    for t in range(300):
+        states.append(int(d.state[0]))
+        sender, receiver = (NONE, NONE) if t < 30 else (np.array([1, 2, 0]), np.array([0, 0, 1]))
+        loop.step(d, t, sender, receiver, np.ones(3, dtype=np.int8), rng)
+        if t == 29:
+            assert d.locked[0]
+        heard_from_0 += int(d.b_has[1, 0] and d.b_belief[1, 0] == 1)
+    assert d.locked[0] and d.belief[0] == 1
+    assert d.concentration[0] < 0.9  # C moved on; the decision did not
+    assert states.count(DISSEMINATION) > 50 and states.count(EXPLORATION) > 50
+    assert heard_from_0 > 0
+
+
+def test_mfdm_concentration_starts_locked_side_after_30_steps(make_scenario):
+    # concentration_init 0.95 is beyond 0.9 from the start: the 30th loop step locks
+    from swarmsim.decision import DecisionState
+
+    strategy = MultiFeature(make_scenario({"mfdm.concentration_init": 0.95}))
+    d = DecisionState.initial(1, np.array([0]), np.zeros(1, dtype=np.int64), 60)
+    strategy.setup(d)
+    loop = DecisionLoop(strategy, 60, 120)
+    rng = np.random.default_rng(0)
+    for t in range(30):
+        assert not d.locked[0]
+        loop.step(d, t, NONE, NONE, np.zeros(1, dtype=np.int8), rng)
+    assert d.locked[0]
