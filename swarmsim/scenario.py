@@ -121,6 +121,7 @@ class MfdmConfig(_Section):
     lock_threshold: float = Field(0.1, gt=0, lt=0.5)
     concentration_init: float = Field(0.5, ge=0, le=1)
     concentration_rate: float = Field(0.1, gt=0, le=1)
+    own_vote: Literal["belief", "estimate"] = "belief"
 
 
 class GpConfig(_Section):

@@ -283,3 +283,13 @@ def test_mfdm_reaches_a_consensus_without_denied_areas(make_scenario):
 def test_mfdm_reaches_correct_consensus_without_denied_areas(make_scenario):
     runs = outcomes(make_scenario, "mfdm")
     assert sum(r.outcome == "correct" for r in runs) >= 5
+
+
+def test_mfdm_with_estimate_votes_reaches_correct_consensus(make_scenario):
+    # mfdm.own_vote: estimate links samples to beliefs; measured 6/6 correct (steps 292-621)
+    scenario = make_scenario({
+        "comms.layout": "uniform", "features.fill_ratio": 0.65, "decision.strategy": "mfdm",
+        "planner.movement": "rb", "mfdm.own_vote": "estimate",
+    })
+    runs = [Simulation(scenario, seed=seed).run() for seed in SEEDS]
+    assert sum(r.outcome == "correct" for r in runs) >= 5

@@ -371,3 +371,35 @@ def test_mfdm_concentration_starts_locked_side_after_30_steps(make_scenario):
         assert not d.locked[0]
         loop.step(d, t, NONE, NONE, np.zeros(1, dtype=np.int8), rng)
     assert d.locked[0]
+
+
+@pytest.mark.parametrize(
+    ("own_vote", "estimate", "expected"),
+    [
+        ("belief", 0.7, 0),  # SPEC: the own vote is the belief (0); B empty -> keeps 0
+        ("estimate", 0.7, 1),  # the estimate favours feature 1 -> votes 1 -> adopts 1
+        ("estimate", 0.3, 0),
+        ("estimate", 0.5, 0),  # an undecided estimate votes the belief
+    ],
+)
+def test_mfdm_own_vote(decision_state, make_scenario, own_vote, estimate, expected):
+    strategy, d = mfdm(decision_state, make_scenario, [0], own_vote=own_vote)
+    d.estimate[0] = estimate
+    strategy.end_dissemination(d, np.array([0]), None)
+    assert d.belief[0] == expected
+
+
+def test_mfdm_own_vote_estimate_against_neighbours(decision_state, make_scenario):
+    # own vote 1 (estimate 0.8) against one received 0: tie 1-1 -> keep the own vote (1)
+    strategy, d = mfdm(decision_state, make_scenario, [0, 0], own_vote="estimate")
+    d.estimate[0] = 0.8
+    put_b(d, 0, 1, 0)
+    strategy.end_dissemination(d, np.array([0]), None)
+    assert d.belief[0] == 1
+    # with two received zeros the majority is 0
+    strategy, d = mfdm(decision_state, make_scenario, [0, 0, 0], own_vote="estimate")
+    d.estimate[0] = 0.8
+    put_b(d, 0, 1, 0)
+    put_b(d, 0, 2, 0)
+    strategy.end_dissemination(d, np.array([0]), None)
+    assert d.belief[0] == 0

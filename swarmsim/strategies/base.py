@@ -45,15 +45,17 @@ class Strategy:
         d.estimate[idx[has]] = d.samples_one[idx[has]] / total[has]
 
 
-def majority(d: DecisionState, idx: np.ndarray, tie: str) -> np.ndarray:
-    """Majority over the latest belief of each distinct sender in B plus the robot's own.
+def majority(d: DecisionState, idx: np.ndarray, tie: str, own: np.ndarray | None = None) -> np.ndarray:
+    """Majority over the latest belief of each distinct sender in B plus the robot's own vote.
 
-    Ties keep the robot's own belief (``tie='keep'``) or choose 1 (``tie='one'``).
+    The own vote is the robot's belief unless ``own`` gives another. Ties keep the
+    robot's own vote (``tie='keep'``) or choose 1 (``tie='one'``).
     """
+    own = d.belief[idx] if own is None else own
     has = d.b_has[idx]
-    ones = (has & (d.b_belief[idx] == 1)).sum(axis=1) + (d.belief[idx] == 1)
-    zeros = (has & (d.b_belief[idx] == 0)).sum(axis=1) + (d.belief[idx] == 0)
-    tied = d.belief[idx] if tie == "keep" else np.ones(len(idx), dtype=np.int8)
+    ones = (has & (d.b_belief[idx] == 1)).sum(axis=1) + (own == 1)
+    zeros = (has & (d.b_belief[idx] == 0)).sum(axis=1) + (own == 0)
+    tied = own if tie == "keep" else np.ones(len(idx), dtype=np.int8)
     return np.where(ones > zeros, 1, np.where(zeros > ones, 0, tied)).astype(np.int8)
 
 

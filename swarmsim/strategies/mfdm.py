@@ -3,6 +3,11 @@
 - Estimate: rho_1 is the cumulative fraction of feature-1 samples over all E
   periods, rho_0 = 1 - rho_1; the modulation is g = max(rho_1, rho_0).
 - Belief update at the end of D: the majority rule of DMMD (same ``dmmd.tie``).
+  As SPEC defines it the robot's own vote is its belief, so nothing links the
+  feature samples to the beliefs and the swarm's choice is a fair coin (see
+  docs/model.md). ``mfdm.own_vote: estimate`` (not the default) makes the own
+  vote the feature its cumulative estimate favours (rho_1 > 0.5 votes 1,
+  rho_1 < 0.5 votes 0, exactly 0.5 votes its belief).
 - Concentration C starts at ``mfdm.concentration_init`` (0.5). Whenever a robot
   takes a belief b from a sender it has not heard from in the last
   ``mfdm.memory`` (180) timesteps, C = (1 - rate) C + rate b with rate 0.1.
@@ -50,7 +55,11 @@ class MultiFeature(Strategy):
 
     def end_dissemination(self, d: DecisionState, idx: np.ndarray, rng: np.random.Generator) -> None:
         free = idx[~d.locked[idx]]
-        d.belief[free] = majority(d, free, self.scenario.dmmd.tie)
+        own = None
+        if self.scenario.mfdm.own_vote == "estimate":
+            est = d.estimate[free]
+            own = np.where(est > 0.5, 1, np.where(est < 0.5, 0, d.belief[free])).astype(np.int8)
+        d.belief[free] = majority(d, free, self.scenario.dmmd.tie, own)
 
     def on_beliefs(self, d: DecisionState, receivers: np.ndarray, senders: np.ndarray, t: int) -> None:
         cfg = self.scenario.mfdm
