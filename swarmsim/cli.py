@@ -96,8 +96,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("serve", help="the live viewer in the browser")
     scenario_args(p)
-    p.add_argument("--host", default="127.0.0.1")
-    p.add_argument("--port", type=_port, default=8080)
+    p.add_argument("--host", default="127.0.0.1",
+                   help="address to bind (default 127.0.0.1, this machine only; any other prints a warning)")
+    p.add_argument("--port", type=_port, default=8080, help="port to bind (default 8080; a busy port is an error)")
     p.add_argument("--share", action="store_true", help="show viser's share button (off by default)")
 
     p = sub.add_parser("check", help="determinism checker: same scenario + seed = identical run")

@@ -1,0 +1,181 @@
+"""A minimal viser websocket client, for tests and benchmarks (not used by the viewer).
+
+:class:`Probe` connects like a browser would (same subprotocol, a camera message so
+that viser registers it as a client), decodes every window the server sends, and
+keeps the latest state of the GUI elements by label: markdown text, input values,
+element ids. It can send GUI updates and button clicks, including malformed ones,
+and can drop its TCP connection abruptly to mimic a browser that dies mid-frame.
+"""
+
+from __future__ import annotations
+
+import re
+import socket
+import struct
+import threading
+import time
+from typing import Any
+
+
+def _decode_window(raw: bytes) -> list[dict]:
+    """The messages of one server window (viser's hybrid zstd+msgpack wire format)."""
+    import msgspec
+    import zstandard
+
+    compressed_size = int.from_bytes(raw[8:16], "little")
+    inner = zstandard.ZstdDecompressor().decompress(raw[16:16 + compressed_size],
+                                                    max_output_size=int.from_bytes(raw[0:8], "little"))
+    return list(msgspec.msgpack.decode(inner)["messages"])
+
+
+class Probe:
+    """A headless viser client of ``ws://host:port``; use as a context manager."""
+
+    def __init__(self, host: str, port: int, timeout: float = 20.0):
+        import viser
+        from websockets.sync.client import connect
+
+        self.windows = 0
+        self.bytes = 0
+        self.messages: dict[str, int] = {}
+        self.last: dict[str, dict] = {}  # message type -> the latest message of that type
+        self.uuid_by_label: dict[str, str] = {}
+        self.kind_by_uuid: dict[str, str] = {}
+        self.values: dict[str, Any] = {}  # uuid -> latest value
+        self.markdown: dict[str, str] = {}  # uuid -> latest markdown
+        self.closed = threading.Event()
+        self._lock = threading.Lock()
+        self._ws = connect(f"ws://{host}:{port}", subprotocols=[f"viser-v{viser.__version__}"],
+                           open_timeout=timeout, max_size=None, compression=None)
+        self._send_camera()
+        self._thread = threading.Thread(target=self._receive, name="probe", daemon=True)
+        self._thread.start()
+
+    # -- receiving -------------------------------------------------------------------------------
+
+    def _receive(self) -> None:
+        try:
+            for raw in self._ws:
+                if isinstance(raw, str):
+                    continue
+                messages = _decode_window(raw)
+                with self._lock:
+                    self.windows += 1
+                    self.bytes += len(raw)
+                    for m in messages:
+                        self._absorb(m)
+        except Exception:
+            pass
+        finally:
+            self.closed.set()
+
+    def _absorb(self, m: dict) -> None:
+        kind = m.get("type", "?")
+        self.messages[kind] = self.messages.get(kind, 0) + 1
+        self.last[kind] = m
+        if kind.startswith("Gui") and "uuid" in m and "props" in m:
+            props = m["props"]
+            label = props.get("label")
+            if label is not None:
+                self.uuid_by_label[label] = m["uuid"]
+            self.kind_by_uuid[m["uuid"]] = kind
+            if "value" in m:
+                self.values[m["uuid"]] = m["value"]
+            if "_markdown" in props:
+                self.markdown[m["uuid"]] = props["_markdown"]
+        elif kind == "GuiUpdateMessage":
+            updates = m.get("updates", {})
+            if "value" in updates:
+                self.values[m["uuid"]] = updates["value"]
+            if "_markdown" in updates:
+                self.markdown[m["uuid"]] = updates["_markdown"]
+
+    # -- reading ---------------------------------------------------------------------------------
+
+    def value(self, label: str) -> Any:
+        """The latest value of the GUI input labelled ``label``."""
+        with self._lock:
+            return self.values.get(self.uuid_by_label[label])
+
+    def find_markdown(self, pattern: str) -> re.Match | None:
+        """The first markdown element matching ``pattern`` (a regex), searched as plain text."""
+        with self._lock:
+            texts = list(self.markdown.values())
+        for text in texts:
+            match = re.search(pattern, text.replace("**", ""))
+            if match:
+                return match
+        return None
+
+    def timestep(self) -> int | None:
+        """The viewer's timestep readout, as this client last saw it."""
+        match = self.find_markdown(r"timestep (\d+) of")
+        return int(match.group(1)) if match else None
+
+    def wait_for(self, predicate, timeout: float = 20.0, interval: float = 0.05) -> bool:
+        """Poll ``predicate()`` until it is truthy or ``timeout`` passes."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            try:
+                if predicate():
+                    return True
+            except (KeyError, TypeError, ValueError):
+                pass
+            time.sleep(interval)
+        return False
+
+    # -- sending ---------------------------------------------------------------------------------
+
+    def send(self, message) -> None:
+        """Send a viser message object."""
+        import msgspec
+
+        self._ws.send(msgspec.msgpack.encode(message.as_serializable_dict()))
+
+    def send_raw(self, data: bytes) -> None:
+        """Send arbitrary bytes (e.g. a frame that is not a viser message at all)."""
+        self._ws.send(data)
+
+    def _send_camera(self) -> None:
+        from viser import _messages
+
+        self.send(_messages.ViewerCameraMessage(
+            wxyz=(1.0, 0.0, 0.0, 0.0), position=(0.0, 0.0, 10.0), fov=1.0, near=0.01, far=1000.0,
+            image_height=600, image_width=800, look_at=(0.0, 0.0, 0.0), up_direction=(0.0, 0.0, 1.0)))
+
+    def set_value(self, label: str, value: Any) -> None:
+        """Send a GUI update for the input labelled ``label`` (any value, even a malformed one)."""
+        from viser import _messages
+
+        self.send(_messages.GuiUpdateMessage(self.uuid_by_label[label], {"value": value}))
+
+    def click(self, label: str) -> None:
+        """Press the button labelled ``label``."""
+        self.set_value(label, True)
+
+    # -- closing ---------------------------------------------------------------------------------
+
+    def abort(self) -> None:
+        """Drop the TCP connection without a websocket close handshake (a crashed browser)."""
+        try:
+            sock = self._ws.socket
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+            sock.shutdown(socket.SHUT_RDWR)
+            sock.close()
+        except OSError:
+            pass
+        self.closed.wait(5.0)
+
+    def close(self) -> None:
+        """Close the websocket politely."""
+        try:
+            self._ws.close()
+        except Exception:
+            pass
+        self._thread.join(5.0)
+
+    def __enter__(self) -> Probe:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

@@ -1,0 +1,276 @@
+"""``swarmsim serve``: the live viewer, a viser server watching one run.
+
+:func:`serve` is what the command line calls. It checks the port itself before
+viser starts (viser would silently move to the next free port; a busy port is a
+:class:`~swarmsim.errors.UsageError` instead, and so is viser ending up on any other
+port), binds loopback unless ``host`` says otherwise (and warns when it does), hides
+viser's share button and unregisters its share-URL handlers unless ``share``, prints
+the URL, and serves until Ctrl-C (or SIGTERM), which shuts everything down cleanly.
+
+:class:`ViewerApp` is the same viewer as an object, for tests and benchmarks: the
+viser server, the :class:`~viewer.runner.RunLoop` and its thread, and the scene.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import io
+import ipaddress
+import logging
+import signal
+import socket
+import sys
+import threading
+from collections.abc import Sequence
+
+from swarmsim import Scenario
+from swarmsim.errors import UsageError
+from viewer.runner import RunLoop
+
+LOOPBACK_NAMES = {"localhost", "localhost.localdomain", "ip6-localhost"}
+
+
+def is_loopback(host: str) -> bool:
+    """True when ``host`` names this machine only (127.0.0.0/8, ::1, localhost)."""
+    if host.lower() in LOOPBACK_NAMES:
+        return True
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return False
+
+
+def check_port_free(host: str, port: int) -> None:
+    """Raise :class:`UsageError` (one line) unless ``host:port`` can be bound right now.
+
+    Binds every address ``host`` resolves to with ``SO_REUSEADDR``, as asyncio's
+    server does, so a port left in TIME_WAIT counts as free and a listening one as busy.
+    """
+    try:
+        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE)
+    except socket.gaierror as exc:
+        raise UsageError(f"--host {host}: cannot resolve it ({exc.strerror})") from None
+    seen = set()
+    for family, kind, proto, _, address in infos:
+        if (family, address) in seen:
+            continue
+        seen.add((family, address))
+        sock = socket.socket(family, kind, proto)
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            if family == socket.AF_INET6:
+                sock.setsockopt(socket.IPPROTO_IPV6, socket.IPV6_V6ONLY, 1)
+            sock.bind(address)
+        except OSError as exc:
+            if exc.errno == errno.EADDRINUSE:
+                raise UsageError(f"port {port} on {host} is already in use; choose another with --port") from None
+            if exc.errno == errno.EACCES:
+                raise UsageError(f"port {port} on {host}: permission denied; choose another with --port") from None
+            if exc.errno == errno.EADDRNOTAVAIL:
+                raise UsageError(f"--host {host}: not an address of this machine") from None
+            raise UsageError(f"cannot bind {host}:{port}: {exc.strerror or exc}") from None
+        finally:
+            sock.close()
+
+
+def url_of(host: str, port: int) -> str:
+    """The http URL of ``host:port`` (IPv6 addresses in brackets)."""
+    try:
+        if ipaddress.ip_address(host.strip("[]")).version == 6:
+            host = f"[{host.strip('[]')}]"
+    except ValueError:
+        pass
+    return f"http://{host}:{port}/"
+
+
+def _disable_share(server) -> bool:
+    """Unregister viser's share-URL request handlers; True if none is left.
+
+    viser registers them on its websocket server whatever the theme says, so hiding
+    the button alone would still let any page open a public tunnel. A request that
+    arrives anyway is answered by a no-op that counts it.
+    """
+    from viser import _messages
+
+    ws = server._websock_server
+    handlers = getattr(ws, "_incoming_handlers", None)
+    if handlers is None:  # pragma: no cover - a viser without this internal
+        return False
+    ignored = {"count": 0}
+
+    def refuse(client_id, message) -> None:
+        ignored["count"] += 1
+
+    for cls in (_messages.ShareUrlRequest, _messages.ShareUrlDisconnect):
+        handlers.pop(cls, None)
+        ws.register_handler(cls, refuse)
+    server.swarmsim_share_requests_ignored = ignored
+    return all(handlers.get(cls) == [refuse] for cls in (_messages.ShareUrlRequest, _messages.ShareUrlDisconnect))
+
+
+class _OneLine(logging.Filter):
+    """Turn websockets' traceback for a connection dropped on a malformed frame into one line."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if record.exc_info and record.exc_info[1] is not None:
+            exc = record.exc_info[1]
+            record.msg = "viewer: dropped a browser connection: %s: %s"
+            record.args = (type(exc).__name__, str(exc)[:200])
+            record.exc_info = None
+            record.exc_text = None
+        return True
+
+
+def _quiet_client_errors(server, log) -> None:
+    """Report errors caused by a browser's bad message in one line instead of a traceback.
+
+    viser handles each incoming message in its own asyncio task; a value it cannot
+    cast (say, text for a number) fails that task only, and asyncio reports it through
+    the loop's exception handler. The server, the other clients and the run go on.
+    """
+    loop = server.get_event_loop()
+
+    def handler(_, context) -> None:
+        exc = context.get("exception")
+        what = f"{type(exc).__name__}: {exc}" if exc is not None else context.get("message", "?")
+        log(f"viewer: ignored a malformed message from a browser ({' '.join(what.split())[:200]})")
+
+    loop.call_soon_threadsafe(loop.set_exception_handler, handler)
+    logger = logging.getLogger("websockets.server")
+    if not any(isinstance(f, _OneLine) for f in logger.filters):
+        logger.addFilter(_OneLine())
+
+
+@contextlib.contextmanager
+def _quiet_stdout(verbose: bool):
+    """Swallow viser's own console output (its banner, "Server stopped") unless ``verbose``."""
+    if verbose:
+        yield
+        return
+    with contextlib.redirect_stdout(io.StringIO()):
+        yield
+
+
+def _single_threaded_blas():
+    """Limit BLAS (and OpenMP) to one thread while the viewer runs, as ``swarmsim run`` does.
+
+    The viewer's GP textures call BLAS/LAPACK on small matrices between steps. With
+    OpenBLAS's default thread pool, its idle threads spin after every call and take
+    the CPU the simulation thread and viser's event loop need (measured: watched runs
+    at half the headless speed on two cores). One thread loses nothing at these sizes.
+    The trajectory does not depend on the BLAS thread count (``tests/viewer``).
+    Returns the limiter, whose ``restore_original_limits()`` undoes it (or None).
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - threadpoolctl comes with scikit-learn
+        return None
+    return threadpool_limits(limits=1)
+
+
+class ViewerApp:
+    """A running viewer: viser server + run loop thread + scene. Call :meth:`close` to stop.
+
+    Extra keyword arguments go to :class:`~viewer.runner.RunLoop` (``fps``,
+    ``steps_per_frame``, ``full_speed``, ``playing``, ...).
+    """
+
+    def __init__(self, scenario: Scenario, seed: int | None = None, *, host: str = "127.0.0.1", port: int = 8080,
+                 share: bool = False, scenario_source: str = "<scenario>", verbose: bool = False, **loop_options):
+        check_port_free(host, port)
+        self._verbose = verbose
+        self._blas = _single_threaded_blas()
+        self.server = None
+        try:
+            self.loop = RunLoop(scenario, seed, scenario_source=scenario_source,
+                                log=lambda message: print(message, file=sys.stderr, flush=True), **loop_options)
+            import viser  # lazily: only the viewer needs it
+
+            with _quiet_stdout(verbose):  # viser's banner: serve() prints its own URL line
+                self.server = viser.ViserServer(host=host, port=port, verbose=verbose)
+            self.host, self.port = host, int(self.server.get_port())
+            if self.port != port:
+                raise UsageError(f"port {port} on {host} is already in use; choose another with --port")
+            _quiet_client_errors(self.server, self.loop.log)
+            self.server.gui.configure_theme(control_width="medium", show_logo=False,
+                                            show_share_button=bool(share), dark_mode=False)
+            self.server.gui.main_panel.dock_right()  # controls beside the scene, not over it
+            self.share_disabled = False if share else _disable_share(self.server)
+            self.server.gui.set_panel_label("swarmsim")
+            from viewer.scene import ViewerScene
+
+            self.scene = ViewerScene(self.server, self.loop)
+            self.loop.renderer = self.scene
+            self._stop = threading.Event()
+            self.thread = threading.Thread(target=self.loop.run, args=(self._stop,), name="swarmsim-run", daemon=True)
+            self.thread.start()
+        except BaseException:
+            if self.server is not None:
+                self.server.stop()
+            if self._blas is not None:
+                self._blas.restore_original_limits()
+            raise
+        self._closed = False
+
+    @property
+    def url(self) -> str:
+        """Where a browser finds the viewer."""
+        return url_of(self.host, self.port)
+
+    def wait(self) -> None:
+        """Block until :meth:`close` is called from elsewhere (Ctrl-C raises KeyboardInterrupt here)."""
+        while self.thread.is_alive():
+            self.thread.join(0.25)
+
+    def close(self) -> None:
+        """Stop the run loop thread and the server (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        self._stop.set()
+        self.loop.submit("pause")  # wake the loop if it waits for commands
+        self.thread.join(5.0)
+        with _quiet_stdout(self._verbose):
+            self.server.stop()
+        if self._blas is not None:
+            self._blas.restore_original_limits()
+
+    def __enter__(self) -> ViewerApp:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def serve(scenario: Scenario, host: str = "127.0.0.1", port: int = 8080, seed: int | None = None,
+          share: bool = False, scenario_path: str | None = None, overrides: Sequence[str] = ()) -> int:
+    """Serve the viewer until interrupted; the exit code of ``swarmsim serve``."""
+    check_port_free(host, port)  # before anything is printed: a bad host or busy port is one line
+    if not is_loopback(host):
+        print(f"warning: serving on {host}: anyone who can reach this address can watch and control the run",
+              file=sys.stderr, flush=True)
+    source = str(scenario_path) if scenario_path else "<scenario>"
+    if overrides:
+        source += " --set " + " --set ".join(overrides)
+    app = ViewerApp(scenario, seed, host=host, port=port, share=share, scenario_source=source)
+    if share:
+        print("share button enabled: a share URL makes the viewer public through share.viser.studio",
+              file=sys.stderr, flush=True)
+    print(f"swarmsim viewer: {app.url}  (Ctrl-C to stop)", flush=True)
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        def on_term(signum, frame):
+            raise KeyboardInterrupt
+
+        previous = signal.signal(signal.SIGTERM, on_term)
+    try:
+        app.wait()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        app.close()
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+    print("viewer stopped", file=sys.stderr, flush=True)
+    return 0
