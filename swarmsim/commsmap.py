@@ -20,7 +20,7 @@ same mean and standard deviation:
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import solve_triangular
+from scipy.linalg import lapack
 
 from swarmsim.scenario import GpConfig
 
@@ -101,20 +101,28 @@ class ObservationStore:
         return self.pos[i, :n].copy(), self.value[i, :n].copy(), self.time[i, :n].copy()
 
 
-def matern(dist: np.ndarray, cfg: GpConfig) -> np.ndarray:
-    """``variance * Matern(nu)`` of distance, as scikit-learn computes it (a new array)."""
-    if cfg.nu == 0.5:
-        k = np.exp(-dist / cfg.length_scale)
-    elif cfg.nu == 1.5:
-        s = dist * (np.sqrt(3.0) / cfg.length_scale)
-        k = np.exp(-s)
-        k *= 1.0 + s
-    else:
-        s = dist * (np.sqrt(5.0) / cfg.length_scale)
-        k = np.exp(-s)
-        k *= 1.0 + s + s * s / 3.0
+def matern(dist: np.ndarray, cfg: GpConfig, out: np.ndarray | None = None) -> np.ndarray:
+    """``variance * Matern(nu)`` of distance, as scikit-learn computes it.
+
+    With ``out`` (which may be ``dist`` itself) the result is written in place.
+    """
+    scale = {0.5: 1.0, 1.5: np.sqrt(3.0), 2.5: np.sqrt(5.0)}[cfg.nu] / cfg.length_scale
+    s = np.multiply(dist, scale, out=out)  # s = sqrt(2 nu) d / l
+    k = np.exp(-s)
+    if cfg.nu == 1.5:
+        s += 1.0
+        k *= s  # (1 + s) exp(-s)
+    elif cfg.nu == 2.5:
+        poly = s * s
+        poly /= 3.0
+        poly += s
+        poly += 1.0
+        k *= poly  # (1 + s + s^2 / 3) exp(-s)
     if cfg.variance != 1.0:
         k *= cfg.variance
+    if out is not None:
+        out[...] = k
+        return out
     return k
 
 
@@ -179,10 +187,10 @@ class BatchedGP(GPBackend):
         k[:, np.arange(cap), np.arange(cap)] = diag
         chol = np.linalg.cholesky(k)
         y = np.where(valid, store.value[idx], 0.0)
-        z = solve_triangular(chol, y[..., None], lower=True, check_finite=False)
-        alpha = solve_triangular(chol, z, lower=True, trans="T", check_finite=False)[..., 0]
+        # LAPACK directly, one robot at a time: scipy's batched wrappers cost more than the solves.
+        for row, i in enumerate(idx):
+            self.alpha[i] = lapack.dpotrs(chol[row], y[row], lower=1)[0]
         self.chol[idx] = chol
-        self.alpha[idx] = alpha
         self.fitted_version[idx] = store.version[idx]
         self.fits += len(idx)
 
@@ -190,8 +198,11 @@ class BatchedGP(GPBackend):
         stale = idx[self.fitted_version[idx] != store.version[idx]]
         if len(stale):
             self._refit(store, np.unique(stale))
-        valid = np.arange(store.capacity)[None, :] < store.count[idx][:, None]
-        return np.where(valid[:, None, :], matern(_pairwise(points, store.pos[idx]), self.cfg), 0.0)
+        ks = _pairwise(points, store.pos[idx])
+        matern(ks, self.cfg, out=ks)
+        for row in np.flatnonzero(store.count[idx] < store.capacity):
+            ks[row, :, store.count[idx[row]]:] = 0.0  # unused slots
+        return ks
 
     def predict_mean(self, store, idx, points):
         idx = np.asarray(idx, dtype=np.intp)
@@ -202,8 +213,10 @@ class BatchedGP(GPBackend):
         idx = np.asarray(idx, dtype=np.intp)
         ks = self._cross(store, idx, points)
         mean = np.einsum("rpc,rc->rp", ks, self.alpha[idx])
-        v = solve_triangular(self.chol[idx], np.swapaxes(ks, 1, 2), lower=True, check_finite=False)
-        var = self.cfg.variance - np.einsum("rcp,rcp->rp", v, v)
+        var = np.empty(mean.shape)
+        for row, i in enumerate(idx):
+            v = lapack.dtrtrs(self.chol[i], ks[row].T, lower=1)[0]
+            var[row] = self.cfg.variance - np.einsum("cp,cp->p", v, v)
         return mean, np.sqrt(np.maximum(var, 0.0))
 
 

@@ -1,0 +1,109 @@
+"""Whole-simulation speed: the paper's run, batched vs sklearn GP, and scaling with swarm size.
+
+Every measurement runs in a fresh subprocess (so peak memory is that run's own)
+on one BLAS thread, and prints a Markdown table row.
+
+    python benchmarks/speed.py paper      # 36 robots, DMMD + CA-Co, continuous, 9000 steps, no early stop
+    python benchmarks/speed.py oracle     # the same run, batched vs sklearn GP, side by side
+    python benchmarks/speed.py scale      # 36, 100, 300, 1000, 3000 robots at the paper's density
+    python benchmarks/speed.py all
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import platform
+import resource
+import subprocess
+import sys
+import time
+
+SCENARIO = "scenarios/continuous.yaml"
+
+
+def _one(args: argparse.Namespace) -> None:
+    from threadpoolctl import threadpool_limits
+
+    from swarmsim import Simulation, load_scenario
+
+    size = int(round(64 * math.sqrt(args.robots / 36)))
+    overrides = [
+        f"swarm.count={args.robots}", f"arena.size={size}", f"planner.movement={args.movement}",
+        "decision.strategy=dmmd", "run.stop_at_consensus=false", f"gp.backend={args.backend}",
+    ]
+    with threadpool_limits(limits=1):
+        sim = Simulation(load_scenario(SCENARIO, overrides), seed=args.seed)
+        for _ in range(args.warmup):
+            sim.step()
+        start = time.perf_counter()
+        for _ in range(args.steps):
+            sim.step()
+        wall = time.perf_counter() - start
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(json.dumps({"steps_per_s": args.steps / wall, "wall_s": wall, "peak_mb": peak_mb,
+                      "hash": sim.trajectory_hash}))
+
+
+def measure(robots: int, steps: int, warmup: int = 0, movement: str = "caco", backend: str = "batched") -> dict:
+    cmd = [sys.executable, __file__, "_one", "--robots", str(robots), "--steps", str(steps), "--warmup", str(warmup),
+           "--movement", movement, "--backend", backend]
+    out = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def paper() -> None:
+    print("\n| run | steps/s | wall s | peak MB |\n|---|---:|---:|---:|")
+    r = measure(36, 9000)
+    print(f"| 36 robots, DMMD + CA-Co, continuous, 9000 steps | {r['steps_per_s']:.0f} | {r['wall_s']:.1f} | {r['peak_mb']:.0f} |", flush=True)
+
+
+def oracle(steps: int = 1000, warmup: int = 300) -> None:
+    print(f"\n| GP backend (36 robots, DMMD + CA-Co, steps {warmup}-{warmup + steps}) | steps/s | same trajectory |")
+    print("|---|---:|---|")
+    b = measure(36, steps, warmup, backend="batched")
+    s = measure(36, steps, warmup, backend="sklearn")
+    same = b["hash"] == s["hash"]
+    print(f"| batched | {b['steps_per_s']:.0f} | {same} |\n| sklearn | {s['steps_per_s']:.0f} | {same} |")
+    print(f"| **ratio** | **{b['steps_per_s'] / s['steps_per_s']:.1f}x** | |", flush=True)
+
+
+def scale(counts=(36, 100, 300, 1000, 3000)) -> None:
+    print("\n| robots | arena | CA-Co steps/s | RB steps/s | CA-Co peak MB | cost per robot-step, CA-Co (us) |")
+    print("|---:|---:|---:|---:|---:|---:|")
+    for n in counts:
+        steps = 300 if n <= 300 else (100 if n <= 1000 else 40)
+        warmup = 150
+        c = measure(n, steps, warmup, "caco")
+        r = measure(n, steps, warmup, "rb")
+        size = int(round(64 * math.sqrt(n / 36)))
+        print(f"| {n} | {size} | {c['steps_per_s']:.1f} | {r['steps_per_s']:.1f} | {c['peak_mb']:.0f} | "
+              f"{1e6 / (c['steps_per_s'] * n):.1f} |", flush=True)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("what", choices=("paper", "oracle", "scale", "all", "_one"))
+    parser.add_argument("--robots", type=int, default=36)
+    parser.add_argument("--steps", type=int, default=1000)
+    parser.add_argument("--warmup", type=int, default=0)
+    parser.add_argument("--movement", default="caco")
+    parser.add_argument("--backend", default="batched")
+    parser.add_argument("--seed", type=int, default=1)
+    args = parser.parse_args()
+    if args.what == "_one":
+        _one(args)
+        return
+    print(f"machine: {platform.machine()}, {platform.python_implementation()} {platform.python_version()}, "
+          f"1 BLAS thread, one process per row")
+    if args.what in ("paper", "all"):
+        paper()
+    if args.what in ("oracle", "all"):
+        oracle()
+    if args.what in ("scale", "all"):
+        scale()
+
+
+if __name__ == "__main__":
+    main()
