@@ -9,12 +9,22 @@ Bodies are read and written through pymunk's batch API.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pymunk
 import pymunk.batch as pbatch
 
 WALL_THICKNESS = 2.0
 COLLISION_SLOP = 0.05
+
+
+def substeps_for(max_speed: float, requested: int | str = "auto") -> int:
+    """Physics sub-steps per timestep: ``requested``, or for ``"auto"`` the fewest that keep a
+    closing pair's approach per sub-step (2 max_speed / substeps) within the collision slop."""
+    if requested != "auto":
+        return int(requested)
+    return max(1, math.ceil(2.0 * max_speed / COLLISION_SLOP - 1e-9))
 
 
 def place_robots(count: int, size: float, radius: float, rng: np.random.Generator) -> np.ndarray:

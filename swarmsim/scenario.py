@@ -53,7 +53,16 @@ class RobotConfig(_Section):
     max_speed: float = Field(0.5, gt=0, le=10)
     arrive_tolerance: float = Field(0.5, gt=0, le=100)
     avoid_distance: float = Field(1.5, ge=0, le=100)
-    substeps: int = Field(20, ge=1, le=200)
+    # "auto": enough sub-steps that a closing pair at max_speed moves at most the collision
+    # slop per sub-step (20 at the default speed); an int fixes the number.
+    substeps: Literal["auto"] | int = "auto"
+
+    @field_validator("substeps")
+    @classmethod
+    def _substeps_range(cls, value):
+        if value != "auto" and not 1 <= value <= 1000:
+            raise ValueError(f"must be 'auto' or an integer in 1..1000, got {value}")
+        return value
 
 
 class RadioConfig(_Section):

@@ -34,7 +34,7 @@ from swarmsim.outcomes import (
     consensus_belief,
     estimate_error,
 )
-from swarmsim.physics import Arena, place_robots, steer
+from swarmsim.physics import Arena, place_robots, steer, substeps_for
 from swarmsim.planners import PLANNERS
 from swarmsim.planners.base import WindowLayout, area_rewards, candidates
 from swarmsim.radio import exchange, neighbour_pairs
@@ -102,7 +102,7 @@ class Simulation:
         self.count = n
         self.maps = make_world(sc, self.streams.maps, quality_map)
         start = place_robots(n, size, sc.robot.radius, self.streams.placement)
-        self.arena = Arena(size, start, sc.robot.radius, sc.robot.substeps)
+        self.arena = Arena(size, start, sc.robot.radius, substeps_for(sc.robot.max_speed, sc.robot.substeps))
         self.positions = self.arena.positions()
         beliefs = initial_beliefs(n, sc.swarm.initial_belief, self.streams.beliefs)
         phases = initial_phases(n, sc.swarm.initial_phase, sc.decision.explore_steps, self.streams.beliefs)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial.distance import pdist
 
-from swarmsim.physics import COLLISION_SLOP, Arena, place_robots, steer
+from swarmsim.physics import COLLISION_SLOP, Arena, place_robots, steer, substeps_for
 from swarmsim.radio import neighbour_pairs
 
 NO_PAIRS = (np.empty(0, dtype=np.intp), np.empty(0, dtype=np.intp), np.empty(0))
@@ -170,6 +170,16 @@ def test_crowd_stays_inside_and_never_overlaps_beyond_slop():
 
 
 def test_crowd_with_default_substeps_never_overlaps_beyond_slop(make_scenario):
-    overlap, wall = crowd_run(substeps=make_scenario().robot.substeps)
+    robot = make_scenario().robot
+    assert robot.substeps == "auto" and substeps_for(robot.max_speed, robot.substeps) == 20
+    overlap, wall = crowd_run(substeps=substeps_for(robot.max_speed, robot.substeps))
     assert overlap <= COLLISION_SLOP + SLOP_TOLERANCE
     assert wall <= COLLISION_SLOP + SLOP_TOLERANCE
+
+
+@pytest.mark.parametrize(("speed", "expected"), [(0.5, 20), (0.25, 10), (1.0, 40), (0.01, 1), (0.51, 21)])
+def test_auto_substeps_keep_the_approach_per_substep_within_the_slop(speed, expected):
+    # 2 * speed / substeps <= slop = 0.05: 2 * 0.5 / 20 = 0.05, 2 * 0.51 / 21 = 0.0486
+    assert substeps_for(speed) == expected
+    assert 2 * speed / expected <= COLLISION_SLOP + 1e-12
+    assert substeps_for(speed, 3) == 3

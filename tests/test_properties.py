@@ -33,7 +33,7 @@ from swarmsim.simulation import Simulation
 TOL = 1e-6  # floating-point slack
 GEOM_TOL = 0.1 * COLLISION_SLOP  # pymunk's numerical excess over the slop at rest
 
-DEFAULT_SUBSTEPS = RobotConfig.model_fields["substeps"].default
+DEFAULT_SUBSTEPS = RobotConfig.model_fields["substeps"].default  # "auto"
 SIM_SETTINGS = settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
@@ -50,9 +50,11 @@ def scenarios(draw):
     if layout != "uniform":
         comms["denied_ratio"] = draw(st.floats(0, 0.9))
     side = draw(st.integers(1, 3))
-    # The physics contract (docs/model.md): a closing pair moves at most the slop per sub-step.
+    # The physics contract (docs/model.md): a closing pair moves at most the slop per sub-step;
+    # "auto" (the default) meets it for any speed, a fixed count only for slow enough robots.
     substeps = draw(st.sampled_from([DEFAULT_SUBSTEPS, 10, 40]))
-    max_speed = draw(st.floats(0.05, min(1.0, COLLISION_SLOP * substeps / 2)))
+    top = 2.0 if substeps == "auto" else min(1.0, COLLISION_SLOP * substeps / 2)
+    max_speed = draw(st.floats(0.05, top))
     return {
         "arena": {"size": size},
         "swarm": {"count": count, "initial_belief": draw(st.sampled_from(["random", "balanced"])),
