@@ -288,9 +288,9 @@ def estimates_figure(rows: list[dict], manifest: dict, title: str, fmt: str = "p
                    truth_of=lambda r: _float(r.get("true_fill_ratio")))
 
 
-def _outputs(results_dir: Path, out: str | Path | None) -> tuple[Path, Path]:
+def _outputs(results_dir: Path, out: str | Path | None) -> tuple[Path, Path, Path]:
     if out is None:
-        return results_dir / "consensus.png", results_dir / "estimates.png"
+        return results_dir / "consensus.png", results_dir / "estimates.png", results_dir / "summary.md"
     out = Path(out)
     if out.suffix.lower() not in FORMATS:
         raise UsageError(f"--out {out}: choose a .png, .pdf or .svg file name")
@@ -298,23 +298,29 @@ def _outputs(results_dir: Path, out: str | Path | None) -> tuple[Path, Path]:
         raise UsageError(f"--out {out}: is a folder; give a file name such as {out / 'figure.png'}")
     if not out.parent.is_dir():
         raise UsageError(f"--out {out}: folder {out.parent} does not exist")
-    return out, out.with_name(f"{out.stem}-estimates{out.suffix}")
+    return out, out.with_name(f"{out.stem}-estimates{out.suffix}"), out.with_name(f"{out.stem}-summary.md")
 
 
 def plot_results(results_dir: str | Path, out: str | Path | None = None) -> list[Path]:
     """Write the time-to-consensus and estimate figures of a results folder; return their paths.
 
-    ``out=None`` writes ``DIR/consensus.png`` and ``DIR/estimates.png``; ``out=FILE``
-    writes FILE and ``FILE-estimates`` beside it (.png, .pdf or .svg). Bad input raises
-    :class:`UsageError` before anything is written.
+    ``out=None`` writes ``DIR/consensus.png``, ``DIR/estimates.png`` and the per-cell
+    table ``DIR/summary.md`` (with ``summary.csv``); ``out=FILE`` writes FILE,
+    ``FILE-estimates`` and ``FILE-summary.md``/``.csv`` beside it (.png, .pdf or .svg).
+    Bad input raises :class:`UsageError` before anything is written.
     """
+    from swarmsim.summary import summarise, summary_csv, summary_markdown
+
     results_dir = Path(results_dir)
     rows, manifest = _read(results_dir)
-    first, second = _outputs(results_dir, out)
+    first, second, table = _outputs(results_dir, out)
     fmt = first.suffix.lower().lstrip(".")
     title = _title(rows, manifest, results_dir)
+    summary = summarise(rows)
     images = [(first, consensus_figure(rows, manifest, title, fmt)),
-              (second, estimates_figure(rows, manifest, title, fmt))]
+              (second, estimates_figure(rows, manifest, title, fmt)),
+              (table, f"# {title}\n\n" + summary_markdown(summary)),
+              (table.with_suffix(".csv"), summary_csv(summary))]
     for path, data in images:
         write_atomic(path, data)
     return [path for path, _ in images]

@@ -64,17 +64,22 @@ def assert_png(path: Path) -> None:
 def test_sweep_figures_are_valid_pngs(tmp_path):
     folder = fake_sweep(tmp_path / "fig2")
     written = plot_results(folder, tmp_path / "fig2.png")
-    assert written == [tmp_path / "fig2.png", tmp_path / "fig2-estimates.png"]
-    for path in written:
+    assert written == [tmp_path / "fig2.png", tmp_path / "fig2-estimates.png",
+                       tmp_path / "fig2-summary.md", tmp_path / "fig2-summary.csv"]
+    for path in written[:2]:
         assert_png(path)
+    table = written[2].read_text()
+    assert table.startswith("# ") and "| n | correct | incorrect | none | error | median_steps |" in table
 
 
 def test_default_outputs_go_into_the_folder(tmp_path):
     folder = fake_sweep(tmp_path / "fig2")
     written = plot_results(folder)
-    assert written == [folder / "consensus.png", folder / "estimates.png"]
-    for path in written:
+    assert written == [folder / "consensus.png", folder / "estimates.png",
+                       folder / "summary.md", folder / "summary.csv"]
+    for path in written[:2]:
         assert_png(path)
+    assert written[3].read_text().splitlines()[0].split(",")[-1] == "median_estimate_error"
 
 
 def test_grouping_follows_the_paper():
@@ -96,7 +101,8 @@ def test_ablation_panels_per_variant(tmp_path):
     assert (hue, x) == ("comms.layout", "planner.movement")
     assert panels == ["variant", "decision.strategy"], "dmmd.tie is implied by the variant"
     for path in plot_results(folder, tmp_path / "abl.svg"):
-        assert path.read_text().lstrip().startswith("<?xml")
+        if path.suffix == ".svg":
+            assert path.read_text().lstrip().startswith("<?xml")
 
 
 def test_plot_of_a_real_batch_and_the_cli(tmp_path, capsys):
@@ -107,8 +113,8 @@ def test_plot_of_a_real_batch_and_the_cli(tmp_path, capsys):
     capsys.readouterr()
     assert main(["plot", str(out), "--out", str(tmp_path / "b.png")]) == 0
     printed = capsys.readouterr().out.split()
-    assert printed == [str(tmp_path / "b.png"), str(tmp_path / "b-estimates.png")]
-    for path in printed:
+    assert printed == [str(tmp_path / p) for p in ("b.png", "b-estimates.png", "b-summary.md", "b-summary.csv")]
+    for path in printed[:2]:
         assert_png(Path(path))
 
 
