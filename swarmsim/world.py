@@ -87,15 +87,19 @@ def _patch_offsets(patch: int, shape: str) -> np.ndarray:
 def distributed_mask(size: int, target: int, patch: int, shape: str, rng: np.random.Generator) -> np.ndarray:
     """Many small patches at random positions (overlaps allowed) until ``target`` cells are denied.
 
-    The last patch is trimmed cell by cell, in random order, so the count is exact.
+    A patch's corner is uniform over every position at which the patch overlaps the
+    arena, and the patch is clipped at the walls, so every cell is equally likely to
+    be covered. The last patch is trimmed cell by cell, in random order, so the count
+    is exact.
     """
     mask = np.zeros((size, size), dtype=bool)
     patch = min(patch, size)
     offsets = _patch_offsets(patch, shape)
     count = 0
     while count < target:
-        corner = rng.integers(0, size - patch + 1, size=2)
+        corner = rng.integers(-(patch - 1), size, size=2)
         cells = offsets + corner
+        cells = cells[np.all((cells >= 0) & (cells < size), axis=1)]
         new = cells[~mask[cells[:, 0], cells[:, 1]]]
         if len(new) == 0:
             continue

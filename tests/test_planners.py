@@ -249,3 +249,28 @@ def test_centre_is_never_chosen_over_a_run(make_scenario):
     for choice, valid in picks:
         assert np.all(valid[np.arange(len(choice)), choice] | ~valid.any(axis=1))
         assert not np.any(choice == centre)
+
+
+@pytest.mark.parametrize(("areas", "centre"), [(1, 0), (4, -1), (9, 4), (16, -1), (25, 12)])
+def test_centre_area_is_the_one_containing_the_robot(areas, centre):
+    layout = WindowLayout.from_config(PlannerConfig(areas=areas))
+    assert layout.centre == centre
+    if centre >= 0:  # its centroid is the robot's own position
+        assert np.allclose(layout.centroids[centre], 0.0)
+    cand = candidates(np.array([[32.0, 32.0]]), layout, 64.0, include_centre=False)
+    assert cand.valid[0].sum() == areas - (centre >= 0)
+    if areas > 1:  # away from the walls the candidates are symmetric: random moves do not drift
+        assert np.allclose(cand.centroids[0][cand.valid[0]].mean(axis=0), [32.0, 32.0])
+
+
+def test_caco_rounding_gap_falls_back_to_the_last_positive_area():
+    # u * total can reach the last cumulative sum only through rounding; the choice must
+    # still be a positive-weight valid area (here area 1), never area 0 with weight 0
+    class AlmostOne:
+        def random(self, n):
+            return np.full(n, np.nextafter(1.0, 0.0))
+
+    rewards = np.array([[0.0, 0.1 + 0.2, 0.0]])
+    valid = np.array([[True, True, False]])
+    choice = CoordinatedCommsAware().choose(rewards, valid, AlmostOne())
+    assert choice.tolist() == [1]

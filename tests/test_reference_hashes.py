@@ -16,7 +16,7 @@ SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
 REFERENCE = {
     "continuous.yaml": "6e030d537722c61a9226292f393a60eb43cbd1c4b8253f43f4d09bc1766fbd50",
-    "distributed.yaml": "5e338b34e4f27e510981b0d5e38f0477b0e074140231af14a286e6311d446af2",
+    "distributed.yaml": "0fd3069fcb35e8a3c56f681cc393025d253c0b55b29f31d4fc134f653d966e56",
 }
 
 

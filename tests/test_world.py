@@ -11,6 +11,7 @@ from swarmsim.errors import ScenarioError
 from swarmsim.mapfile import load_quality_map
 from swarmsim.scenario import CommsConfig
 from swarmsim.world import (
+    _patch_offsets,
     cells_of,
     continuous_mask,
     denied_mask,
@@ -109,10 +110,24 @@ def test_distributed_mask_is_many_small_patches():
 def test_disc_patch_is_round():
     # one 5-cell-wide disc: centre (2, 2), keep offsets with squared distance <= 2.5^2 = 6.25,
     # i.e. the 5x5 square minus its 4 corners (squared distance 8): 21 cells.
-    mask = distributed_mask(5, 21, 5, "disc", np.random.default_rng(0))
+    offsets = _patch_offsets(5, "disc")
     expected = np.ones((5, 5), dtype=bool)
     expected[[0, 0, 4, 4], [0, 4, 0, 4]] = False
-    assert np.array_equal(mask, expected)
+    got = np.zeros((5, 5), dtype=bool)
+    got[offsets[:, 0], offsets[:, 1]] = True
+    assert len(offsets) == 21 and np.array_equal(got, expected)
+
+
+def test_distributed_patches_cover_the_walls_as_often_as_the_middle():
+    # patches are clipped at the walls, so P(denied) is r_c = 0.5 in every column:
+    # over 60 maps of 64 x 64 the edge columns' mean is within 0.05 of the middle's
+    cover = np.zeros((64, 64))
+    for seed in range(60):
+        cover += distributed_mask(64, 2048, 4, "square", np.random.default_rng(seed))
+    cover /= 60
+    edge = np.concatenate([cover[0], cover[-1], cover[:, 0], cover[:, -1]]).mean()
+    middle = cover[16:48, 16:48].mean()
+    assert abs(edge - 0.5) < 0.05 and abs(middle - 0.5) < 0.05
 
 
 @pytest.mark.parametrize("layout", ["continuous", "distributed"])

@@ -4,8 +4,9 @@ The window is the ``planner.window`` square centred on the robot, split into
 ``planner.areas`` equal squares (3 x 3 by default). An area's reward is summed
 over a regular ``samples x samples`` lattice of points (the centres of a
 subdivision of the area); points outside the arena are dropped, and an area
-whose centroid lies outside the arena is never a candidate. The centre area is
-not a candidate unless ``planner.include_centre``.
+whose centroid lies outside the arena is never a candidate. The centre area
+(the one containing the robot, which exists for an odd number of areas per side)
+is not a candidate unless ``planner.include_centre``.
 
 Rewards: in D, the sum of the GP mean (clipped to [0, 1]); in E, the sum of
 ``1 - sigma / sqrt(variance)`` (``certainty``) or ``sigma / sqrt(variance)``
@@ -30,7 +31,7 @@ class WindowLayout:
 
     centroids: np.ndarray  # (A, 2)
     points: np.ndarray  # (A, S*S, 2)
-    centre: int  # index of the area that contains the robot
+    centre: int  # index of the area that contains the robot; -1 for an even side count
 
     @classmethod
     def from_config(cls, cfg: PlannerConfig) -> WindowLayout:
@@ -43,7 +44,9 @@ class WindowLayout:
         px, py = np.meshgrid(sub, sub, indexing="ij")
         lattice = np.stack([px.ravel(), py.ravel()], axis=1)
         points = centroids[:, None, :] + lattice[None, :, :]
-        centre = int(np.argmin(np.hypot(centroids[:, 0], centroids[:, 1])))
+        # With an odd number of areas per side one area contains the robot; with an even
+        # number the robot sits on the corner shared by the middle four and none does.
+        centre = (side_n * side_n) // 2 if side_n % 2 else -1
         return cls(centroids=centroids, points=points, centre=centre)
 
 
@@ -61,7 +64,7 @@ def candidates(positions: np.ndarray, layout: WindowLayout, size: float, include
     """The candidate areas of robots at ``positions`` in a ``size x size`` arena."""
     centroids = positions[:, None, :] + layout.centroids[None]
     inside = np.all((centroids >= 0) & (centroids <= size), axis=2)
-    if not include_centre:
+    if not include_centre and layout.centre >= 0:
         inside[:, layout.centre] = False
     points = positions[:, None, None, :] + layout.points[None]
     point_valid = np.all((points >= 0) & (points <= size), axis=3)

@@ -24,5 +24,7 @@ class CoordinatedCommsAware(Planner):
         target = (u * total)[:, None]
         # first area whose cumulative weight exceeds u * total, among positive weights
         hit = (cum > target) & (weights > 0)
-        weighted = np.argmax(hit, axis=1)
+        # if rounding leaves u * total at or past the last cumulative sum, take the last positive area
+        last = weights.shape[1] - 1 - np.argmax((weights > 0)[:, ::-1], axis=1)
+        weighted = np.where(hit.any(axis=1), np.argmax(hit, axis=1), last)
         return np.where(total > 0, weighted, uniform)
