@@ -20,7 +20,8 @@ same mean and standard deviation:
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import lapack
+from scipy.linalg import blas, lapack
+from scipy.spatial.distance import cdist
 
 from swarmsim.scenario import GpConfig
 
@@ -108,7 +109,8 @@ def matern(dist: np.ndarray, cfg: GpConfig, out: np.ndarray | None = None) -> np
     """
     scale = {0.5: 1.0, 1.5: np.sqrt(3.0), 2.5: np.sqrt(5.0)}[cfg.nu] / cfg.length_scale
     s = np.multiply(dist, scale, out=out)  # s = sqrt(2 nu) d / l
-    k = np.exp(-s)
+    k = np.negative(s)
+    np.exp(k, out=k)
     if cfg.nu == 1.5:
         s += 1.0
         k *= s  # (1 + s) exp(-s)
@@ -179,29 +181,40 @@ class BatchedGP(GPBackend):
         self.k_slot_version[robots, slots] = store.slot_version[robots, slots]
 
     def _refit(self, store: ObservationStore, idx: np.ndarray) -> None:
-        cap = store.capacity
-        valid = np.arange(cap)[None, :] < store.count[idx][:, None]
         self._update_kernel(store, idx)
-        k = self.kmat[idx]
-        diag = np.where(valid, self.cfg.variance + self.cfg.noise, 1.0)
-        k[:, np.arange(cap), np.arange(cap)] = diag
-        chol = np.linalg.cholesky(k)
-        y = np.where(valid, store.value[idx], 0.0)
-        # LAPACK directly, one robot at a time: scipy's batched wrappers cost more than the solves.
-        for row, i in enumerate(idx):
-            self.alpha[i] = lapack.dpotrs(chol[row], y[row], lower=1)[0]
-        self.chol[idx] = chol
+        cfg = self.cfg
+        cap = store.capacity
+        diag = np.arange(cap)
+        # LAPACK directly, one robot at a time: numpy's and scipy's batched wrappers cost more
+        # than the factorisations. A C-order L is the F-order upper factor U = L^T, so
+        # dpotrf/dpotrs work on the rows in place without copies.
+        for i in idx:
+            n = int(store.count[i])
+            k = self.kmat[i].copy()
+            k[diag, diag] = 1.0
+            k[diag[:n], diag[:n]] = cfg.variance + cfg.noise
+            u, info = lapack.dpotrf(k.T, lower=0, clean=1, overwrite_a=1)
+            if info != 0:
+                raise np.linalg.LinAlgError(f"GP kernel matrix of robot {i} is not positive definite")
+            self.chol[i] = k
+            y = np.zeros(cap)
+            y[:n] = store.value[i, :n]
+            self.alpha[i] = lapack.dpotrs(u, y, lower=0)[0]
         self.fitted_version[idx] = store.version[idx]
         self.fits += len(idx)
 
     def _cross(self, store: ObservationStore, idx: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """Kernel between each robot's points and its stored observations, 0 for unused slots."""
         stale = idx[self.fitted_version[idx] != store.version[idx]]
         if len(stale):
             self._refit(store, np.unique(stale))
-        ks = _pairwise(points, store.pos[idx])
+        ks = np.zeros((len(idx), points.shape[1], store.capacity))
+        counts = store.count[idx]
+        for row, i in enumerate(idx):
+            ks[row, :, :counts[row]] = cdist(points[row], store.pos[i, :counts[row]])
         matern(ks, self.cfg, out=ks)
-        for row in np.flatnonzero(store.count[idx] < store.capacity):
-            ks[row, :, store.count[idx[row]]:] = 0.0  # unused slots
+        for row in np.flatnonzero(counts < store.capacity):
+            ks[row, :, counts[row]:] = 0.0  # unused slots
         return ks
 
     def predict_mean(self, store, idx, points):
@@ -215,8 +228,10 @@ class BatchedGP(GPBackend):
         mean = np.einsum("rpc,rc->rp", ks, self.alpha[idx])
         var = np.empty(mean.shape)
         for row, i in enumerate(idx):
-            v = lapack.dtrtrs(self.chol[i], ks[row].T, lower=1)[0]
-            var[row] = self.cfg.variance - np.einsum("cp,cp->p", v, v)
+            # V = K*^T solved from the right, V U = K* with U = L^T: the right-side solve is
+            # about 1.4x faster than dtrtrs on the transposed system in OpenBLAS.
+            v = blas.dtrsm(1.0, self.chol[i].T, ks[row], side=1, lower=0)
+            var[row] = self.cfg.variance - np.einsum("pc,pc->p", v, v)
         return mean, np.sqrt(np.maximum(var, 0.0))
 
 
