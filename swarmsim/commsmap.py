@@ -138,6 +138,11 @@ def _pairwise(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.sqrt(dx, out=dx)
 
 
+# Robots per block of batched GP work: large enough to amortise numpy's per-call cost,
+# small enough that a block's cross-kernel (CHUNK x points x capacity) stays in cache.
+CHUNK = 8
+
+
 class GPBackend:
     """The interface shared by the GP backends: predict mean and std for some robots."""
 
@@ -181,7 +186,8 @@ class BatchedGP(GPBackend):
         self.k_slot_version[robots, slots] = store.slot_version[robots, slots]
 
     def _refit(self, store: ObservationStore, idx: np.ndarray) -> None:
-        self._update_kernel(store, idx)
+        for start in range(0, len(idx), CHUNK):
+            self._update_kernel(store, idx[start:start + CHUNK])
         cfg = self.cfg
         cap = store.capacity
         diag = np.arange(cap)
@@ -203,11 +209,13 @@ class BatchedGP(GPBackend):
         self.fitted_version[idx] = store.version[idx]
         self.fits += len(idx)
 
-    def _cross(self, store: ObservationStore, idx: np.ndarray, points: np.ndarray) -> np.ndarray:
-        """Kernel between each robot's points and its stored observations, 0 for unused slots."""
+    def _refit_stale(self, store: ObservationStore, idx: np.ndarray) -> None:
         stale = idx[self.fitted_version[idx] != store.version[idx]]
         if len(stale):
             self._refit(store, np.unique(stale))
+
+    def _cross(self, store: ObservationStore, idx: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """Kernel between each robot's points and its stored observations, 0 for unused slots."""
         ks = np.zeros((len(idx), points.shape[1], store.capacity))
         counts = store.count[idx]
         for row, i in enumerate(idx):
@@ -219,19 +227,28 @@ class BatchedGP(GPBackend):
 
     def predict_mean(self, store, idx, points):
         idx = np.asarray(idx, dtype=np.intp)
-        ks = self._cross(store, idx, points)
-        return np.einsum("rpc,rc->rp", ks, self.alpha[idx])
+        self._refit_stale(store, idx)
+        mean = np.empty(points.shape[:2])
+        for start in range(0, len(idx), CHUNK):
+            part = slice(start, start + CHUNK)
+            ks = self._cross(store, idx[part], points[part])
+            mean[part] = np.einsum("rpc,rc->rp", ks, self.alpha[idx[part]])
+        return mean
 
     def predict(self, store, idx, points):
         idx = np.asarray(idx, dtype=np.intp)
-        ks = self._cross(store, idx, points)
-        mean = np.einsum("rpc,rc->rp", ks, self.alpha[idx])
-        var = np.empty(mean.shape)
-        for row, i in enumerate(idx):
-            # V = K*^T solved from the right, V U = K* with U = L^T: the right-side solve is
-            # about 1.4x faster than dtrtrs on the transposed system in OpenBLAS.
-            v = blas.dtrsm(1.0, self.chol[i].T, ks[row], side=1, lower=0)
-            var[row] = self.cfg.variance - np.einsum("pc,pc->p", v, v)
+        self._refit_stale(store, idx)
+        mean = np.empty(points.shape[:2])
+        var = np.empty(points.shape[:2])
+        for start in range(0, len(idx), CHUNK):
+            part = slice(start, start + CHUNK)
+            ks = self._cross(store, idx[part], points[part])
+            mean[part] = np.einsum("rpc,rc->rp", ks, self.alpha[idx[part]])
+            for row, i in enumerate(idx[part], start):
+                # V = K*^T solved from the right, V U = K* with U = L^T: the right-side solve is
+                # about 1.4x faster than dtrtrs on the transposed system in OpenBLAS.
+                v = blas.dtrsm(1.0, self.chol[i].T, ks[row - start], side=1, lower=0)
+                var[row] = self.cfg.variance - np.einsum("pc,pc->p", v, v)
         return mean, np.sqrt(np.maximum(var, 0.0))
 
 
