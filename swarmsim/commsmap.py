@@ -102,14 +102,16 @@ class ObservationStore:
         return self.pos[i, :n].copy(), self.value[i, :n].copy(), self.time[i, :n].copy()
 
 
+_MATERN_SCALE = {0.5: 1.0, 1.5: np.sqrt(3.0), 2.5: np.sqrt(5.0)}  # sqrt(2 nu)
+
+
 def matern(dist: np.ndarray, cfg: GpConfig, out: np.ndarray | None = None) -> np.ndarray:
     """``variance * Matern(nu)`` of distance, as scikit-learn computes it.
 
     With ``out`` (which may be ``dist`` itself) the result is written in place.
     """
-    scale = {0.5: 1.0, 1.5: np.sqrt(3.0), 2.5: np.sqrt(5.0)}[cfg.nu] / cfg.length_scale
-    s = np.multiply(dist, scale, out=out)  # s = sqrt(2 nu) d / l
-    k = np.negative(s)
+    s = dist * (_MATERN_SCALE[cfg.nu] / cfg.length_scale)  # s = sqrt(2 nu) d / l
+    k = np.negative(s, out=out)
     np.exp(k, out=k)
     if cfg.nu == 1.5:
         s += 1.0
@@ -122,9 +124,6 @@ def matern(dist: np.ndarray, cfg: GpConfig, out: np.ndarray | None = None) -> np
         k *= poly  # (1 + s + s^2 / 3) exp(-s)
     if cfg.variance != 1.0:
         k *= cfg.variance
-    if out is not None:
-        out[...] = k
-        return out
     return k
 
 

@@ -5,7 +5,8 @@ results table (the sweep's axes). For each cell: replicate count, correct /
 incorrect / none / error counts, median and interquartile range of the time to
 consensus over the correct replicates, and the median estimate error.
 :func:`compare_speed` runs a two-sided Mann-Whitney U test between the times to
-consensus (correct replicates) of two groups of rows.
+consensus (correct replicates) of two groups of rows; :func:`compare_reliability`
+runs a two-sided Fisher exact test on their counts of correct replicates.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import math
 from collections.abc import Callable, Iterable, Sequence
 
 import numpy as np
-from scipy.stats import mannwhitneyu
+from scipy.stats import fisher_exact, mannwhitneyu
 
 from swarmsim.runner import RESULT_FIELDS
 
@@ -107,4 +108,19 @@ def compare_speed(rows: Sequence[dict], a: Callable[[dict], bool], b: Callable[[
     if len(ta) and len(tb):
         test = mannwhitneyu(ta, tb, alternative="two-sided")
         result["u"], result["p"] = float(test.statistic), float(test.pvalue)
+    return result
+
+
+def compare_reliability(rows: Sequence[dict], a: Callable[[dict], bool], b: Callable[[dict], bool]) -> dict:
+    """Fisher's exact test (two-sided) on correct vs not-correct replicates of groups a and b.
+
+    Error rows are left out: they say nothing about the model.
+    """
+    ga = [r for r in rows if a(r) and r.get("outcome") != "error"]
+    gb = [r for r in rows if b(r) and r.get("outcome") != "error"]
+    ca = sum(r.get("outcome") == "correct" for r in ga)
+    cb = sum(r.get("outcome") == "correct" for r in gb)
+    result = {"n_a": len(ga), "n_b": len(gb), "correct_a": ca, "correct_b": cb, "p": math.nan}
+    if ga and gb:
+        result["p"] = float(fisher_exact([[ca, len(ga) - ca], [cb, len(gb) - cb]]).pvalue)
     return result

@@ -4,7 +4,14 @@ import math
 
 import pytest
 
-from swarmsim.summary import compare_speed, factors, summarise, summary_csv, summary_markdown
+from swarmsim.summary import (
+    compare_reliability,
+    compare_speed,
+    factors,
+    summarise,
+    summary_csv,
+    summary_markdown,
+)
 
 
 def row(movement, outcome, step, err=0.1, layout="continuous"):
@@ -50,3 +57,22 @@ def test_mann_whitney_on_separated_groups():
     assert (res["n_a"], res["n_b"], res["median_a"], res["median_b"]) == (3, 2, 200, 20)
     assert res["u"] == 6.0
     assert res["p"] == pytest.approx(0.2)  # exact two-sided p for the most extreme of C(5,2) = 10 orderings
+
+
+def test_fisher_exact_on_correct_counts():
+    # rb: 3 of 4 correct, caco: 2 of 3 correct. Tables with margins (5 correct, 7 runs, 4 in rb):
+    # P(k correct in rb) = C(4,k) C(3,5-k) / C(7,5) = 6/21 (k=2), 12/21 (k=3), 3/21 (k=4); the
+    # observed k=3 is the most likely table, so the two-sided p sums all three: 1.
+    res = compare_reliability(ROWS, lambda r: r["planner.movement"] == "rb", lambda r: r["planner.movement"] == "caco")
+    assert (res["n_a"], res["n_b"], res["correct_a"], res["correct_b"]) == (4, 3, 3, 2)
+    assert res["p"] == pytest.approx(1.0)
+    # all correct vs none correct, 3 runs each: p = 2 / C(6,3) = 0.1
+    extreme = [row("rb", "correct", 1)] * 3 + [row("cag", "none", None)] * 3
+    res = compare_reliability(extreme, lambda r: r["planner.movement"] == "rb", lambda r: r["planner.movement"] == "cag")
+    assert res["p"] == pytest.approx(0.1)
+
+
+def test_error_rows_are_left_out_of_the_reliability_test():
+    rows = [row("rb", "correct", 1), {**row("rb", "error", None), "outcome": "error"}, row("cag", "none", None)]
+    res = compare_reliability(rows, lambda r: r["planner.movement"] == "rb", lambda r: r["planner.movement"] == "cag")
+    assert (res["n_a"], res["correct_a"]) == (1, 1)
