@@ -89,8 +89,18 @@ class ObservationStore:
         idx, dist, a, u = idx[go], dist[go], closest_a[go], u[go]
         b = np.argmin(self._pair[idx, a, :], axis=1)
         slot = np.where(u < 0.5, a, b)
+        rows = np.arange(len(idx))
+        # Nearest-neighbour distances, updated exactly: a slot whose nearest was the replaced
+        # point is recomputed from its row, every other slot can only get closer to the new one.
+        old = self._pair[idx, :, slot]
+        lost = old == self.nn_dist[idx]
+        lost[rows, slot] = False
         self._write(idx, slot, points[go], values[go], t, dist)
-        self.nn_dist[idx] = self._pair[idx].min(axis=2)
+        nn = np.minimum(self.nn_dist[idx], dist)
+        nn[rows, slot] = dist.min(axis=1)
+        r, j = np.nonzero(lost)
+        nn[r, j] = self._pair[idx[r], j, :].min(axis=1)
+        self.nn_dist[idx] = nn
 
     def pair_distances(self, robots: np.ndarray, slots: np.ndarray) -> np.ndarray:
         """Distances from slot ``slots[m]`` of robot ``robots[m]`` to all its slots, inf where unused."""
@@ -110,16 +120,16 @@ def matern(dist: np.ndarray, cfg: GpConfig, out: np.ndarray | None = None) -> np
 
     With ``out`` (which may be ``dist`` itself) the result is written in place.
     """
-    s = dist * (_MATERN_SCALE[cfg.nu] / cfg.length_scale)  # s = sqrt(2 nu) d / l
-    k = np.negative(s, out=out)
-    np.exp(k, out=k)
+    # m = -s with s = sqrt(2 nu) d / l; negating the scale is exact, and saves a pass.
+    m = dist * -(_MATERN_SCALE[cfg.nu] / cfg.length_scale)
+    k = np.exp(m, out=out)
     if cfg.nu == 1.5:
-        s += 1.0
-        k *= s  # (1 + s) exp(-s)
+        np.subtract(1.0, m, out=m)
+        k *= m  # (1 + s) exp(-s)
     elif cfg.nu == 2.5:
-        poly = s * s
+        poly = m * m
         poly /= 3.0
-        poly += s
+        poly -= m
         poly += 1.0
         k *= poly  # (1 + s + s^2 / 3) exp(-s)
     if cfg.variance != 1.0:

@@ -338,3 +338,18 @@ def test_backends_give_the_same_run(make_scenario, movement):
         assert sim.store.count.max() == scenario.gp.capacity
     assert results["batched"] == results["sklearn"]
     assert results["batched"].trajectory_hash == results["sklearn"].trajectory_hash
+
+
+def test_cached_nearest_neighbours_stay_exact_under_replacement():
+    # The store updates nn_dist incrementally; it must equal the brute-force minimum of the
+    # cached pair distances exactly, after every step, for every robot (walks make ties).
+    gen = np.random.default_rng(5)
+    robots, cap = 6, 12
+    store = ObservationStore(robots, cap)
+    tracks = np.cumsum(gen.normal(0, 0.7, (400, robots, 2)), axis=0)
+    rng = np.random.default_rng(6)
+    for t in range(400):
+        idx = np.flatnonzero(gen.random(robots) < 0.8)
+        store.add(idx, tracks[t, idx], gen.random(len(idx)), t, rng)
+        assert np.array_equal(store.nn_dist, store._pair.min(axis=2))
+    assert (store.count == cap).all()
