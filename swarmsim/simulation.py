@@ -306,6 +306,13 @@ class Simulation:
         pts = np.broadcast_to(np.asarray(points, dtype=float), (len(robots), *np.shape(points)))
         return self.gp.predict(self.store, robots, np.ascontiguousarray(pts))
 
+    def predict_mean_map(self, robots, points: np.ndarray) -> np.ndarray:
+        """GP mean alone of ``robots`` at ``points`` (P, 2), shape (len(robots), P); cheaper than
+        :meth:`predict_map` because the variance is not solved for."""
+        robots = np.atleast_1d(np.asarray(robots, dtype=np.intp))
+        pts = np.broadcast_to(np.asarray(points, dtype=float), (len(robots), *np.shape(points)))
+        return self.gp.predict_mean(self.store, robots, np.ascontiguousarray(pts))
+
     def observations(self, robot: int):
         """Copies of one robot's stored (positions, obs_c values, times)."""
         return self.store.observations(robot)

@@ -129,6 +129,7 @@ def test_predict_map_does_not_change_the_run(make_scenario, backend):
             calls.append(mean.shape)
             assert mean.shape == std.shape == (sim.count, 50)
             assert np.all(std >= 0) and np.all(std <= np.sqrt(scenario.gp.variance) + 1e-9)
+            assert np.allclose(sim.predict_mean_map(np.arange(sim.count), points), mean, rtol=0, atol=1e-12)
 
     assert hash_after(scenario, 4, 100, each=look) == hash_after(scenario, 4, 100)
     assert len(calls) == 14  # t = 7, 14, ..., 98

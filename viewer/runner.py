@@ -9,7 +9,7 @@ validated and applied by the loop between steps, so a malformed value from a bro
 is rejected with a status message and never reaches the core.
 
 The loop uses the core's public API only: ``Simulation.step``, ``snapshot``,
-``predict_map``, ``done``, ``result`` (plus the read-only world maps and seed for
+``predict_map``, ``predict_mean_map``, ``done``, ``result`` (plus the read-only world maps and seed for
 display). Reading a GP map never changes the run, so the run watched here is the
 run ``swarmsim run`` makes with the same scenario and seed, whatever the display
 does; ``tests/viewer/test_server.py`` checks the trajectory hashes.
@@ -517,7 +517,7 @@ class RunLoop:
             order = order[np.argsort(self._tile_t[order], kind="stable")]
             batch = [int(i) for i in order[: self.gallery_batch] if self._tile_t[i] < sim.t]
             start = self.clock()
-            mean, _ = sim.predict_map(batch, self._gallery_points)
+            mean = sim.predict_mean_map(batch, self._gallery_points)
             for row, i in enumerate(batch):
                 tiles[i] = textures.mean_image(mean[row].reshape(n, n))
                 self._tile_t[i] = sim.t
