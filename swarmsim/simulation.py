@@ -187,7 +187,7 @@ class Simulation:
         idx = np.flatnonzero(need)
         if len(idx) == 0:
             return
-        cand = candidates(pos[idx], self.layout, sc.arena.size, sc.planner.include_centre)
+        cand = candidates(pos[idx], self.layout, sc.arena.size, sc.planner.include_centre, self.planner.needs_rewards)
         rewards = None
         if self.planner.needs_rewards:
             rewards = self._rewards(idx, cand)

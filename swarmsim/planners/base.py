@@ -56,18 +56,25 @@ class Candidates:
 
     centroids: np.ndarray  # (k, A, 2) absolute
     valid: np.ndarray  # (k, A) bool
-    points: np.ndarray  # (k, A, S*S, 2) absolute
-    point_valid: np.ndarray  # (k, A, S*S) bool
+    points: np.ndarray | None  # (k, A, S*S, 2) absolute; None unless asked for
+    point_valid: np.ndarray | None  # (k, A, S*S) bool; None unless asked for
 
 
-def candidates(positions: np.ndarray, layout: WindowLayout, size: float, include_centre: bool) -> Candidates:
-    """The candidate areas of robots at ``positions`` in a ``size x size`` arena."""
+def candidates(
+    positions: np.ndarray, layout: WindowLayout, size: float, include_centre: bool, with_points: bool = True
+) -> Candidates:
+    """The candidate areas of robots at ``positions`` in a ``size x size`` arena.
+
+    ``with_points=False`` skips the lattice points (a planner without rewards needs none).
+    """
     centroids = positions[:, None, :] + layout.centroids[None]
     inside = np.all((centroids >= 0) & (centroids <= size), axis=2)
     if not include_centre and layout.centre >= 0:
         inside[:, layout.centre] = False
-    points = positions[:, None, None, :] + layout.points[None]
-    point_valid = np.all((points >= 0) & (points <= size), axis=3)
+    points = point_valid = None
+    if with_points:
+        points = positions[:, None, None, :] + layout.points[None]
+        point_valid = np.all((points >= 0) & (points <= size), axis=3)
     return Candidates(centroids=centroids, valid=inside, points=points, point_valid=point_valid)
 
 
