@@ -14,6 +14,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import numpy as np
+from scipy.stats import mannwhitneyu
+
 from swarmsim.batch import read_results_csv
 from swarmsim.summary import compare_reliability, compare_speed, summarise, summary_markdown
 
@@ -37,6 +40,23 @@ def speed_tests(rows: list[dict]) -> str:
                 lines.append(f"| {layout or 'uniform'} | {strategy} | {a} vs {b} | {fmt(res['median_a'])} | "
                              f"{fmt(res['median_b'])} | {res['n_a']} | {res['n_b']} | {fmt(res['u'])} | {fmt(res['p'])} "
                              f"| {rel['correct_a']}/{rel['n_a']} | {rel['correct_b']}/{rel['n_b']} | {fmt(rel['p'])} |")
+    return "\n".join(lines) + "\n"
+
+
+def estimate_tests(rows: list[dict], strategy: str = "dc") -> str:
+    """Mann-Whitney U on the estimate errors (all replicates) of each pair of movements (figure 3)."""
+    lines = ["| layout | comparison | median error A | median error B | U | p |", "|---|---|---:|---:|---:|---:|"]
+    for layout in sorted({r["comms.layout"] for r in rows}, key=LAYOUTS.index):
+        def errors(m, layout=layout):
+            return np.array([float(r["estimate_error"]) for r in rows if r["comms.layout"] == layout
+                             and r["decision.strategy"] == strategy and r["planner.movement"] == m
+                             and r["estimate_error"] not in ("", None)])
+        for a, b in (("rb", "cag"), ("rb", "caco"), ("cag", "caco")):
+            ea, eb = errors(a), errors(b)
+            if len(ea) and len(eb):
+                test = mannwhitneyu(ea, eb, alternative="two-sided")
+                lines.append(f"| {layout} | {a} vs {b} | {np.median(ea):.3f} | {np.median(eb):.3f} | "
+                             f"{test.statistic:.0f} | {fmt(float(test.pvalue))} |")
     return "\n".join(lines) + "\n"
 
 
@@ -77,6 +97,9 @@ def main() -> None:
         print(f"## {fig}: {len(rows)} runs\n")
         print(summary_markdown(summarise(rows)))
         print(speed_tests(rows))
+        if fig == "fig2":
+            print("### fig3: DC estimate errors\n")
+            print(estimate_tests(rows))
     path = root / "ablation" / "results.csv"
     if path.is_file():
         rows = read_results_csv(path)
