@@ -93,6 +93,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=None, metavar="FILE",
                    help="figure file (.png/.pdf/.svg); the estimates figure goes beside it as FILE-estimates "
                         "(default: DIR/consensus.png and DIR/estimates.png)")
+    p.add_argument("--title", default=None, help="title of the figures (default: the sweep's description)")
 
     p = sub.add_parser("serve", help="the live viewer in the browser")
     scenario_args(p)
@@ -200,7 +201,7 @@ def cmd_sweep(args) -> int:
 def cmd_plot(args) -> int:
     from swarmsim.plots import plot_results
 
-    written = plot_results(args.results, args.out)
+    written = plot_results(args.results, args.out, args.title)
     for path in written:
         print(path)
     return EXIT_OK

@@ -112,8 +112,10 @@ def _grouping(rows: list[dict]) -> tuple[str | None, str | None, list[str]]:
     return hue, x, rest
 
 
-def _title(rows: list[dict], manifest: dict, results_dir: Path) -> str:
-    title = manifest.get("description") or results_dir.name
+def _title(rows: list[dict], manifest: dict, results_dir: Path, title: str | None = None) -> str:
+    """``title`` (default: the sweep's description or the folder name) with r_c, r_f and the
+    replicate count, leaving out what the title already says."""
+    title = title or manifest.get("description") or results_dir.name
     scenario = manifest.get("scenario") or {}
     bits = []
     for key, name in (("comms.denied_ratio", "r_c"), ("features.fill_ratio", "r_f")):
@@ -122,6 +124,7 @@ def _title(rows: list[dict], manifest: dict, results_dir: Path) -> str:
             bits.append(f"{name} = {values.pop()}")
         elif not values and get_dotted(scenario, key) is not None:
             bits.append(f"{name} = {get_dotted(scenario, key)}")
+    bits = [b for b in bits if b not in title]
     n = len({r.get("replicate") for r in rows})
     bits.append(f"{n} replicates")
     return f"{title} ({', '.join(bits)})"
@@ -268,7 +271,7 @@ def consensus_figure(rows: list[dict], manifest: dict, title: str, fmt: str = "p
             text += f"\n{c['error']} err"
         return text
 
-    return _draw(layout, rows, value, annotate, "time to consensus (timesteps)", title,
+    return _draw(layout, rows, value, annotate, "time to consensus (timesteps)", f"{title}: time to consensus",
                    "boxes: correct replicates; above each box: incorrect and no-consensus replicates", fmt)
 
 
@@ -283,7 +286,8 @@ def estimates_figure(rows: list[dict], manifest: dict, title: str, fmt: str = "p
         errors = sorted(e for e in (_float(r.get("estimate_error")) for r in group) if e is not None)
         return f"err {errors[len(errors) // 2]:.2f}" if errors else ""
 
-    return _draw(layout, rows, value, annotate, "mean estimate of the feature-1 ratio", title,
+    return _draw(layout, rows, value, annotate, "mean estimate of the feature-1 ratio",
+                 f"{title}: estimates of the feature-1 ratio",
                    "dotted: ground truth; above each box: median relative estimate error", fmt,
                    truth_of=lambda r: _float(r.get("true_fill_ratio")))
 
@@ -301,12 +305,13 @@ def _outputs(results_dir: Path, out: str | Path | None) -> tuple[Path, Path, Pat
     return out, out.with_name(f"{out.stem}-estimates{out.suffix}"), out.with_name(f"{out.stem}-summary.md")
 
 
-def plot_results(results_dir: str | Path, out: str | Path | None = None) -> list[Path]:
+def plot_results(results_dir: str | Path, out: str | Path | None = None, title: str | None = None) -> list[Path]:
     """Write the time-to-consensus and estimate figures of a results folder; return their paths.
 
     ``out=None`` writes ``DIR/consensus.png``, ``DIR/estimates.png`` and the per-cell
     table ``DIR/summary.md`` (with ``summary.csv``); ``out=FILE`` writes FILE,
     ``FILE-estimates`` and ``FILE-summary.md``/``.csv`` beside it (.png, .pdf or .svg).
+    ``title`` replaces the sweep's description at the head of the figures and the table.
     Bad input raises :class:`UsageError` before anything is written.
     """
     from swarmsim.summary import summarise, summary_csv, summary_markdown
@@ -315,7 +320,7 @@ def plot_results(results_dir: str | Path, out: str | Path | None = None) -> list
     rows, manifest = _read(results_dir)
     first, second, table = _outputs(results_dir, out)
     fmt = first.suffix.lower().lstrip(".")
-    title = _title(rows, manifest, results_dir)
+    title = _title(rows, manifest, results_dir, title)
     summary = summarise(rows)
     images = [(first, consensus_figure(rows, manifest, title, fmt)),
               (second, estimates_figure(rows, manifest, title, fmt)),

@@ -72,6 +72,15 @@ def test_sweep_figures_are_valid_pngs(tmp_path):
     assert table.startswith("# ") and "| n | correct | incorrect | none | error | median_steps |" in table
 
 
+def test_title_names_the_figure_once(tmp_path):
+    folder = fake_sweep(tmp_path / "fig2")
+    default = plot_results(folder, tmp_path / "a.png")[2].read_text().splitlines()[0]
+    assert default == "# fake figure (r_c = 0.5, r_f = 0.65, 6 replicates)"
+    # a given title replaces the description; what it already says is not repeated
+    given = plot_results(folder, tmp_path / "b.png", title="Figure 2, r_c = 0.5")[2].read_text().splitlines()[0]
+    assert given == "# Figure 2, r_c = 0.5 (r_f = 0.65, 6 replicates)"
+
+
 def test_default_outputs_go_into_the_folder(tmp_path):
     folder = fake_sweep(tmp_path / "fig2")
     written = plot_results(folder)

@@ -3,7 +3,7 @@
 # distributed (red) communication-denied layouts; 20 replicates per cell.
 #   swarmsim sweep scenarios/paper/fig2.yaml --out results/fig2
 #   swarmsim plot results/fig2 --out results/fig2.png
-description: "Figure 2: time to consensus, r_c = 0.5, r_f = 0.65"
+description: "Figure 2: r_c = 0.5, r_f = 0.65"
 scenario: ../continuous.yaml
 replicates: 20
 seed: 2

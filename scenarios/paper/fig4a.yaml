@@ -2,7 +2,7 @@
 # areas (r_c = 0, q_c = 1 everywhere, the task of Ebert et al.), r_f = 0.65;
 # DC, DMMD, MFDM x RB, CA-G, CA-Co; 20 replicates per cell.
 #   swarmsim sweep scenarios/paper/fig4a.yaml --out results/fig4a
-description: "Figure 4a: time to consensus, r_c = 0 (uniform), r_f = 0.65"
+description: "Figure 4a: r_c = 0 (uniform), r_f = 0.65"
 scenario: ../uniform.yaml
 replicates: 20
 seed: 4

@@ -1,7 +1,7 @@
 # Paper figure 4b (SPEC section 9): the harder task, r_f = 0.53, r_c = 0.5, both
 # layouts; DC, DMMD, MFDM x RB, CA-G, CA-Co; 20 replicates per cell.
 #   swarmsim sweep scenarios/paper/fig4b.yaml --out results/fig4b
-description: "Figure 4b: time to consensus, r_c = 0.5, r_f = 0.53"
+description: "Figure 4b: r_c = 0.5, r_f = 0.53"
 scenario: ../continuous.yaml
 replicates: 20
 seed: 5
