@@ -9,6 +9,10 @@ Two measurements, both on 1 BLAS thread:
    each, with the ratio. Both runs make the same choices (same trajectory hash).
 2. **full round**: every robot's store has changed and every robot predicts mean
    and std on its whole planning lattice (the worst case of one step).
+3. **one robot**: a single full store (100 observations) and the 128 lattice points of
+   the 8 candidate areas: refit + mean and std (a robot planning in E), refit + mean
+   (in D), and the same without the refit. This is the unit of work that bounds the
+   ratio between the backends.
 
     python benchmarks/gp.py                      # 36 and 1000 robots
     python benchmarks/gp.py --robots 36 --steps 400
@@ -25,7 +29,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from swarmsim import Simulation, load_scenario
-from swarmsim.commsmap import BatchedGP, SklearnGP
+from swarmsim.commsmap import BatchedGP, ObservationStore, SklearnGP
 from swarmsim.planners.base import candidates
 
 
@@ -103,6 +107,32 @@ def full_round(count: int, warmup: int, rounds: int, seed: int = 0) -> dict:
     return out
 
 
+def one_robot(repeats: int = 200, seed: int = 0) -> dict:
+    sc = scenario_for(36)
+    gen = np.random.default_rng(seed)
+    store = ObservationStore(1, sc.gp.capacity)
+    track = np.clip(np.cumsum(gen.normal(0, 1.5, (400, 2)), axis=0) + 32, 0, 64)
+    for t, p in enumerate(track):
+        store.add(np.array([0]), p[None], gen.random(1), t, gen)
+    points = (track[-1] + gen.uniform(-5, 5, (128, 2)))[None]
+    robot = np.array([0])
+    out = {}
+    for name, cls in (("batched", BatchedGP), ("sklearn", SklearnGP)):
+        for case, refit, call in (("E, refit", True, "predict"), ("D, refit", True, "predict_mean"),
+                                  ("E", False, "predict"), ("D", False, "predict_mean")):
+            backend = cls(sc.gp, 1, sc.gp.capacity)
+            getattr(backend, call)(store, robot, points)
+            start = time.perf_counter()
+            for _ in range(repeats):
+                if refit:
+                    backend.fitted_version[:] = -1
+                    if name == "batched":
+                        backend.k_slot_version[:] = -1  # the whole kernel matrix too: a fresh fit
+                getattr(backend, call)(store, robot, points)
+            out[(case, name)] = (time.perf_counter() - start) / repeats
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--robots", type=int, nargs="*", default=[36, 1000])
@@ -123,6 +153,12 @@ def main() -> None:
         for count in args.robots:
             r = full_round(count, args.warmup, 5 if count <= 100 else 1)
             print(f"| {count} | {r['batched'] * 1e3:.2f} | {r['sklearn'] * 1e3:.1f} | {r['ratio']:.1f}x | {r['max_diff']:.1e} |", flush=True)
+        r = one_robot()
+        print("\n| one robot, 100 stored points, 128 lattice points | batched us | sklearn us | ratio |")
+        print("|---|---:|---:|---:|")
+        for case in ("E, refit", "D, refit", "E", "D"):
+            b, k = r[(case, "batched")], r[(case, "sklearn")]
+            print(f"| {case} | {b * 1e6:.0f} | {k * 1e6:.0f} | {k / b:.1f}x |", flush=True)
 
 
 if __name__ == "__main__":
