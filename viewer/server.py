@@ -22,6 +22,7 @@ import signal
 import socket
 import sys
 import threading
+import time
 from collections.abc import Sequence
 
 from swarmsim import Scenario
@@ -272,5 +273,19 @@ def serve(scenario: Scenario, host: str = "127.0.0.1", port: int = 8080, seed: i
         app.close()
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+        _join_daemon_threads(timeout=5.0)
     print("viewer stopped", file=sys.stderr, flush=True)
     return 0
+
+
+def _join_daemon_threads(timeout: float) -> None:
+    """Give the server's daemon threads (websocket handlers winding down) time to finish.
+
+    A daemon thread still running while the interpreter finalizes can abort the process
+    (CPython's "could not acquire lock for <stdout> at interpreter shutdown"), which turned
+    a clean Ctrl-C into exit status -6 now and then.
+    """
+    end = time.monotonic() + timeout
+    for thread in threading.enumerate():
+        if thread is not threading.current_thread() and thread.daemon:
+            thread.join(max(0.0, end - time.monotonic()))

@@ -122,11 +122,12 @@ def test_non_loopback_host_warns_and_ctrl_c_shuts_down_cleanly():
         with Probe("127.0.0.1", port) as probe:
             assert probe.wait_for(lambda: probe.timestep() is not None)
         proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=20) == 0
+        code = proc.wait(timeout=20)
     finally:
         if proc.poll() is None:
             proc.kill()
     err = proc.stderr.read()
+    assert code == 0, err[-2000:]
     assert "warning: serving on 0.0.0.0" in err
     assert "Traceback" not in err
     assert "viewer stopped" in err
