@@ -12,12 +12,13 @@ then covers only the remaining runs).
 from __future__ import annotations
 
 import argparse
-import csv
 import platform
 import subprocess
 import sys
 import time
 from pathlib import Path
+
+from swarmsim.batch import read_results_csv
 
 SWEEPS = ("fig2", "fig4a", "fig4b")
 
@@ -32,11 +33,6 @@ def run_sweep(name: str, out: Path, workers: int, replicates: int | None) -> flo
     return time.perf_counter() - start
 
 
-def rows_of(path: Path) -> list[dict]:
-    with open(path / "results.csv", newline="") as f:
-        return list(csv.DictReader(f))
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=Path("results"))
@@ -49,7 +45,7 @@ def main() -> None:
     total_wall = total_runs = total_steps = 0
     for name in SWEEPS:
         wall = run_sweep(name, args.out, args.workers, args.replicates)
-        rows = rows_of(args.out / name)
+        rows = read_results_csv(args.out / name / "results.csv")
         steps = sum(int(r["steps_run"]) for r in rows if r.get("steps_run"))
         capped = sum(1 for r in rows if r.get("outcome") == "none")
         print(f"| {name} | {len(rows)} | {steps} | {capped} | {wall:.0f} |", flush=True)

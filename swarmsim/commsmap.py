@@ -137,16 +137,6 @@ def matern(dist: np.ndarray, cfg: GpConfig, out: np.ndarray | None = None) -> np
     return k
 
 
-def _pairwise(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Euclidean distances between the point sets ``a (..., P, 2)`` and ``b (..., C, 2)``."""
-    dx = a[..., :, None, 0] - b[..., None, :, 0]
-    dy = a[..., :, None, 1] - b[..., None, :, 1]
-    dx *= dx
-    dy *= dy
-    dx += dy
-    return np.sqrt(dx, out=dx)
-
-
 # Robots per block of batched GP work: large enough to amortise numpy's per-call cost,
 # small enough that a block's cross-kernel (CHUNK x points x capacity) stays in cache.
 CHUNK = 8
@@ -211,7 +201,7 @@ class BatchedGP(GPBackend):
             u, info = lapack.dpotrf(k.T, lower=0, clean=1, overwrite_a=1)
             if info != 0:
                 raise np.linalg.LinAlgError(f"GP kernel matrix of robot {i} is not positive definite")
-            self.chol[i] = k
+            self.chol[i] = u.T
             y = np.zeros(cap)
             y[:n] = store.value[i, :n]
             self.alpha[i] = lapack.dpotrs(u, y, lower=0)[0]
@@ -234,31 +224,29 @@ class BatchedGP(GPBackend):
             ks[row, :, counts[row]:] = 0.0  # unused slots
         return ks
 
-    def predict_mean(self, store, idx, points):
+    def _predict(self, store, idx, points, with_std: bool):
         idx = np.asarray(idx, dtype=np.intp)
         self._refit_stale(store, idx)
         mean = np.empty(points.shape[:2])
+        var = np.empty(points.shape[:2]) if with_std else None
         for start in range(0, len(idx), CHUNK):
             part = slice(start, start + CHUNK)
             ks = self._cross(store, idx[part], points[part])
             mean[part] = np.einsum("rpc,rc->rp", ks, self.alpha[idx[part]])
-        return mean
-
-    def predict(self, store, idx, points):
-        idx = np.asarray(idx, dtype=np.intp)
-        self._refit_stale(store, idx)
-        mean = np.empty(points.shape[:2])
-        var = np.empty(points.shape[:2])
-        for start in range(0, len(idx), CHUNK):
-            part = slice(start, start + CHUNK)
-            ks = self._cross(store, idx[part], points[part])
-            mean[part] = np.einsum("rpc,rc->rp", ks, self.alpha[idx[part]])
+            if not with_std:
+                continue
             for row, i in enumerate(idx[part], start):
                 # V = K*^T solved from the right, V U = K* with U = L^T: the right-side solve is
                 # about 1.4x faster than dtrtrs on the transposed system in OpenBLAS.
                 v = blas.dtrsm(1.0, self.chol[i].T, ks[row - start], side=1, lower=0)
                 var[row] = self.cfg.variance - np.einsum("pc,pc->p", v, v)
-        return mean, np.sqrt(np.maximum(var, 0.0))
+        return mean, None if var is None else np.sqrt(np.maximum(var, 0.0))
+
+    def predict_mean(self, store, idx, points):
+        return self._predict(store, idx, points, with_std=False)[0]
+
+    def predict(self, store, idx, points):
+        return self._predict(store, idx, points, with_std=True)
 
 
 class SklearnGP(GPBackend):

@@ -302,16 +302,19 @@ class Simulation:
 
         Reading a map never changes the run: refits are deterministic functions of the stores.
         """
-        robots = np.atleast_1d(np.asarray(robots, dtype=np.intp))
-        pts = np.broadcast_to(np.asarray(points, dtype=float), (len(robots), *np.shape(points)))
-        return self.gp.predict(self.store, robots, np.ascontiguousarray(pts))
+        return self.gp.predict(self.store, *self._map_request(robots, points))
 
     def predict_mean_map(self, robots, points: np.ndarray) -> np.ndarray:
         """GP mean alone of ``robots`` at ``points`` (P, 2), shape (len(robots), P); cheaper than
         :meth:`predict_map` because the variance is not solved for."""
+        return self.gp.predict_mean(self.store, *self._map_request(robots, points))
+
+    @staticmethod
+    def _map_request(robots, points) -> tuple[np.ndarray, np.ndarray]:
+        """Robot indices and the points repeated per robot, as the GP backends take them."""
         robots = np.atleast_1d(np.asarray(robots, dtype=np.intp))
         pts = np.broadcast_to(np.asarray(points, dtype=float), (len(robots), *np.shape(points)))
-        return self.gp.predict_mean(self.store, robots, np.ascontiguousarray(pts))
+        return robots, np.ascontiguousarray(pts)
 
     def observations(self, robot: int):
         """Copies of one robot's stored (positions, obs_c values, times)."""

@@ -282,8 +282,9 @@ def _join_daemon_threads(timeout: float) -> None:
     """Give the server's daemon threads (websocket handlers winding down) time to finish.
 
     A daemon thread still running while the interpreter finalizes can abort the process
-    (CPython's "could not acquire lock for <stdout> at interpreter shutdown"), which turned
-    a clean Ctrl-C into exit status -6 now and then.
+    (CPython's "could not acquire lock for <stdout> at interpreter shutdown"), the likely
+    cause of a rare exit status -6 after Ctrl-C. Only ``serve`` does this, because the
+    process is about to exit; ``ViewerApp.close`` must not wait for threads it does not own.
     """
     end = time.monotonic() + timeout
     for thread in threading.enumerate():
