@@ -1,0 +1,243 @@
+"""Lower bounds: how fast could one step of the issue-7 run be, at best, on this machine?
+
+The run of docs/performance.md (36 robots, 64 x 64, DMMD + CA-Co, continuous layout,
+no stop at consensus) is replayed once to count, per step, the GP work that the model
+itself demands: Cholesky refits of changed stores, cross-kernel evaluations and
+variance solves of the robots that plan in E, mean products of those that plan in D.
+Then each of those unavoidable numerical kernels is timed alone, on this machine's
+OpenBLAS and on one thread, with its fastest known formulation (best of three
+triangular-solve variants), with no Python, no bookkeeping and no copies around it.
+The physics floor is pymunk's own step at the scenario's sub-steps, replaying the
+velocities that the run set. The sum is what no
+exact implementation that keeps the model (exact GP, same physics) can beat here.
+
+A second column prices the same floating-point work at the machine's peak DGEMM rate
+(1000 x 1000, one thread): the bound of a hand-written kernel that ran at peak.
+
+    python benchmarks/floor.py
+    python benchmarks/floor.py --steps 2000
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import platform
+import time
+
+import numpy as np
+from scipy.linalg import blas, lapack
+from scipy.spatial.distance import cdist
+from threadpoolctl import threadpool_limits
+
+from swarmsim import Simulation, load_scenario
+from swarmsim.commsmap import matern
+from swarmsim.physics import Arena
+
+
+class CountingBackend:
+    """Wraps a GP backend and records, per call, how many robots predict what and how many refit."""
+
+    def __init__(self, inner):
+        self.inner = inner
+        self.e_points: list[int] = []  # lattice points of each robot that predicts mean and std
+        self.d_points: list[int] = []  # lattice points of each robot that predicts the mean only
+        self.store_sizes: list[int] = []
+        self.seconds = 0.0
+        self.e_fits = 0  # refits made for robots that predict mean and std
+
+    def _call(self, name, store, idx, points):
+        self.store_sizes.extend(int(c) for c in store.count[np.asarray(idx)])
+        (self.e_points if name == "predict" else self.d_points).extend([points.shape[1]] * len(idx))
+        fits, start = self.inner.fits, time.perf_counter()
+        out = getattr(self.inner, name)(store, idx, points)
+        self.seconds += time.perf_counter() - start
+        if name == "predict":
+            self.e_fits += self.inner.fits - fits
+        return out
+
+    def predict(self, store, idx, points):
+        return self._call("predict", store, idx, points)
+
+    def predict_mean(self, store, idx, points):
+        return self._call("predict_mean", store, idx, points)
+
+
+def record_velocities(arena: Arena) -> list[np.ndarray]:
+    """Make ``arena`` keep a copy of every velocity array it is given; return that list."""
+    seen: list[np.ndarray] = []
+    set_velocities = arena.set_velocities
+
+    def recording(velocity: np.ndarray) -> None:
+        seen.append(velocity.copy())
+        set_velocities(velocity)
+
+    arena.set_velocities = recording
+    return seen
+
+
+def best_time(fn, repeats: int = 300, rounds: int = 7) -> float:
+    """Seconds per call, the best of ``rounds`` timings of ``repeats`` calls."""
+    fn()
+    best = math.inf
+    for _ in range(rounds):
+        start = time.perf_counter()
+        for _ in range(repeats):
+            fn()
+        best = min(best, (time.perf_counter() - start) / repeats)
+    return best
+
+
+def scenario(backend: str, robots: int):
+    size = int(round(64 * math.sqrt(robots / 36)))  # the paper's density
+    return load_scenario("scenarios/continuous.yaml", [
+        "decision.strategy=dmmd", "planner.movement=caco", "run.stop_at_consensus=false", f"gp.backend={backend}",
+        f"swarm.count={robots}", f"arena.size={size}"])
+
+
+def replay(robots: int, warmup: int, steps: int, seed: int, oracle: bool) -> dict:
+    """Count the GP work per step; also the measured seconds per step of the backends."""
+    out = {}
+    for backend in ("batched", "sklearn") if oracle else ("batched",):
+        sim = Simulation(scenario(backend, robots), seed=seed)
+        for _ in range(warmup):
+            sim.step()
+        counter = CountingBackend(sim.gp)
+        sim.gp = counter
+        if backend == "batched":
+            out["start"] = sim.positions.copy()
+            out["velocities"] = record_velocities(sim.arena)
+        fits0 = counter.inner.fits
+        start = time.perf_counter()
+        for _ in range(steps):
+            sim.step()
+        out[f"{backend}_step"] = (time.perf_counter() - start) / steps
+        out[f"{backend}_gp"] = counter.seconds / steps
+        if backend == "batched":
+            out.update(sim=sim, e=len(counter.e_points) / steps, d=len(counter.d_points) / steps,
+                       fits=(counter.inner.fits - fits0) / steps, e_fits=counter.e_fits / steps,
+                       points=int(np.median(counter.e_points + counter.d_points)),
+                       full=float(np.mean(np.array(counter.store_sizes) == sim.scenario.gp.capacity)),
+                       size=int(np.mean(counter.store_sizes)))
+    return out
+
+
+def kernels(sim: Simulation, n: int, points: int, repeats: int) -> dict:
+    """Seconds of each unavoidable kernel for one robot with ``n`` stored observations."""
+    cfg = sim.scenario.gp
+    i = int(np.argmax(sim.store.count))
+    stored = sim.store.pos[i, :n]
+    gen = np.random.default_rng(0)
+    lattice = stored[-1] + gen.uniform(-5, 5, (points, 2))
+    k = matern(cdist(stored, stored), cfg) + cfg.noise * np.eye(n)
+    u = lapack.dpotrf(k, lower=0)[0]  # F-order upper factor
+    ks = np.asfortranarray(matern(cdist(lattice, stored), cfg))  # (points, n)
+    kst = np.asfortranarray(ks.T)
+    lower = np.asfortranarray(u.T)
+    inv = np.asfortranarray(lapack.dtrtri(lower, lower=1)[0])
+    alpha = gen.random(n)
+    dist = cdist(lattice, stored)
+    solves = {
+        "dtrsm, right side": lambda: blas.dtrsm(1.0, u, ks, side=1, lower=0),
+        "dtrsm, left side": lambda: blas.dtrsm(1.0, lower, kst, lower=1),
+        "dtrmm with L^-1 given": lambda: blas.dtrmm(1.0, inv, kst, lower=1),
+    }
+    def timed(fn):
+        return best_time(fn, repeats)
+
+    solve_times = {name: timed(fn) for name, fn in solves.items()}
+    return {
+        "dtrtri": timed(lambda: lapack.dtrtri(lower, lower=1)),
+        "chol": timed(lambda: lapack.dpotrf(k, lower=0)),
+        "exp": timed(lambda: np.exp(dist)),
+        "solve_variants": solve_times,
+        "gemv": timed(lambda: ks @ alpha),
+    }
+
+
+def physics(sim: Simulation, start: np.ndarray, velocities: list[np.ndarray]) -> float:
+    """Seconds per timestep of pymunk alone, replaying the velocities the run set."""
+    sc = sim.scenario
+
+    def replay_all():
+        arena = Arena(sc.arena.size, start, sc.robot.radius, sim.arena.substeps)
+        begin = time.perf_counter()
+        for v in velocities:
+            arena.set_velocities(v)
+            arena.step()
+        return (time.perf_counter() - begin) / len(velocities)
+
+    return min(replay_all() for _ in range(3))
+
+
+def peak_flops() -> float:
+    a = np.random.default_rng(0).random((1000, 1000))
+    return 2e9 / best_time(lambda: a @ a, repeats=3, rounds=3)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--robots", type=int, default=36)
+    parser.add_argument("--warmup", type=int, default=300)
+    parser.add_argument("--steps", type=int, default=1000)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--repeats", type=int, default=300, help="calls per timing of each kernel")
+    parser.add_argument("--no-oracle", action="store_true", help="skip the sklearn run (slow for large swarms)")
+    args = parser.parse_args()
+    with threadpool_limits(limits=1):
+        r = replay(args.robots, args.warmup, args.steps, args.seed, oracle=not args.no_oracle)
+        sim = r["sim"]
+        # Costs grow convexly with the store's size, so timing at the mean size bounds the mean cost from below.
+        n, m = r["size"], r["points"]
+        kt = kernels(sim, n, m, args.repeats)
+        phys = physics(sim, r["start"], r["velocities"])
+        peak = peak_flops()
+    print(f"Floor of one step, {args.robots} robots, on {platform.machine()}, numpy {np.__version__}, 1 BLAS thread; "
+          f"steps {args.warmup}-{args.warmup + args.steps}, seed {args.seed}\n")
+    print(f"Per step: {r['e']:.2f} robots plan in E (mean + std), {r['d']:.2f} in D (mean), "
+          f"{r['fits']:.2f} refits ({r['e_fits']:.2f} of them in E); {m} lattice points per robot; "
+          f"planning robots' stores hold {n} observations on average ({100 * r['full']:.0f} % full); "
+          f"kernels timed at that size.\n")
+    variants = kt["solve_variants"]
+    # The variance needs L^-1 K*: either a triangular solve per E robot, or L^-1 once per refit
+    # made in E (dtrtri) and a triangular multiply per E robot. Take the cheaper per step.
+    by_solve = r["e"] * min(variants["dtrsm, right side"], variants["dtrsm, left side"])
+    by_inverse = r["e_fits"] * kt["dtrtri"] + r["e"] * variants["dtrmm with L^-1 given"]
+    solve, solve_peak = min(by_solve, by_inverse), r["e"] * n * n * m / peak
+    rows = [  # label, per step, us each, us per step, us per step at peak
+        ("Cholesky of a changed store (dpotrf)", r["fits"], kt["chol"], n ** 3 / 3 / peak),
+        ("cross-kernel: one exp per entry (E and D)", r["e"] + r["d"], kt["exp"], kt["exp"]),
+        ("mean: one gemv (E and D)", r["e"] + r["d"], kt["gemv"], 2 * n * m / peak),
+    ]
+    print("| unavoidable work | per step | us each (OpenBLAS) | us per step (OpenBLAS) | us per step at peak DGEMM |")
+    print("|---|---:|---:|---:|---:|")
+    gp_floor = solve
+    gp_peak = solve_peak
+    for label, count, each, at_peak in rows:
+        gp_floor += count * each
+        gp_peak += count * at_peak
+        print(f"| {label} | {count:.2f} | {each * 1e6:.1f} | {count * each * 1e6:.0f} | {count * at_peak * 1e6:.0f} |")
+    how = "solve" if by_solve <= by_inverse else "L^-1 per refit + dtrmm"
+    print(f"| variance: L^-1 K* (E), cheapest: {how} | {r['e']:.2f} | {solve / max(r['e'], 1e-9) * 1e6:.1f} | "
+          f"{solve * 1e6:.0f} | {solve_peak * 1e6:.0f} |")
+    print(f"| pymunk step, {sim.arena.substeps} sub-steps, the run's velocities | 1 | {phys * 1e6:.0f} | "
+          f"{phys * 1e6:.0f} | {phys * 1e6:.0f} |")
+    total, total_peak = gp_floor + phys, gp_peak + phys
+    print(f"| **sum** | | | **{total * 1e6:.0f}** | **{total_peak * 1e6:.0f}** |\n")
+    print("| variance kernel, one robot | us |\n|---|---:|")
+    for name, sec in {**variants, "dtrtri (L^-1)": kt["dtrtri"]}.items():
+        print(f"| {name} | {sec * 1e6:.1f} |")
+    print(f"\nPeak DGEMM (1000 x 1000, one thread): {peak / 1e9:.1f} GFLOP/s.")
+    print(f"Measured: {1 / r['batched_step']:.0f} steps/s (batched), GP {r['batched_gp'] * 1e3:.3f} ms per step.")
+    print(f"Floor: at most {1 / total:.0f} steps/s (OpenBLAS), {1 / total_peak:.0f} at peak DGEMM; "
+          f"the GP alone at most {1 / gp_floor:.0f} steps/s; measured / floor = {r['batched_step'] / total:.1f}x.")
+    if "sklearn_step" in r:
+        print(f"sklearn: {1 / r['sklearn_step']:.0f} steps/s, GP {r['sklearn_gp'] * 1e3:.3f} ms per step; "
+              f"GP ratio measured {r['sklearn_gp'] / r['batched_gp']:.1f}x, at most {r['sklearn_gp'] / gp_floor:.1f}x "
+              f"(OpenBLAS floor), {r['sklearn_gp'] / gp_peak:.1f}x (peak); whole-step ratio measured "
+              f"{r['sklearn_step'] / r['batched_step']:.1f}x, at most {r['sklearn_step'] / total:.1f}x (OpenBLAS floor), "
+              f"{r['sklearn_step'] / total_peak:.1f}x (peak).")
+
+
+if __name__ == "__main__":
+    main()

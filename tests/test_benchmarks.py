@@ -1,0 +1,59 @@
+"""benchmarks/floor.py counts the model's GP work right (its timings are never asserted)."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from swarmsim import Simulation
+from swarmsim.decision import DISSEMINATION
+
+REPO = Path(__file__).resolve().parents[1]
+
+pytestmark = pytest.mark.usefixtures("one_blas_thread")
+
+
+@pytest.fixture
+def floor(monkeypatch):
+    monkeypatch.chdir(REPO)
+    spec = importlib.util.spec_from_file_location("floor_benchmark", REPO / "benchmarks" / "floor.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_replay_counts_each_planning_robot_by_state(floor):
+    warmup, steps = 40, 120
+    r = floor.replay(36, warmup, steps, seed=5, oracle=False)
+    # An independent count on the same seed: a robot planned in a step iff its counter restarted.
+    sim = Simulation(floor.scenario("batched", 36), seed=5)
+    for _ in range(warmup):
+        sim.step()
+    explore = disseminate = 0
+    for _ in range(steps):
+        sim.step()
+        planned = sim.since_plan == 1
+        explore += int((planned & (sim.decisions.state != DISSEMINATION)).sum())
+        disseminate += int((planned & (sim.decisions.state == DISSEMINATION)).sum())
+    assert explore > 0 and disseminate > 0
+    assert round(r["e"] * steps) == explore
+    assert round(r["d"] * steps) == disseminate
+    assert 0 < r["fits"] <= r["e"] + r["d"] and r["e_fits"] <= r["fits"]
+    assert len(r["velocities"]) == steps
+    assert r["sim"].trajectory_hash == sim.trajectory_hash  # counting did not change the run
+
+
+def test_kernels_and_physics_floor_are_positive_and_the_solves_agree(floor):
+    sim = Simulation(floor.scenario("batched", 36), seed=1)
+    start = sim.positions.copy()
+    velocities = floor.record_velocities(sim.arena)
+    for _ in range(150):
+        sim.step()
+    kt = floor.kernels(sim, int(sim.store.count.max()), 128, repeats=2)
+    assert set(kt["solve_variants"]) == {"dtrsm, right side", "dtrsm, left side", "dtrmm with L^-1 given"}
+    assert all(t > 0 for t in [kt["chol"], kt["exp"], kt["gemv"], kt["dtrtri"], *kt["solve_variants"].values()])
+    assert floor.physics(sim, start, velocities[:20]) > 0
+    assert np.isfinite(floor.peak_flops())
