@@ -7,15 +7,17 @@ variance solves of the robots that plan in E, mean products of those that plan i
 Then each of those unavoidable numerical kernels is timed alone, on this machine's
 OpenBLAS and on one thread, with its fastest known formulation (best of three
 triangular-solve variants), with no Python, no bookkeeping and no copies around it.
-The physics floor is pymunk's own step at the scenario's sub-steps, replaying the
-velocities that the run set. The sum is what no
-exact implementation that keeps the model (exact GP, same physics) can beat here.
+Kernels are timed at the planning robots' mean store size and mean lattice size
+(their cost is convex in both, so this bounds the mean cost from below). The physics
+floor is pymunk's own step at the scenario's sub-steps, replaying the velocities that
+the run set. The sum is what no exact implementation that keeps the model (exact GP,
+same physics) can beat here; radio, decisions, store updates and planning are not in it.
 
 A second column prices the same floating-point work at the machine's peak DGEMM rate
 (1000 x 1000, one thread): the bound of a hand-written kernel that ran at peak.
 
-    python benchmarks/floor.py
-    python benchmarks/floor.py --steps 2000
+    python benchmarks/floor.py --warmup 0 --steps 9000     # the issue-7 run, whole
+    python benchmarks/floor.py --robots 1000 --no-oracle --warmup 500 --steps 100
 """
 
 from __future__ import annotations
@@ -116,7 +118,7 @@ def replay(robots: int, warmup: int, steps: int, seed: int, oracle: bool) -> dic
         if backend == "batched":
             out.update(sim=sim, e=len(counter.e_points) / steps, d=len(counter.d_points) / steps,
                        fits=(counter.inner.fits - fits0) / steps, e_fits=counter.e_fits / steps,
-                       points=int(np.median(counter.e_points + counter.d_points)),
+                       points=int(np.mean(counter.e_points + counter.d_points)),
                        full=float(np.mean(np.array(counter.store_sizes) == sim.scenario.gp.capacity)),
                        size=int(np.mean(counter.store_sizes)))
     return out
@@ -137,11 +139,13 @@ def kernels(sim: Simulation, n: int, points: int, repeats: int) -> dict:
     inv = np.asfortranarray(lapack.dtrtri(lower, lower=1)[0])
     alpha = gen.random(n)
     dist = cdist(lattice, stored)
+    buffer = np.empty_like(dist)
     solves = {
         "dtrsm, right side": lambda: blas.dtrsm(1.0, u, ks, side=1, lower=0),
         "dtrsm, left side": lambda: blas.dtrsm(1.0, lower, kst, lower=1),
         "dtrmm with L^-1 given": lambda: blas.dtrmm(1.0, inv, kst, lower=1),
     }
+
     def timed(fn):
         return best_time(fn, repeats)
 
@@ -149,7 +153,7 @@ def kernels(sim: Simulation, n: int, points: int, repeats: int) -> dict:
     return {
         "dtrtri": timed(lambda: lapack.dtrtri(lower, lower=1)),
         "chol": timed(lambda: lapack.dpotrf(k, lower=0)),
-        "exp": timed(lambda: np.exp(dist)),
+        "exp": timed(lambda: np.exp(dist, out=buffer)),
         "solve_variants": solve_times,
         "gemv": timed(lambda: ks @ alpha),
     }
@@ -187,7 +191,8 @@ def main() -> None:
     with threadpool_limits(limits=1):
         r = replay(args.robots, args.warmup, args.steps, args.seed, oracle=not args.no_oracle)
         sim = r["sim"]
-        # Costs grow convexly with the store's size, so timing at the mean size bounds the mean cost from below.
+        # Costs grow convexly with the store's size and linearly with the points, so timing
+        # at the mean sizes bounds the mean cost from below.
         n, m = r["size"], r["points"]
         kt = kernels(sim, n, m, args.repeats)
         phys = physics(sim, r["start"], r["velocities"])
@@ -195,7 +200,7 @@ def main() -> None:
     print(f"Floor of one step, {args.robots} robots, on {platform.machine()}, numpy {np.__version__}, 1 BLAS thread; "
           f"steps {args.warmup}-{args.warmup + args.steps}, seed {args.seed}\n")
     print(f"Per step: {r['e']:.2f} robots plan in E (mean + std), {r['d']:.2f} in D (mean), "
-          f"{r['fits']:.2f} refits ({r['e_fits']:.2f} of them in E); {m} lattice points per robot; "
+          f"{r['fits']:.2f} refits ({r['e_fits']:.2f} of them in E); {m} lattice points per robot on average; "
           f"planning robots' stores hold {n} observations on average ({100 * r['full']:.0f} % full); "
           f"kernels timed at that size.\n")
     variants = kt["solve_variants"]
