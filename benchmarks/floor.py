@@ -2,16 +2,18 @@
 
 The run of docs/performance.md (36 robots, 64 x 64, DMMD + CA-Co, continuous layout,
 no stop at consensus) is replayed once to count, per step, the GP work that the model
-itself demands: Cholesky refits of changed stores, cross-kernel evaluations and
-variance solves of the robots that plan in E, mean products of those that plan in D.
-Then each of those unavoidable numerical kernels is timed alone, on this machine's
-OpenBLAS and on one thread, with its fastest known formulation (best of three
-triangular-solve variants), with no Python, no bookkeeping and no copies around it.
-Kernels are timed at the planning robots' mean store size and mean lattice size
-(their cost is convex in both, so this bounds the mean cost from below). The physics
-floor is pymunk's own step at the scenario's sub-steps, replaying the velocities that
-the run set. The sum is what no exact implementation that keeps the model (exact GP,
-same physics) can beat here; radio, decisions, store updates and planning are not in it.
+itself demands: refits of changed stores (and how many slots changed), cross-kernel
+evaluations and variance solves of the robots that plan in E, mean products of those
+that plan in D. Then each of those kernels is timed alone, on this machine's OpenBLAS
+and on one thread, in its fastest formulation found (upper or lower factor; a refit at
+the cheaper of a fresh dpotrf and in-place updates per changed slot; the variance at
+the cheaper of a triangular solve and an inverse plus a triangular multiply), with no
+Python, no bookkeeping and no copies around it. Kernels are timed at the planning
+robots' mean store size and mean lattice size, an approximation of the mean cost.
+The physics floor is chipmunk's C step at the scenario's sub-steps, replaying the
+velocities that the run set. The sum is what an exact implementation that keeps the
+model (exact GP, same physics) cannot beat on this BLAS; radio, decisions, store
+updates and planning are not in it.
 
 A second column prices the same floating-point work at the machine's peak DGEMM rate
 (1000 x 1000, one thread): the bound of a hand-written kernel that ran at peak.
@@ -47,15 +49,27 @@ class CountingBackend:
         self.store_sizes: list[int] = []
         self.seconds = 0.0
         self.e_fits = 0  # refits made for robots that predict mean and std
+        self.inverses = 0  # factor versions first used in E (each would need L^-1 once)
+        self.changed_slots: list[int] = []  # per refit: store slots written since the last fit
+        self._inverse_of: dict[int, int] = {}
 
     def _call(self, name, store, idx, points):
         self.store_sizes.extend(int(c) for c in store.count[np.asarray(idx)])
         (self.e_points if name == "predict" else self.d_points).extend([points.shape[1]] * len(idx))
+        idx = np.asarray(idx)
+        stale = np.unique(idx[self.inner.fitted_version[idx] != store.version[idx]])
+        if hasattr(self.inner, "k_slot_version"):  # the batched backend tracks what it last saw
+            self.changed_slots.extend((store.slot_version[stale] != self.inner.k_slot_version[stale]).sum(axis=1))
         fits, start = self.inner.fits, time.perf_counter()
         out = getattr(self.inner, name)(store, idx, points)
         self.seconds += time.perf_counter() - start
         if name == "predict":
             self.e_fits += self.inner.fits - fits
+            for i in idx:
+                version = int(self.inner.fitted_version[i])
+                if self._inverse_of.get(int(i)) != version:
+                    self._inverse_of[int(i)] = version
+                    self.inverses += 1
         return out
 
     def predict(self, store, idx, points):
@@ -118,6 +132,7 @@ def replay(robots: int, warmup: int, steps: int, seed: int, oracle: bool) -> dic
         if backend == "batched":
             out.update(sim=sim, e=len(counter.e_points) / steps, d=len(counter.d_points) / steps,
                        fits=(counter.inner.fits - fits0) / steps, e_fits=counter.e_fits / steps,
+                       inverses=counter.inverses / steps, changed=np.array(counter.changed_slots),
                        points=int(np.mean(counter.e_points + counter.d_points)),
                        full=float(np.mean(np.array(counter.store_sizes) == sim.scenario.gp.capacity)),
                        size=int(np.mean(counter.store_sizes)))
@@ -150,9 +165,13 @@ def kernels(sim: Simulation, n: int, points: int, repeats: int) -> dict:
         return best_time(fn, repeats)
 
     solve_times = {name: timed(fn) for name, fn in solves.items()}
+    kf = np.asfortranarray(k)
+    vector = ks[0].copy()
+    upper = np.asfortranarray(u)
     return {
-        "dtrtri": timed(lambda: lapack.dtrtri(lower, lower=1)),
-        "chol": timed(lambda: lapack.dpotrf(k, lower=0)),
+        "dtrtri": min(timed(lambda: lapack.dtrtri(lower, lower=1)), timed(lambda: lapack.dtrtri(upper, lower=0))),
+        "chol": min(timed(lambda: lapack.dpotrf(k, lower=0)), timed(lambda: lapack.dpotrf(kf, lower=1))),
+        "dtrsv": timed(lambda: blas.dtrsv(lower, vector, lower=1)),
         "exp": timed(lambda: np.exp(dist, out=buffer)),
         "solve_variants": solve_times,
         "gemv": timed(lambda: ks @ alpha),
@@ -160,15 +179,24 @@ def kernels(sim: Simulation, n: int, points: int, repeats: int) -> dict:
 
 
 def physics(sim: Simulation, start: np.ndarray, velocities: list[np.ndarray]) -> float:
-    """Seconds per timestep of pymunk alone, replaying the velocities the run set."""
+    """Seconds per timestep of pymunk alone, replaying the velocities the run set.
+
+    The sub-steps call chipmunk's C step directly, without pymunk's Python wrapper.
+    """
+    from pymunk._chipmunk import lib
+
     sc = sim.scenario
+    substeps = sim.arena.substeps
+    dt = 1.0 / substeps
 
     def replay_all():
-        arena = Arena(sc.arena.size, start, sc.robot.radius, sim.arena.substeps)
+        arena = Arena(sc.arena.size, start, sc.robot.radius, substeps)
+        space = arena.space._space
         begin = time.perf_counter()
         for v in velocities:
             arena.set_velocities(v)
-            arena.step()
+            for _ in range(substeps):
+                lib.cpSpaceStep(space, dt)
         return (time.perf_counter() - begin) / len(velocities)
 
     return min(replay_all() for _ in range(3))
@@ -200,17 +228,25 @@ def main() -> None:
     print(f"Floor of one step, {args.robots} robots, on {platform.machine()}, numpy {np.__version__}, 1 BLAS thread; "
           f"steps {args.warmup}-{args.warmup + args.steps}, seed {args.seed}\n")
     print(f"Per step: {r['e']:.2f} robots plan in E (mean + std), {r['d']:.2f} in D (mean), "
-          f"{r['fits']:.2f} refits ({r['e_fits']:.2f} of them in E); {m} lattice points per robot on average; "
+          f"{r['fits']:.2f} refits ({r['e_fits']:.2f} of them in E), {r['inverses']:.2f} factors first used in E; "
+          f"{m} lattice points per robot on average; "
           f"planning robots' stores hold {n} observations on average ({100 * r['full']:.0f} % full); "
           f"kernels timed at that size.\n")
     variants = kt["solve_variants"]
-    # The variance needs L^-1 K*: either a triangular solve per E robot, or L^-1 once per refit
-    # made in E (dtrtri) and a triangular multiply per E robot. Take the cheaper per step.
+    # The variance needs L^-1 K*: either a triangular solve per E robot, or L^-1 once per factor
+    # used in E (dtrtri) and a triangular multiply per E robot. Take the cheaper per step.
     by_solve = r["e"] * min(variants["dtrsm, right side"], variants["dtrsm, left side"])
-    by_inverse = r["e_fits"] * kt["dtrtri"] + r["e"] * variants["dtrmm with L^-1 given"]
+    by_inverse = r["inverses"] * kt["dtrtri"] + r["e"] * variants["dtrmm with L^-1 given"]
     solve, solve_peak = min(by_solve, by_inverse), r["e"] * n * n * m / peak
+    # A refit is either a fresh dpotrf or, per changed slot, an update of the factor in place
+    # (a row solve and a rank-1 update and downdate of the trailing block, priced as two
+    # triangular solves of a vector). Each refit takes the cheaper; the mean of those minima.
+    changed = r["changed"] if len(r["changed"]) else np.zeros(1)
+    refit = float(np.mean(np.minimum(kt["chol"], changed * 2 * kt["dtrsv"])))
+    refit_peak = float(np.mean(np.minimum(n ** 3 / 3, changed * 3 * n * n))) / peak
     rows = [  # label, per step, us each, us per step, us per step at peak
-        ("Cholesky of a changed store (dpotrf)", r["fits"], kt["chol"], n ** 3 / 3 / peak),
+        (f"refit of a changed store ({np.mean(changed):.2f} slots changed): dpotrf or slot updates",
+         r["fits"], refit, refit_peak),
         ("cross-kernel: one exp per entry (E and D)", r["e"] + r["d"], kt["exp"], kt["exp"]),
         ("mean: one gemv (E and D)", r["e"] + r["d"], kt["gemv"], 2 * n * m / peak),
     ]
@@ -225,12 +261,13 @@ def main() -> None:
     how = "solve" if by_solve <= by_inverse else "L^-1 per refit + dtrmm"
     print(f"| variance: L^-1 K* (E), cheapest: {how} | {r['e']:.2f} | {solve / max(r['e'], 1e-9) * 1e6:.1f} | "
           f"{solve * 1e6:.0f} | {solve_peak * 1e6:.0f} |")
-    print(f"| pymunk step, {sim.arena.substeps} sub-steps, the run's velocities | 1 | {phys * 1e6:.0f} | "
+    print(f"| pymunk C step x {sim.arena.substeps} sub-steps, the run's velocities | 1 | {phys * 1e6:.0f} | "
           f"{phys * 1e6:.0f} | {phys * 1e6:.0f} |")
     total, total_peak = gp_floor + phys, gp_peak + phys
     print(f"| **sum** | | | **{total * 1e6:.0f}** | **{total_peak * 1e6:.0f}** |\n")
     print("| variance kernel, one robot | us |\n|---|---:|")
-    for name, sec in {**variants, "dtrtri (L^-1)": kt["dtrtri"]}.items():
+    for name, sec in {**variants, "dtrtri (L^-1)": kt["dtrtri"], "dpotrf (fresh factor)": kt["chol"],
+                      "dtrsv (one vector)": kt["dtrsv"]}.items():
         print(f"| {name} | {sec * 1e6:.1f} |")
     print(f"\nPeak DGEMM (1000 x 1000, one thread): {peak / 1e9:.1f} GFLOP/s.")
     print(f"Measured: {1 / r['batched_step']:.0f} steps/s (batched), GP {r['batched_gp'] * 1e3:.3f} ms per step.")
@@ -242,6 +279,10 @@ def main() -> None:
               f"(OpenBLAS floor), {r['sklearn_gp'] / gp_peak:.1f}x (peak); whole-step ratio measured "
               f"{r['sklearn_step'] / r['batched_step']:.1f}x, at most {r['sklearn_step'] / total:.1f}x (OpenBLAS floor), "
               f"{r['sklearn_step'] / total_peak:.1f}x (peak).")
+        budget = r["sklearn_step"] / 50
+        hard = phys + (r["e"] + r["d"]) * kt["exp"] + solve_peak
+        print(f"50x would leave {budget * 1e6:.0f} us per step; pymunk's C step, one exp per cross-kernel entry "
+              f"and the variance's flops at peak DGEMM alone take {hard * 1e6:.0f} us.")
 
 
 if __name__ == "__main__":

@@ -265,9 +265,9 @@ class SklearnGP(GPBackend):
             for _ in range(count)
         ]
 
-    def predict(self, store, idx, points):
+    def _predict(self, store, idx, points, with_std: bool):
         mean = np.zeros(points.shape[:2])
-        std = np.full(points.shape[:2], np.sqrt(self.cfg.variance))
+        std = np.full(points.shape[:2], np.sqrt(self.cfg.variance)) if with_std else None
         for row, i in enumerate(np.asarray(idx)):
             n = int(store.count[i])
             if n == 0:
@@ -277,8 +277,17 @@ class SklearnGP(GPBackend):
                 model.fit(store.pos[i, :n], store.value[i, :n])
                 self.fitted_version[i] = store.version[i]
                 self.fits += 1
-            mean[row], std[row] = model.predict(points[row], return_std=True)
+            if with_std:
+                mean[row], std[row] = model.predict(points[row], return_std=True)
+            else:
+                mean[row] = model.predict(points[row])
         return mean, std
+
+    def predict(self, store, idx, points):
+        return self._predict(store, idx, points, with_std=True)
+
+    def predict_mean(self, store, idx, points):
+        return self._predict(store, idx, points, with_std=False)[0]
 
 
 BACKENDS = {"batched": BatchedGP, "sklearn": SklearnGP}

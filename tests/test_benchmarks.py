@@ -42,6 +42,8 @@ def test_replay_counts_each_planning_robot_by_state(floor):
     assert round(r["e"] * steps) == explore
     assert round(r["d"] * steps) == disseminate
     assert 0 < r["fits"] <= r["e"] + r["d"] and r["e_fits"] <= r["fits"]
+    assert 0 < r["inverses"] <= r["e"]
+    assert len(r["changed"]) == round(r["fits"] * steps) and (r["changed"] >= 1).all()
     assert len(r["velocities"]) == steps
     assert r["sim"].trajectory_hash == sim.trajectory_hash  # counting did not change the run
 

@@ -272,6 +272,7 @@ def test_backends_agree_on_random_stores(seed, robots, capacity, spread, nu, len
     # the mean-only path (robots in D) is the same mean
     assert np.abs(BatchedGP(cfg, robots, capacity).predict_mean(store, idx, points) - m2).max() <= 1e-8
     assert np.abs(batched.predict_mean(store, idx, points) - m2).max() <= 1e-8
+    assert np.array_equal(SklearnGP(cfg, robots, capacity).predict_mean(store, idx, points), m2)
 
 
 def test_backends_agree_on_full_stores_of_a_real_track():
