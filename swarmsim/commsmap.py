@@ -153,11 +153,16 @@ class GPBackend:
 
     def predict(self, store: ObservationStore, idx: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Mean and std of robots ``idx`` at ``points`` of shape ``(len(idx), P, 2)``."""
-        raise NotImplementedError
+        return self._predict(store, idx, points, with_std=True)
 
     def predict_mean(self, store: ObservationStore, idx: np.ndarray, points: np.ndarray) -> np.ndarray:
-        """The mean alone (what a robot in D plans with); backends may skip the variance."""
-        return self.predict(store, idx, points)[0]
+        """The mean alone (what a robot in D plans with), without solving for the variance."""
+        return self._predict(store, idx, points, with_std=False)[0]
+
+    def _predict(self, store: ObservationStore, idx: np.ndarray, points: np.ndarray,
+                 with_std: bool) -> tuple[np.ndarray, np.ndarray | None]:
+        """Mean, and std if ``with_std`` (else None): what each backend implements."""
+        raise NotImplementedError
 
 
 class BatchedGP(GPBackend):
@@ -242,12 +247,6 @@ class BatchedGP(GPBackend):
                 var[row] = self.cfg.variance - np.einsum("pc,pc->p", v, v)
         return mean, None if var is None else np.sqrt(np.maximum(var, 0.0))
 
-    def predict_mean(self, store, idx, points):
-        return self._predict(store, idx, points, with_std=False)[0]
-
-    def predict(self, store, idx, points):
-        return self._predict(store, idx, points, with_std=True)
-
 
 class SklearnGP(GPBackend):
     """One scikit-learn ``GaussianProcessRegressor(optimizer=None)`` per robot."""
@@ -282,12 +281,6 @@ class SklearnGP(GPBackend):
             else:
                 mean[row] = model.predict(points[row])
         return mean, std
-
-    def predict(self, store, idx, points):
-        return self._predict(store, idx, points, with_std=True)
-
-    def predict_mean(self, store, idx, points):
-        return self._predict(store, idx, points, with_std=False)[0]
 
 
 BACKENDS = {"batched": BatchedGP, "sklearn": SklearnGP}
