@@ -30,6 +30,7 @@ import platform
 import time
 
 import numpy as np
+from common import paper_density_side
 from scipy.linalg import blas, lapack
 from scipy.spatial.distance import cdist
 from threadpoolctl import threadpool_limits
@@ -54,9 +55,9 @@ class CountingBackend:
         self._inverse_of: dict[int, int] = {}
 
     def _call(self, name, store, idx, points):
-        self.store_sizes.extend(int(c) for c in store.count[np.asarray(idx)])
-        (self.e_points if name == "predict" else self.d_points).extend([points.shape[1]] * len(idx))
         idx = np.asarray(idx)
+        self.store_sizes.extend(int(c) for c in store.count[idx])
+        (self.e_points if name == "predict" else self.d_points).extend([points.shape[1]] * len(idx))
         stale = np.unique(idx[self.inner.fitted_version[idx] != store.version[idx]])
         if hasattr(self.inner, "k_slot_version"):  # the batched backend tracks what it last saw
             self.changed_slots.extend((store.slot_version[stale] != self.inner.k_slot_version[stale]).sum(axis=1))
@@ -105,7 +106,7 @@ def best_time(fn, repeats: int = 300, rounds: int = 7) -> float:
 
 
 def scenario(backend: str, robots: int):
-    size = int(round(64 * math.sqrt(robots / 36)))  # the paper's density
+    size = paper_density_side(robots)
     return load_scenario("scenarios/continuous.yaml", [
         "decision.strategy=dmmd", "planner.movement=caco", "run.stop_at_consensus=false", f"gp.backend={backend}",
         f"swarm.count={robots}", f"arena.size={size}"])
@@ -219,8 +220,7 @@ def main() -> None:
     with threadpool_limits(limits=1):
         r = replay(args.robots, args.warmup, args.steps, args.seed, oracle=not args.no_oracle)
         sim = r["sim"]
-        # Costs grow convexly with the store's size and linearly with the points, so timing
-        # at the mean sizes bounds the mean cost from below.
+        # Kernels are timed at the mean sizes: an approximation of their mean cost (see the docstring).
         n, m = r["size"], r["points"]
         kt = kernels(sim, n, m, args.repeats)
         phys = physics(sim, r["start"], r["velocities"])
@@ -258,7 +258,7 @@ def main() -> None:
         gp_floor += count * each
         gp_peak += count * at_peak
         print(f"| {label} | {count:.2f} | {each * 1e6:.1f} | {count * each * 1e6:.0f} | {count * at_peak * 1e6:.0f} |")
-    how = "solve" if by_solve <= by_inverse else "L^-1 per refit + dtrmm"
+    how = "solve" if by_solve <= by_inverse else "L^-1 per factor + dtrmm"
     print(f"| variance: L^-1 K* (E), cheapest: {how} | {r['e']:.2f} | {solve / max(r['e'], 1e-9) * 1e6:.1f} | "
           f"{solve * 1e6:.0f} | {solve_peak * 1e6:.0f} |")
     print(f"| pymunk C step x {sim.arena.substeps} sub-steps, the run's velocities | 1 | {phys * 1e6:.0f} | "

@@ -21,11 +21,11 @@ Two measurements, both on 1 BLAS thread:
 from __future__ import annotations
 
 import argparse
-import math
 import platform
 import time
 
 import numpy as np
+from common import paper_density_side
 from threadpoolctl import threadpool_limits
 
 from swarmsim import Simulation, load_scenario
@@ -56,7 +56,7 @@ class TimedBackend:
 
 
 def scenario_for(count: int):
-    size = int(round(64 * math.sqrt(count / 36)))
+    size = paper_density_side(count)
     return load_scenario(
         "scenarios/continuous.yaml",
         [f"swarm.count={count}", f"arena.size={size}", "planner.movement=caco", "run.stop_at_consensus=false"],

@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import argparse
 import cProfile
-import math
 import pstats
 
+from common import paper_density_side
 from threadpoolctl import threadpool_limits
 
 from swarmsim import Simulation, load_scenario
@@ -27,7 +27,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=1000)
     parser.add_argument("--top", type=int, default=15)
     args = parser.parse_args()
-    size = int(round(64 * math.sqrt(args.robots / 36)))
+    size = paper_density_side(args.robots)
     overrides = [f"swarm.count={args.robots}", f"arena.size={size}", f"planner.movement={args.movement}",
                  "decision.strategy=dmmd", "run.stop_at_consensus=false"]
     sim = Simulation(load_scenario("scenarios/continuous.yaml", overrides), seed=1)

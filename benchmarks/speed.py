@@ -13,12 +13,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import platform
 import resource
 import subprocess
 import sys
 import time
+
+from common import paper_density_side
 
 SCENARIO = "scenarios/continuous.yaml"
 
@@ -28,7 +29,7 @@ def _one(args: argparse.Namespace) -> None:
 
     from swarmsim import Simulation, load_scenario
 
-    size = int(round(64 * math.sqrt(args.robots / 36)))
+    size = paper_density_side(args.robots)
     overrides = [
         f"swarm.count={args.robots}", f"arena.size={size}", f"planner.movement={args.movement}",
         "decision.strategy=dmmd", "run.stop_at_consensus=false", f"gp.backend={args.backend}",
@@ -77,7 +78,7 @@ def scale(counts=(36, 100, 300, 1000, 3000)) -> None:
         warmup = 150
         c = measure(n, steps, warmup, "caco")
         r = measure(n, steps, warmup, "rb")
-        size = int(round(64 * math.sqrt(n / 36)))
+        size = paper_density_side(n)
         print(f"| {n} | {size} | {c['steps_per_s']:.1f} | {r['steps_per_s']:.1f} | {c['peak_mb']:.0f} | "
               f"{1e6 / (c['steps_per_s'] * n):.1f} |", flush=True)
 

@@ -19,6 +19,7 @@ pytestmark = pytest.mark.usefixtures("one_blas_thread")
 @pytest.fixture
 def floor(monkeypatch):
     monkeypatch.chdir(REPO)
+    monkeypatch.syspath_prepend(str(REPO / "benchmarks"))  # as when run as python benchmarks/floor.py
     spec = importlib.util.spec_from_file_location("floor_benchmark", REPO / "benchmarks" / "floor.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
@@ -48,7 +49,7 @@ def test_replay_counts_each_planning_robot_by_state(floor):
     assert r["sim"].trajectory_hash == sim.trajectory_hash  # counting did not change the run
 
 
-def test_kernels_and_physics_floor_are_positive_and_the_solves_agree(floor):
+def test_kernels_physics_and_peak_are_timed_for_every_variant(floor):
     sim = Simulation(floor.scenario("batched", 36), seed=1)
     start = sim.positions.copy()
     velocities = floor.record_velocities(sim.arena)
