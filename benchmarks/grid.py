@@ -1,6 +1,6 @@
 """Wall time of the paper's whole experiment grid through ``swarmsim sweep`` (issue 7).
 
-Runs the sweeps of SPEC section 9 one after another with the given worker count and
+Runs the sweeps of the paper's experiments (docs/reproduction.md) one after another with the given worker count and
 prints a Markdown table of wall time, runs and steps simulated per sweep. Figure 3 is
 not run separately: its cells are exactly figure 2's DC cells (same seed, same keys).
 Sweeps resume, so an interrupted measurement continues where it stopped (its wall time

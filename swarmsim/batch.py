@@ -43,6 +43,7 @@ from typing import Any
 
 from swarmsim.errors import ScenarioError, UsageError
 from swarmsim.io import write_atomic
+from swarmsim.runner import RESULT_FIELDS
 
 FORMAT = "swarmsim-results/1"
 MANIFEST = "manifest.json"
@@ -53,11 +54,7 @@ OUTCOMES = ("correct", "incorrect", "none", "error")
 BLAS_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS",
             "NUMEXPR_NUM_THREADS")
 #: Columns of every row: the ``run --json`` fields, then ``error`` (the message of a failed replicate).
-ROW_FIELDS = (
-    "seed", "replicate", "outcome", "consensus_step", "consensus_belief", "correct", "steps_run",
-    "estimate_error", "wall_s", "trajectory_hash", "true_fill_ratio", "mean_estimate",
-    "locked_fraction", "messages_delivered", "error",
-)
+ROW_FIELDS = (*RESULT_FIELDS, "error")
 
 
 # --------------------------------------------------------------------------- plan
@@ -421,7 +418,8 @@ def _check_identity(out_dir: Path, manifest: Mapping, plan: Plan) -> None:
     for key, new_value in plan.identity.items():
         if old.get(key) != new_value:
             name = {"scenario": "scenario", "root_seed": "seed", "cells": "sweep grid",
-                    "columns": "overridden keys", "base": "base scenario"}.get(key, key)
+                    "columns": "overridden keys", "base": "base scenario",
+                    "command_line_overrides": "set of --set options"}.get(key, key)
             raise UsageError(f"{out_dir} holds a {what} with a different {name} "
                              f"({_describe_difference(old.get(key), new_value)}); {hint}")
     if int(manifest.get("replicates", 0)) > plan.replicates:

@@ -79,6 +79,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("sweep", help="a grid of overrides times replicates (the paper's figures)")
     p.add_argument("sweep_file", type=Path)
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="fix a dotted scenario key on top of the file's 'set' for every cell, e.g. "
+                        "radio.empty_observation=skip (repeatable; not an axis or variant of the file)")
     p.add_argument("--out", type=Path, required=True, metavar="DIR")
     p.add_argument("--workers", type=_pos_int, default=None)
     p.add_argument("--replicates", type=_pos_int, default=None, help="override the sweep file's replicates")
@@ -194,7 +197,7 @@ def cmd_sweep(args) -> int:
     return run_sweep(
         sweep_file=args.sweep_file, out_dir=args.out, workers=args.workers, replicates=args.replicates,
         backend=args.backend, ray_address=args.ray_address, progress=not args.no_progress,
-        retry_errors=args.retry_errors,
+        retry_errors=args.retry_errors, overrides=args.overrides,
     )
 
 

@@ -1,4 +1,4 @@
-"""The agent loop of the paper's Algorithm 1 (as corrected in SPEC section 4), over all robots.
+"""The agent loop of the paper's Algorithm 1 (typos corrected, docs/model.md), over all robots.
 
 Every robot is in exploration E (fixed ``explore_steps``) or dissemination D
 (``max(1, round(disseminate_steps * g))`` steps, g from the strategy). Each
@@ -38,7 +38,7 @@ class DecisionState:
     estimate: np.ndarray  # float64, the robot's estimate of the feature-1 ratio
     g: np.ndarray  # float64, last modulation
     b_has: np.ndarray  # bool (N, N): B[i] holds a message from sender j
-    b_belief: np.ndarray  # int8 (N, N): latest belief of sender j recorded by i
+    b_belief: np.ndarray  # int8 (N, N): latest opinion (belief or vote) of sender j recorded by i
     b_rho: np.ndarray  # float64 (N, N): latest estimate (rho) of sender j recorded by i
     concentration: np.ndarray  # float64, MFDM's C (NaN for other strategies)
     locked: np.ndarray  # bool, MFDM's locked decision
@@ -86,16 +86,21 @@ def initial_phases(count: int, mode: str, explore_steps: int, rng: np.random.Gen
     return np.zeros(count, dtype=np.int64)
 
 
-def record_beliefs(d: DecisionState, sender: np.ndarray, receiver: np.ndarray) -> np.ndarray:
-    """Record the beliefs of delivered heartbeats whose sender is in D; returns the mask used.
+def record_beliefs(
+    d: DecisionState, sender: np.ndarray, receiver: np.ndarray, carried: np.ndarray | None = None
+) -> np.ndarray:
+    """Record the opinions of delivered heartbeats whose sender is in D; returns the mask used.
 
     ``sender``/``receiver`` are the delivered heartbeats of this step; the sender's
-    state, belief and rho are those it broadcast at the start of the step.
+    state, opinion and rho are those it broadcast at the start of the step. ``carried``
+    (N,) is the opinion each robot's heartbeat carries (the strategy's
+    :meth:`~swarmsim.strategies.base.Strategy.vote`); its belief when not given.
     """
+    carried = d.belief if carried is None else carried
     from_d = d.state[sender] == DISSEMINATION
     s, r = sender[from_d], receiver[from_d]
     d.b_has[r, s] = True
-    d.b_belief[r, s] = d.belief[s]
+    d.b_belief[r, s] = carried[s]
     d.b_rho[r, s] = d.rho[s]
     return from_d
 
@@ -118,7 +123,7 @@ class DecisionLoop:
         rng: np.random.Generator,
     ) -> None:
         """One timestep of decision work after the radio exchange (see module docstring)."""
-        taken = record_beliefs(d, sender, receiver)
+        taken = record_beliefs(d, sender, receiver, self.strategy.vote(d))
         if taken.any():
             self.strategy.on_beliefs(d, receiver[taken], sender[taken], t)
 

@@ -1,4 +1,4 @@
-"""Outcomes of a run (SPEC section 8): consensus, estimate error, trajectory hash, trace."""
+"""Outcomes of a run (docs/model.md): consensus, estimate error, trajectory hash, trace."""
 
 from __future__ import annotations
 
@@ -7,7 +7,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-TRACE_COLUMNS = ("t", "fraction_one", "fraction_d", "mean_obs_c", "messages_delivered", "locked_fraction")
+from swarmsim.diagnostics import DIAGNOSTIC_FIELDS
+
+TRACE_COLUMNS = ("t", "fraction_one", "fraction_d", "mean_obs_c", "messages_delivered", "locked_fraction",
+                 *DIAGNOSTIC_FIELDS)
 
 
 def consensus_belief(beliefs: np.ndarray) -> int | None:
@@ -92,6 +95,12 @@ class RunResult:
     mean_estimate: float
     locked_fraction: float
     messages_delivered: int
+    mean_neighbours: float
+    denied_fraction: float
+    denied_fraction_e: float
+    denied_fraction_d: float
+    largest_cluster: float
+    coverage: float
 
     def as_dict(self) -> dict:
         return dict(self.__dict__)

@@ -8,7 +8,10 @@ probability q_c(r) (``sender``) or q_c(r) * q_c(s) (``both``).
 
 Robot i's communication-quality observation (paper eq. 1) is
 ``|acks received by i| / |acks received by i  U  heartbeats received by i|``
-over robot ids; it is NaN (no observation) when the union is empty.
+over robot ids. When the union is empty (i heard nobody and nobody answered it)
+the rule ``radio.empty_observation`` decides: ``zero`` records obs_c = 0 (its
+broadcast went unanswered, so the success it observed is 0), ``skip`` records
+nothing (NaN).
 
 Neighbour search uses a k-d tree, so its cost grows as N log N, never N^2.
 """
@@ -71,7 +74,7 @@ class Exchange:
     ack: np.ndarray
     acks_received: np.ndarray  # (N,) int, distinct robots whose ack reached i
     heard: np.ndarray  # (N,) int, |acks U heartbeats| of robot i
-    obs_c: np.ndarray  # (N,) float, NaN where no observation
+    obs_c: np.ndarray  # (N,) float, NaN where no observation (only under ``skip``)
 
     @property
     def heartbeats_delivered(self) -> int:
@@ -103,12 +106,17 @@ def exchange(
     quality: np.ndarray,
     loss_model: str,
     rng: np.random.Generator,
+    empty_observation: str = "zero",
 ) -> Exchange:
     """Heartbeats and acknowledgements over the given pairs; ``quality`` is q_c at each robot.
 
-    Draws exactly ``2 * 2 * len(pairs)`` uniforms from ``rng`` whatever the outcome,
-    so the stream's position depends only on the pair count.
+    ``empty_observation`` is what a robot that heard nobody and got no ack records:
+    ``zero`` (obs_c = 0) or ``skip`` (NaN, no observation). Draws exactly
+    ``2 * 2 * len(pairs)`` uniforms from ``rng`` whatever the outcome, so the stream's
+    position depends only on the pair count.
     """
+    if empty_observation not in ("zero", "skip"):
+        raise ValueError(f"unknown empty-observation rule {empty_observation!r}")
     n = len(quality)
     m = len(pairs)
     sender = np.concatenate([pairs.i, pairs.j])
@@ -122,8 +130,9 @@ def exchange(
     fwd_ack, back_ack = ack[:m], ack[m:]
     acks_received = np.bincount(pairs.i, fwd_ack, minlength=n) + np.bincount(pairs.j, back_ack, minlength=n)
     heard = np.bincount(pairs.i, back_hb | fwd_ack, minlength=n) + np.bincount(pairs.j, fwd_hb | back_ack, minlength=n)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        obs_c = np.where(heard > 0, acks_received / np.maximum(heard, 1), np.nan)
+    obs_c = acks_received / np.maximum(heard, 1)  # 0 where the union is empty
+    if empty_observation == "skip":
+        obs_c[heard == 0] = np.nan
     return Exchange(
         sender=sender,
         receiver=receiver,

@@ -9,13 +9,15 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from swarmsim import make_simulation
+from swarmsim.diagnostics import DIAGNOSTIC_FIELDS
 from swarmsim.outcomes import Trace
 from swarmsim.scenario import Scenario
 
+#: The fields of ``run --json`` and of every result row, in order.
 RESULT_FIELDS = (
     "seed", "replicate", "outcome", "consensus_step", "consensus_belief", "correct", "steps_run",
     "estimate_error", "wall_s", "trajectory_hash", "true_fill_ratio", "mean_estimate",
-    "locked_fraction", "messages_delivered",
+    "locked_fraction", "messages_delivered", *DIAGNOSTIC_FIELDS,
 )
 
 

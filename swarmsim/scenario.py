@@ -1,7 +1,7 @@
-"""Scenario: the typed, frozen model of every parameter of SPEC.md, and its loading.
+"""Scenario: the typed, frozen model of every parameter of docs/model.md, and its loading.
 
 A scenario is a YAML file whose sections and keys are the parameter names of
-SPEC.md. Every key has a default, so an empty file is a valid scenario. Unknown
+docs/model.md. Every key has a default, so an empty file is a valid scenario. Unknown
 keys, wrong types and out-of-range values are errors that name the file, the
 dotted key and the reason, and suggest the closest valid key for a misspelling.
 
@@ -70,6 +70,9 @@ class RadioConfig(_Section):
 
     range: float = Field(5.0, gt=0, le=1000)
     loss_model: Literal["sender", "both"] = "sender"
+    # What a robot records in a step in which it heard nobody and nobody answered it:
+    # "zero" stores obs_c = 0 (its broadcast went unanswered); "skip" stores nothing.
+    empty_observation: Literal["zero", "skip"] = "zero"
 
 
 class FeaturesConfig(_Section):
@@ -130,7 +133,9 @@ class MfdmConfig(_Section):
     lock_threshold: float = Field(0.1, gt=0, lt=0.5)
     concentration_init: float = Field(0.5, ge=0, le=1)
     concentration_rate: float = Field(0.1, gt=0, le=1)
-    own_vote: Literal["belief", "estimate"] = "belief"
+    # What an MFDM heartbeat carries and what the robot itself votes with at the end of D:
+    # "estimate" = the feature its cumulative estimate favours; "belief" = its belief.
+    vote: Literal["estimate", "belief"] = "estimate"
 
 
 class GpConfig(_Section):
@@ -152,7 +157,7 @@ class PlannerConfig(_Section):
     areas: int = Field(9, ge=1, le=10000)
     samples: int = Field(4, ge=1, le=64)
     include_centre: bool = False
-    explore_reward: Literal["certainty", "uncertainty"] = "certainty"
+    explore_reward: Literal["uncertainty", "certainty"] = "uncertainty"
     replan_after: int = Field(40, ge=1, le=1_000_000)
 
     @field_validator("movement")
@@ -180,7 +185,7 @@ class RunConfig(_Section):
 
 
 class Scenario(_Section):
-    """A complete, validated, immutable scenario. ``Scenario()`` is the SPEC default."""
+    """A complete, validated, immutable scenario. ``Scenario()`` is the default scenario."""
 
     arena: ArenaConfig = ArenaConfig()
     swarm: SwarmConfig = SwarmConfig()
@@ -232,6 +237,10 @@ def _section_fields(loc: tuple[Any, ...]) -> list[str]:
     return list(model.model_fields)
 
 
+#: Keys that existed once, and the key that replaced each: a scenario that still uses one
+#: gets the usual unknown-key error, with the replacement as its hint.
+RETIRED_KEYS = {"mfdm.own_vote": "mfdm.vote"}
+
 _KEYED_MESSAGE = re.compile(r"^([a-z_]+\.[a-z_]+): (.*)$", re.S)
 
 
@@ -245,6 +254,8 @@ def _format_errors(error: ValidationError) -> str:
             if len(loc) == 1:
                 close = close or difflib.get_close_matches(str(loc[-1]), list(Scenario.model_fields), n=1)
             hint = f" (did you mean '{'.'.join([*map(str, loc[:-1]), close[0]])}'?)" if close else ""
+            if key in RETIRED_KEYS:
+                hint = f" (replaced by '{RETIRED_KEYS[key]}')"
             parts.append(f"{key}: unknown key{hint}")
         else:
             msg = err["msg"].removeprefix("Value error, ")
@@ -364,7 +375,7 @@ def merge_overrides(data: Any, overrides: Iterable[str]) -> dict[str, Any]:
 def load_scenario(path: str | Path | None = None, overrides: Iterable[str] = ()) -> Scenario:
     """Load and validate a scenario file, with ``--set`` style overrides applied on top.
 
-    ``path=None`` starts from the SPEC defaults. A relative ``comms.map_file`` is
+    ``path=None`` starts from the defaults. A relative ``comms.map_file`` is
     resolved against the scenario file's folder.
     """
     overrides = list(overrides)

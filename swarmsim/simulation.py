@@ -26,6 +26,7 @@ from swarmsim.decision import (
     initial_beliefs,
     initial_phases,
 )
+from swarmsim.diagnostics import Diagnostics
 from swarmsim.outcomes import (
     RunResult,
     Trace,
@@ -80,7 +81,7 @@ class Simulation:
     ``seed`` is an int or a ``numpy.random.SeedSequence`` (a batch replicate's child);
     ``None`` takes ``scenario.run.seed``. ``quality_map`` replaces the generated q_c
     (see :func:`swarmsim.mapfile.load_quality_map`). ``record_trace`` keeps the
-    per-timestep series of SPEC section 8.
+    per-timestep series of docs/model.md (outcomes and diagnostics).
     """
 
     def __init__(
@@ -123,6 +124,8 @@ class Simulation:
         self.messages_delivered = 0
         self.total_messages = 0
         self.trace = Trace() if record_trace else None
+        self._cells = cells_of(self.positions, size)
+        self.diagnostics = Diagnostics(n, size, *self._cells)
         self._hash = TrajectoryHash()
         self._hash.update(self.positions, self.decisions.state, self.decisions.belief)
         self.consensus_step: int | None = None
@@ -147,8 +150,11 @@ class Simulation:
         near = neighbour_pairs(pos, reach)
         radio_pairs = near.within(sc.radio.range) if sc.robot.avoid_distance > sc.radio.range else near
 
-        ix, iy = cells_of(pos, sc.arena.size)
-        ex = exchange(radio_pairs, self.maps.quality[ix, iy], sc.radio.loss_model, self.streams.radio)
+        ix, iy = self._cells
+        in_d = d.state == DISSEMINATION
+        step_diag = self.diagnostics.observe(radio_pairs.i, radio_pairs.j, self.maps.denied[ix, iy], in_d)
+        ex = exchange(radio_pairs, self.maps.quality[ix, iy], sc.radio.loss_model, self.streams.radio,
+                      sc.radio.empty_observation)
         self.obs_c = ex.obs_c
         observing = np.flatnonzero(~np.isnan(ex.obs_c))
         self.store.add(observing, pos[observing], ex.obs_c[observing], self.t, self.streams.store)
@@ -166,6 +172,8 @@ class Simulation:
         self.arena.step()
         self.since_plan += 1
         self.positions = self.arena.positions()
+        self._cells = cells_of(self.positions, sc.arena.size)
+        self.diagnostics.visit(*self._cells)
         self.t += 1
 
         self._hash.update(self.positions, d.state, d.belief)
@@ -178,6 +186,8 @@ class Simulation:
                 mean_obs_c=float(np.nanmean(ex.obs_c)) if len(observing) else float("nan"),
                 messages_delivered=ex.messages_delivered,
                 locked_fraction=float(d.locked.mean()),
+                coverage=self.diagnostics.coverage,
+                **step_diag,
             )
 
     def _plan(self, pos: np.ndarray) -> None:
@@ -255,7 +265,7 @@ class Simulation:
         return classify(self.consensus_value, self.maps.dominant_feature)
 
     def result(self) -> RunResult:
-        """The outcomes of the run so far (SPEC section 8)."""
+        """The outcomes of the run so far, with its mechanism diagnostics (docs/model.md)."""
         d = self.decisions
         outcome = classify(self.consensus_value, self.maps.dominant_feature)
         return RunResult(
@@ -271,6 +281,7 @@ class Simulation:
             mean_estimate=float(d.estimate.mean()),
             locked_fraction=float(d.locked.mean()),
             messages_delivered=self.total_messages,
+            **self.diagnostics.summary(),
         )
 
     def snapshot(self) -> Snapshot:

@@ -171,31 +171,55 @@ def sweep_cells(sweep: Sweep) -> list[tuple[str | None, dict[str, Any]]]:
     return [(label, {**over, **point}) for label, over in variants for point in grid]
 
 
-def sweep_plan(sweep: Sweep, replicates: int | None = None) -> Plan:
-    """Validate every cell of ``sweep`` (bad value: :class:`ScenarioError`) and describe it as a Plan."""
+def _command_line_sets(sweep: Sweep, overrides: list[str]) -> dict[str, Any]:
+    """Parse ``sweep --set KEY=VALUE`` options: dotted keys that are not an axis or variant."""
+    from swarmsim.scenario import parse_override
+
+    out: dict[str, Any] = {}
+    for text in overrides:
+        parts, value = parse_override(text)
+        key = _check_key("--set", ".".join(parts))
+        for section, what in ((sweep.axes, "an axis"), (sweep.variants, "a variant")):
+            if key in section:
+                raise ScenarioError(f"--set {key}: is {what} of {sweep.path.name}; "
+                                    "--set may only fix keys the sweep does not vary")
+        out[key] = value
+    return out
+
+
+def sweep_plan(sweep: Sweep, replicates: int | None = None, overrides: list[str] | tuple = ()) -> Plan:
+    """Validate every cell of ``sweep`` (bad value: :class:`ScenarioError`) and describe it as a Plan.
+
+    ``overrides`` are ``--set KEY=VALUE`` options applied on top of the file's ``set``
+    (so one sweep file serves every reading of the model); they are recorded in the
+    manifest, their keys become columns, and a resume with other overrides is refused.
+    """
     from swarmsim.scenario import load_scenario
 
     n = sweep.replicates if replicates is None else replicates
     if n < 1:
         raise UsageError(f"--replicates {n}: must be at least 1")
-    fixed = [override_text(k, v) for k, v in sweep.fixed.items()]
+    command_line = dict(sorted(_command_line_sets(sweep, list(overrides)).items()))  # order-free
+    fixed_values = {**sweep.fixed, **command_line}
+    fixed = [override_text(k, v) for k, v in fixed_values.items()]
     source = f"{sweep.scenario} (with --set): "
     try:
         base = load_scenario(sweep.scenario, fixed)
     except ScenarioError as exc:
-        raise ScenarioError(f"{sweep.path}: set: {str(exc).removeprefix(source)}") from None
+        where = "--set" if command_line else "set"
+        raise ScenarioError(f"{sweep.path}: {where}: {str(exc).removeprefix(source)}") from None
     root = base.run.seed if sweep.seed is None else sweep.seed
-    recorded = list(dict.fromkeys([*sweep.axes, *sweep.variants, *sweep.fixed]))
+    recorded = list(dict.fromkeys([*sweep.axes, *sweep.variants, *sweep.fixed, *command_line]))
     has_variants = bool(sweep.variants)
     columns = ["cell", *ROW_FIELDS, *(["variant"] if has_variants else []), *recorded]
     cells, described = [], []
     checked_maps: set[tuple[str, int]] = set()
     for index, (label, over) in enumerate(sweep_cells(sweep)):
-        overrides = fixed + [override_text(k, v) for k, v in over.items()]
+        cell_overrides = fixed + [override_text(k, v) for k, v in over.items()]
         name = label if not sweep.axes else ", ".join(
             ([label] if label else []) + [f"{k}={over[k]}" for k in sweep.axes])
         try:
-            scenario = load_scenario(sweep.scenario, overrides)
+            scenario = load_scenario(sweep.scenario, cell_overrides)
             if scenario.comms.map_file and (scenario.comms.map_file, scenario.arena.size) not in checked_maps:
                 check_map_file(scenario)
                 checked_maps.add((scenario.comms.map_file, scenario.arena.size))
@@ -205,20 +229,23 @@ def sweep_plan(sweep: Sweep, replicates: int | None = None) -> Plan:
         cols = {k: get_dotted(resolved, k) for k in recorded}
         if has_variants:
             cols = {"variant": label, **cols}
-        cells.append(Cell(index, resolved, tuple(overrides), cols, name or ""))
+        cells.append(Cell(index, resolved, tuple(cell_overrides), cols, name or ""))
         digest = hashlib.sha256(json.dumps(resolved, sort_keys=True).encode()).hexdigest()
-        described.append({"cell": index, "label": name or "", "overrides": overrides, "columns": cols,
+        described.append({"cell": index, "label": name or "", "overrides": cell_overrides, "columns": cols,
                           "scenario_sha256": digest})
     from swarmsim import __version__
 
     manifest = {
         "format": FORMAT, "kind": "sweep", "version": __version__, "sweep_file": str(sweep.path),
         "sweep": sweep.raw, "description": sweep.description, "base_scenario": str(sweep.scenario),
-        "scenario": base.to_dict(), "overrides": fixed, "root_seed": root, "replicates": n,
+        "scenario": base.to_dict(), "overrides": fixed, "command_line_overrides": list(overrides),
+        "root_seed": root, "replicates": n,
         "axes": sweep.axes, "variants": sweep.variants, "columns": columns, "cells": described,
     }
     identity = {
-        "kind": "sweep", "root_seed": root, "columns": columns,
+        "kind": "sweep", "root_seed": root,
+        "command_line_overrides": sorted(override_text(k, v) for k, v in command_line.items()),
+        "columns": columns,
         "cells": [{k: c[k] for k in ("overrides", "scenario_sha256")} for c in described],
     }
     label = sweep.path.stem
@@ -227,14 +254,15 @@ def sweep_plan(sweep: Sweep, replicates: int | None = None) -> Plan:
 
 def run_sweep(sweep_file: str | Path, out_dir: str | Path, workers: int | None = None,
               replicates: int | None = None, backend: str = "local", ray_address: str | None = None,
-              progress: bool = True, retry_errors: bool = False) -> int:
+              progress: bool = True, retry_errors: bool = False, overrides: list[str] | tuple = ()) -> int:
     """``swarmsim sweep``: run every cell x replicate of a sweep file into ``out_dir``, resumably.
 
-    Bad input (the file, any cell's overrides, a mismatched resume) raises a one-line
+    ``overrides`` are the ``--set KEY=VALUE`` options (see :func:`sweep_plan`). Bad input
+    (the file, any cell's overrides, a mismatched resume) raises a one-line
     :class:`ScenarioError` / :class:`UsageError` before anything is written.
     """
     sweep = load_sweep(sweep_file)
-    plan = sweep_plan(sweep, replicates)
+    plan = sweep_plan(sweep, replicates, overrides)
     return run_plan(plan, out_dir, workers=workers, backend=backend, ray_address=ray_address,
                     progress=progress, retry_errors=retry_errors)
 

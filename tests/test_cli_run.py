@@ -1,4 +1,4 @@
-"""``swarmsim run`` (SPEC section 10): --json, --trace, --set, --seed, --replicate, exit codes."""
+"""``swarmsim run`` (docs/model.md): --json, --trace, --set, --seed, --replicate, exit codes."""
 
 from __future__ import annotations
 

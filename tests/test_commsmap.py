@@ -1,4 +1,4 @@
-"""The communication map (SPEC section 6): observation store (Algorithm 4) and the GP backends."""
+"""The communication map (docs/model.md): observation store (Algorithm 4) and the GP backends."""
 
 from __future__ import annotations
 

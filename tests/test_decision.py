@@ -1,4 +1,4 @@
-"""The agent loop (SPEC section 4): initial state, E/D durations, recording beliefs, clearing B."""
+"""The agent loop (docs/model.md): initial state, E/D durations, recording beliefs, clearing B."""
 
 from __future__ import annotations
 

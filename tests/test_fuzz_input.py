@@ -333,7 +333,7 @@ def test_trace_into_a_directory_is_bad_input(tmp_path, capsys):
 
 
 def test_empty_and_comment_only_files_are_the_defaults(tmp_path):
-    """SPEC: every key has a default, so an empty file is a valid scenario, not bad input."""
+    """docs/model.md: every key has a default, so an empty file is a valid scenario, not bad input."""
     for text in ("", "\n\n", "# nothing here\n", "---\n", "~\n"):
         path = tmp_path / "empty.yaml"
         path.write_text(text)

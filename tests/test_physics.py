@@ -1,4 +1,4 @@
-"""Physics (SPEC section 2): start positions, steering, the pymunk arena under crowding."""
+"""Physics (docs/model.md): start positions, steering, the pymunk arena under crowding."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Planning (SPEC section 7): window geometry, candidates, rewards, and the RB / CA-G / CA-Co choice."""
+"""Planning (docs/model.md): window geometry, candidates, rewards, and the RB / CA-G / CA-Co choice."""
 
 from __future__ import annotations
 
@@ -214,7 +214,9 @@ def test_each_planner_draws_one_uniform_per_robot(planner):
 @pytest.mark.parametrize("movement", ["rb", "cag", "caco"])
 @pytest.mark.parametrize("include_centre", [False, True])
 def test_first_waypoints_are_area_centroids(make_scenario, movement, include_centre):
-    scenario = make_scenario({"planner.movement": movement, "planner.include_centre": include_centre, "swarm.count": 60})
+    # "certainty" rewards the known centre area most, so with include_centre every movement may pick it
+    scenario = make_scenario({"planner.movement": movement, "planner.include_centre": include_centre,
+                              "planner.explore_reward": "certainty", "swarm.count": 60})
     sim = Simulation(scenario, seed=4)
     start = sim.positions.copy()
     sim.step()  # every robot plans on its first step, from its start position

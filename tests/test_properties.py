@@ -226,17 +226,18 @@ def radio_cases(draw):
     coords = st.floats(0, 10, allow_nan=False)
     pos = np.array(draw(st.lists(st.tuples(coords, coords), min_size=n, max_size=n)), dtype=float).reshape(n, 2)
     quality = np.array(draw(st.lists(st.sampled_from([0.0, 1.0]) | st.floats(0, 1), min_size=n, max_size=n)))
-    return pos, quality, draw(st.floats(0.1, 12)), draw(st.sampled_from(["sender", "both"])), draw(st.integers(0, 2**32))
+    return (pos, quality, draw(st.floats(0.1, 12)), draw(st.sampled_from(["sender", "both"])),
+            draw(st.integers(0, 2**32)), draw(st.sampled_from(["zero", "skip"])))
 
 
 @settings(max_examples=300, deadline=None)
 @given(case=radio_cases())
 def test_radio_exchange_bookkeeping(case):
-    pos, quality, radius, loss, seed = case
+    pos, quality, radius, loss, seed, rule = case
     n = len(pos)
     pairs = neighbour_pairs(pos, radius)
     rng = np.random.default_rng(seed)
-    ex = exchange(pairs, quality, loss, rng)
+    ex = exchange(pairs, quality, loss, rng, rule)
     m = len(pairs)
 
     # Exactly 4 m uniforms drawn, whatever happened.
@@ -274,26 +275,31 @@ def test_radio_exchange_bookkeeping(case):
         if union:
             assert ex.obs_c[i] == pytest.approx(len(acks_from) / len(union))
             assert 0 <= ex.obs_c[i] <= 1
+        elif rule == "zero":
+            assert ex.obs_c[i] == 0.0
         else:
             assert np.isnan(ex.obs_c[i])
 
 
 @settings(max_examples=100, deadline=None)
 @given(n=st.integers(2, 10), q=st.sampled_from([0.0, 1.0]), loss=st.sampled_from(["sender", "both"]),
-       seed=st.integers(0, 2**32))
-def test_radio_extremes(n, q, loss, seed):
-    """q = 1 everywhere: every message arrives and obs_c = 1; q = 0: nothing and no observation."""
+       seed=st.integers(0, 2**32), rule=st.sampled_from(["zero", "skip"]))
+def test_radio_extremes(n, q, loss, seed, rule):
+    """q = 1 everywhere: every message arrives and obs_c = 1; q = 0: nothing arrives, and
+    every robot records 0 (``zero``) or nothing (``skip``)."""
     pos = np.column_stack([np.arange(n) * 0.5, np.zeros(n)])
-    ex = exchange(neighbour_pairs(pos, 100.0), np.full(n, q), loss, np.random.default_rng(seed))
+    ex = exchange(neighbour_pairs(pos, 100.0), np.full(n, q), loss, np.random.default_rng(seed), rule)
     if q == 1.0:
         assert ex.heartbeat.all() and ex.ack.all()
         np.testing.assert_array_equal(ex.obs_c, np.ones(n))
     else:
         assert not ex.heartbeat.any() and ex.messages_delivered == 0
-        assert np.all(np.isnan(ex.obs_c))
+        assert np.all(ex.obs_c == 0.0) if rule == "zero" else np.all(np.isnan(ex.obs_c))
 
 
-def test_radio_no_pairs():
+@pytest.mark.parametrize("rule", ["zero", "skip"])
+def test_radio_no_pairs(rule):
     empty = np.empty(0, dtype=np.intp)
-    ex = exchange(Neighbours(empty, empty, np.empty(0)), np.ones(3), "sender", np.random.default_rng(0))
-    assert ex.messages_delivered == 0 and np.all(np.isnan(ex.obs_c))
+    ex = exchange(Neighbours(empty, empty, np.empty(0)), np.ones(3), "sender", np.random.default_rng(0), rule)
+    assert ex.messages_delivered == 0
+    assert np.all(ex.obs_c == 0.0) if rule == "zero" else np.all(np.isnan(ex.obs_c))

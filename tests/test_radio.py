@@ -1,4 +1,4 @@
-"""Radio (SPEC section 3): neighbours, heartbeats, acknowledgements, loss and obs_c (eq. 1)."""
+"""Radio (docs/model.md): neighbours, heartbeats, acknowledgements, loss and obs_c (eq. 1)."""
 
 from __future__ import annotations
 
@@ -29,8 +29,9 @@ def binomial_ok(successes: int, n: int, p: float, sigmas: float = 5.0) -> bool:
     return abs(successes - n * p) <= sigmas * np.sqrt(n * p * (1 - p))
 
 
-def brute_obs(ex, n: int) -> np.ndarray:
-    """Eq. 1 from the delivery flags, with explicit Python sets of robot ids."""
+def brute_obs(ex, n: int, empty: float = 0.0) -> np.ndarray:
+    """Eq. 1 from the delivery flags, with explicit Python sets of robot ids; ``empty`` where
+    the union is empty (0 under ``radio.empty_observation: zero``, NaN under ``skip``)."""
     acks = [set() for _ in range(n)]
     heard = [set() for _ in range(n)]
     for s, r, hb, ack in zip(ex.sender, ex.receiver, ex.heartbeat, ex.ack, strict=True):
@@ -38,7 +39,7 @@ def brute_obs(ex, n: int) -> np.ndarray:
             heard[r].add(int(s))
         if ack:
             acks[s].add(int(r))
-    return np.array([len(acks[i]) / len(acks[i] | heard[i]) if acks[i] | heard[i] else np.nan for i in range(n)])
+    return np.array([len(acks[i]) / len(acks[i] | heard[i]) if acks[i] | heard[i] else empty for i in range(n)])
 
 
 # -- neighbour sets ---------------------------------------------------------------------------
@@ -87,35 +88,46 @@ def test_neighbours_of_fewer_than_two_robots(n):
 # -- delivery ---------------------------------------------------------------------------------
 
 
-def test_q_one_delivers_everything(rng):
+@pytest.mark.parametrize(("rule", "alone"), [("zero", 0.0), ("skip", None)])
+def test_q_one_delivers_everything(rng, rule, alone):
     pairs = neighbour_pairs(np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [30.0, 30.0]]), 5.0)
-    ex = exchange(pairs, np.ones(4), "sender", rng)
+    ex = exchange(pairs, np.ones(4), "sender", rng, rule)
     assert ex.heartbeat.all() and ex.ack.all()
-    # robots 0, 1, 2 hear each other and get every ack: obs_c = 2 / 2 = 1; robot 3 is alone
+    # robots 0, 1, 2 hear each other and get every ack: obs_c = 2 / 2 = 1; robot 3 is alone:
+    # it records 0 under 'zero' (its broadcast went unanswered), nothing (NaN) under 'skip'
     assert ex.obs_c[:3].tolist() == [1.0, 1.0, 1.0]
-    assert np.isnan(ex.obs_c[3])
+    assert ex.obs_c[3] == alone if alone is not None else np.isnan(ex.obs_c[3])
     assert ex.heartbeats_delivered == 6 and ex.acks_delivered == 6 and ex.messages_delivered == 12
 
 
-def test_q_zero_sender_is_never_heard_and_never_acks(rng):
-    # robot 0 at q = 0, robot 1 at q = 1 (loss model 'sender'):
+@pytest.mark.parametrize("rule", ["zero", "skip"])
+def test_q_zero_sender_is_never_heard_and_never_acks(rng, rule):
+    # robot 0 at q = 0 (a denied cell), robot 1 at q = 1 (loss model 'sender'):
     #   0 -> 1 heartbeat: p = q(0) = 0, never; so 1 never acks it.
     #   1 -> 0 heartbeat: p = q(1) = 1, always; 0's ack to 1 has p = q(0) = 0, never.
-    # robot 0: acks {} , heartbeats {1}: obs = 0 / 1 = 0
-    # robot 1: acks {} , heartbeats {} : no observation (NaN)
+    # robot 0: acks {} , heartbeats {1}: obs = 0 / 1 = 0 under both rules (it heard a neighbour)
+    # robot 1: acks {} , heartbeats {} : empty union: 0 under 'zero', no observation under 'skip'
     pairs = Neighbours(np.array([0]), np.array([1]), np.array([1.0]))
     for _ in range(50):
-        ex = exchange(pairs, np.array([0.0, 1.0]), "sender", rng)
+        ex = exchange(pairs, np.array([0.0, 1.0]), "sender", rng, rule)
         assert ex.heartbeat.tolist() == [False, True]  # pair order: 0->1, then 1->0
         assert ex.ack.tolist() == [False, False]
-        assert ex.obs_c[0] == 0.0 and np.isnan(ex.obs_c[1])
+        assert ex.heard.tolist() == [1, 0]
+        assert ex.obs_c[0] == 0.0
+        assert ex.obs_c[1] == 0.0 if rule == "zero" else np.isnan(ex.obs_c[1])
 
 
-def test_both_zero_gives_no_observation(rng):
-    ex = exchange(disjoint_pairs(10), np.zeros(20), "sender", rng)
+@pytest.mark.parametrize("rule", ["zero", "skip"])
+def test_both_zero_gives_an_empty_union(rng, rule):
+    ex = exchange(disjoint_pairs(10), np.zeros(20), "sender", rng, rule)
     assert not ex.heartbeat.any() and not ex.ack.any()
-    assert np.isnan(ex.obs_c).all()
     assert ex.heard.tolist() == [0] * 20
+    assert (ex.obs_c == 0.0).all() if rule == "zero" else np.isnan(ex.obs_c).all()
+
+
+def test_unknown_empty_observation_rule_is_refused(rng):
+    with pytest.raises(ValueError, match="empty-observation"):
+        exchange(disjoint_pairs(1), np.ones(2), "sender", rng, "nan")
 
 
 def test_q_half_heartbeats_and_acks_statistically():
@@ -208,14 +220,15 @@ def test_obs_c_counts_each_robot_once():
     assert ex.obs_c.tolist() == [1.0, 1.0]
 
 
-def test_obs_c_matches_sets_on_random_swarms():
+@pytest.mark.parametrize(("rule", "empty"), [("zero", 0.0), ("skip", np.nan)])
+def test_obs_c_matches_sets_on_random_swarms(rule, empty):
     rng = np.random.default_rng(5)
     for _ in range(20):
         n = int(rng.integers(2, 40))
         pos = rng.uniform(0, 15, (n, 2))
         q = rng.choice([0.0, 0.3, 0.7, 1.0], size=n)
-        ex = exchange(neighbour_pairs(pos, 5.0), q, str(rng.choice(["sender", "both"])), rng)
-        expected = brute_obs(ex, n)
+        ex = exchange(neighbour_pairs(pos, 5.0), q, str(rng.choice(["sender", "both"])), rng, rule)
+        expected = brute_obs(ex, n, empty)
         assert np.array_equal(np.isnan(ex.obs_c), np.isnan(expected))
         ok = ~np.isnan(expected)
         assert ex.obs_c[ok] == pytest.approx(expected[ok])
@@ -249,7 +262,8 @@ def test_exchange_draws_a_fixed_number_of_uniforms():
         assert a.random() == b.random()
 
 
-def test_no_pairs_means_no_observations(rng):
-    ex = exchange(neighbour_pairs(np.array([[0.0, 0.0], [50.0, 50.0]]), 5.0), np.ones(2), "sender", rng)
+@pytest.mark.parametrize("rule", ["zero", "skip"])
+def test_no_pairs_means_nobody_heard(rng, rule):
+    ex = exchange(neighbour_pairs(np.array([[0.0, 0.0], [50.0, 50.0]]), 5.0), np.ones(2), "sender", rng, rule)
     assert ex.messages_delivered == 0
-    assert np.isnan(ex.obs_c).all()
+    assert (ex.obs_c == 0.0).all() if rule == "zero" else np.isnan(ex.obs_c).all()

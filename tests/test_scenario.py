@@ -1,4 +1,4 @@
-"""Scenario loading and validation (SPEC section 10): defaults, every error path, --set."""
+"""Scenario loading and validation (docs/model.md): defaults, every error path, --set."""
 
 from __future__ import annotations
 
@@ -41,7 +41,7 @@ def load_error(path, overrides=()) -> str:
 def test_empty_file_is_the_spec_default(tmp_path):
     scenario = load_scenario(write(tmp_path, ""))
     assert scenario == Scenario()
-    # SPEC sections 1-7, the named defaults
+    # docs/model.md, the named defaults
     assert scenario.arena.size == 64
     assert scenario.swarm.count == 36
     assert scenario.radio.range == 5.0
@@ -70,7 +70,9 @@ def test_empty_file_is_the_spec_default(tmp_path):
     assert scenario.planner.movement == "rb"
     assert (scenario.planner.window, scenario.planner.areas, scenario.planner.samples) == (10.0, 9, 4)
     assert scenario.planner.include_centre is False
-    assert scenario.planner.explore_reward == "certainty"
+    assert scenario.planner.explore_reward == "uncertainty"
+    assert scenario.radio.empty_observation == "zero"
+    assert scenario.mfdm.vote == "estimate"
     assert scenario.planner.replan_after == 40
     assert scenario.swarm.initial_belief == "random"
     assert scenario.swarm.initial_phase == "random"

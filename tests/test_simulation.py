@@ -230,21 +230,23 @@ def test_positions_stay_in_the_arena_during_a_run(make_scenario):
 # movement rb, t_max 9000):
 #   DC    seeds 0-29: 30/30 correct, consensus at steps 337-1070
 #   DMMD  seeds 0-39: 34/40 correct, 6 incorrect (seeds 0, 9, 19, 30, 37, 39), all reach consensus
-#   MFDM  seeds 0-39: 19/40 correct, 18 incorrect, 3 no consensus (seeds 4, 17, 21)
-# MFDM as SPEC section 5 defines it is a fair coin: its belief changes only by the majority of
+#   MFDM  seeds 0-39: 40/40 correct, consensus at steps 140-579 (mfdm.vote: estimate, the default)
+#   MFDM  seeds 0-39 with mfdm.vote: belief: 23 correct, 15 incorrect, 2 no consensus
+# Under mfdm.vote: belief MFDM is a fair coin: its belief changes only by the majority of
 # neighbours' beliefs, and its modulation g = max(rho_1, rho_0) does not depend on the belief,
-# so nothing links the feature samples to the beliefs. Reported to the lead; the model is not
-# bent here. The tests assert what the model does, over seeds 0-5.
+# so nothing links the feature samples to the beliefs (docs/model.md). The tests assert what
+# the model does, over seeds 0-5.
 
 SEEDS = range(6)
-_RUNS: dict[str, list] = {}
+_RUNS: dict[tuple, list] = {}
 
 
-def outcomes(make_scenario, strategy: str):
-    if strategy not in _RUNS:
+def outcomes(make_scenario, strategy: str, **extra):
+    key = (strategy, *sorted(extra.items()))
+    if key not in _RUNS:
         scenario = make_scenario({
             "comms.layout": "uniform", "features.fill_ratio": 0.65, "decision.strategy": strategy,
-            "planner.movement": "rb",
+            "planner.movement": "rb", **extra,
         })
         assert scenario.comms.denied_ratio == 0.0 and scenario.run.max_steps == 9000
         runs = []
@@ -252,8 +254,8 @@ def outcomes(make_scenario, strategy: str):
             sim = Simulation(scenario, seed=seed)
             assert np.all(sim.maps.quality == 1.0) and sim.maps.dominant_feature == 1
             runs.append(sim.run())
-        _RUNS[strategy] = runs
-    return _RUNS[strategy]
+        _RUNS[key] = runs
+    return _RUNS[key]
 
 
 def test_dc_reaches_correct_consensus_without_denied_areas(make_scenario):
@@ -269,28 +271,37 @@ def test_dmmd_mostly_reaches_correct_consensus_without_denied_areas(make_scenari
     assert sum(r.outcome == "correct" for r in runs) >= 4
 
 
-def test_mfdm_reaches_a_consensus_without_denied_areas(make_scenario):
-    # measured: 37 of 40 runs reach a consensus (on either feature) within t_max
+def test_mfdm_reaches_correct_consensus_without_denied_areas(make_scenario):
+    # measured 40/40 correct over seeds 0-39 (mfdm.vote: estimate)
     runs = outcomes(make_scenario, "mfdm")
+    assert all(r.outcome == "correct" for r in runs)
+
+
+def test_mfdm_voting_with_beliefs_reaches_a_consensus_without_denied_areas(make_scenario):
+    # measured: 38 of 40 runs reach a consensus (on either feature) within t_max
+    runs = outcomes(make_scenario, "mfdm", **{"mfdm.vote": "belief"})
     assert sum(r.consensus_step is not None for r in runs) >= 4
-    assert all(r.outcome in ("correct", "incorrect", "none") for r in runs)
 
 
 @pytest.mark.xfail(
     strict=True,
-    reason="MFDM as specified has no link from samples to beliefs: correct in 19 of 40 seeds "
-    "(reported to the lead, not patched in the model)",
+    reason="under mfdm.vote: belief nothing links samples to beliefs: correct in 23 of 40 seeds",
 )
-def test_mfdm_reaches_correct_consensus_without_denied_areas(make_scenario):
-    runs = outcomes(make_scenario, "mfdm")
+def test_mfdm_voting_with_beliefs_is_not_reliably_correct(make_scenario):
+    runs = outcomes(make_scenario, "mfdm", **{"mfdm.vote": "belief"})
     assert sum(r.outcome == "correct" for r in runs) >= 5
 
+# -- radio.empty_observation in a run ---------------------------------------------------------
 
-def test_mfdm_with_estimate_votes_reaches_correct_consensus(make_scenario):
-    # mfdm.own_vote: estimate links samples to beliefs; measured 6/6 correct (steps 292-621)
-    scenario = make_scenario({
-        "comms.layout": "uniform", "features.fill_ratio": 0.65, "decision.strategy": "mfdm",
-        "planner.movement": "rb", "mfdm.own_vote": "estimate",
-    })
-    runs = [Simulation(scenario, seed=seed).run() for seed in SEEDS]
-    assert sum(r.outcome == "correct" for r in runs) >= 5
+
+@pytest.mark.parametrize(("rule", "stored"), [("zero", 10), ("skip", 0)])
+def test_a_lone_robot_records_zero_or_nothing(make_scenario, rule, stored):
+    # one robot, nobody to hear or answer it: under 'zero' it stores obs_c = 0 at its position
+    # every step (10 steps: 10 observations, all 0); under 'skip' it stores nothing
+    sim = Simulation(make_scenario({"swarm.count": 1, "radio.empty_observation": rule}), seed=0)
+    for _ in range(10):
+        sim.step()
+    positions, values, times = sim.observations(0)
+    assert len(values) == stored == sim.snapshot().store_count[0]
+    assert (values == 0.0).all() and times.tolist() == list(range(stored))
+    assert (sim.snapshot().obs_c == 0.0).all() if rule == "zero" else np.isnan(sim.snapshot().obs_c).all()

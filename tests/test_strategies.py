@@ -1,4 +1,4 @@
-"""Strategies (SPEC section 5), hand-computed on small DecisionState arrays."""
+"""Strategies (docs/model.md), hand-computed on small DecisionState arrays."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from swarmsim.decision import DISSEMINATION, EXPLORATION, DecisionLoop
+from swarmsim.errors import ScenarioError
 from swarmsim.strategies import STRATEGIES
 from swarmsim.strategies.base import Strategy, majority, pick_random_sender
 from swarmsim.strategies.dc import DirectComparison
@@ -215,31 +216,46 @@ def test_mfdm_estimate_is_cumulative_and_g_is_the_confidence(decision_state, mak
     assert d.estimate.tolist() == pytest.approx([0.4, 0.4])
 
 
+def hear(strategy, d, receivers, senders, votes, t):
+    """Record the votes in B (as the loop does before the strategy sees them) and pass them on."""
+    receivers, senders = np.asarray(receivers), np.asarray(senders)
+    d.b_has[receivers, senders] = True
+    d.b_belief[receivers, senders] = votes
+    strategy.on_beliefs(d, receivers, senders, t)
+
+
 def test_mfdm_concentration_update(decision_state, make_scenario):
     strategy, d = mfdm(decision_state, make_scenario, [0, 1, 0])
     assert d.concentration.tolist() == [0.5, 0.5, 0.5]
-    strategy.on_beliefs(d, np.array([0]), np.array([1]), t=0)  # b = 1: 0.9 * 0.5 + 0.1 = 0.55
+    hear(strategy, d, [0], [1], [1], t=0)  # b = 1: 0.9 * 0.5 + 0.1 = 0.55
     assert d.concentration[0] == pytest.approx(0.55)
-    strategy.on_beliefs(d, np.array([0]), np.array([2]), t=1)  # b = 0: 0.9 * 0.55 = 0.495
+    hear(strategy, d, [0], [2], [0], t=1)  # b = 0: 0.9 * 0.55 = 0.495
     assert d.concentration[0] == pytest.approx(0.495)
     assert d.concentration[1:].tolist() == [0.5, 0.5]
 
 
+def test_mfdm_concentration_follows_the_received_vote_not_the_senders_belief(decision_state, make_scenario):
+    # sender 1 believes 1 but its recorded vote is 0: C = 0.9 * 0.5 + 0.1 * 0 = 0.45
+    strategy, d = mfdm(decision_state, make_scenario, [0, 1])
+    hear(strategy, d, [0], [1], [0], t=0)
+    assert d.concentration[0] == pytest.approx(0.45)
+
+
 def test_mfdm_only_senders_unheard_for_180_steps_count(decision_state, make_scenario):
     strategy, d = mfdm(decision_state, make_scenario, [0, 1])
-    strategy.on_beliefs(d, np.array([0]), np.array([1]), t=100)  # 0.55
-    strategy.on_beliefs(d, np.array([0]), np.array([1]), t=280)  # 180 steps later: heard within the last 180
+    hear(strategy, d, [0], [1], [1], t=100)  # 0.55
+    hear(strategy, d, [0], [1], [1], t=280)  # 180 steps later: heard within the last 180
     assert d.concentration[0] == pytest.approx(0.55)
     strategy, d = mfdm(decision_state, make_scenario, [0, 1])
-    strategy.on_beliefs(d, np.array([0]), np.array([1]), t=100)  # 0.55
-    strategy.on_beliefs(d, np.array([0]), np.array([1]), t=281)  # 181 later: 0.9 * 0.55 + 0.1 = 0.595
+    hear(strategy, d, [0], [1], [1], t=100)  # 0.55
+    hear(strategy, d, [0], [1], [1], t=281)  # 181 later: 0.9 * 0.55 + 0.1 = 0.595
     assert d.concentration[0] == pytest.approx(0.595)
 
 
 def test_mfdm_every_reception_refreshes_the_memory(decision_state, make_scenario):
     strategy, d = mfdm(decision_state, make_scenario, [0, 1])
     for t in (0, 150, 300, 450):  # gaps of 150: only the first reception is fresh
-        strategy.on_beliefs(d, np.array([0]), np.array([1]), t=t)
+        hear(strategy, d, [0], [1], [1], t=t)
     assert d.concentration[0] == pytest.approx(0.55)
 
 
@@ -248,7 +264,7 @@ def test_mfdm_fresh_senders_of_one_step_apply_in_ascending_order(decision_state,
     # ascending: sender 1 first: 0.9 * 0.5 = 0.45, then sender 2: 0.9 * 0.45 + 0.1 = 0.505
     # (the other order would give 0.9 * 0.55 = 0.495)
     strategy, d = mfdm(decision_state, make_scenario, [0, 0, 1])
-    strategy.on_beliefs(d, np.array([0, 0]), np.array([2, 1]), t=0)
+    hear(strategy, d, [0, 0], [2, 1], [1, 0], t=0)
     assert d.concentration[0] == pytest.approx(0.505)
 
 
@@ -335,8 +351,10 @@ def test_mfdm_locked_robot_never_changes_belief(decision_state, make_scenario):
 
 
 def test_mfdm_locked_robot_keeps_cycling_and_broadcasting(make_scenario):
-    # C starts at 0.95 and nobody talks for 30 steps: robot 0 locks belief 1. Then robots
-    # 1 and 2 (belief 0) tell it their belief whenever they are in D, and it tells robot 1.
+    # C starts at 0.95 and nobody talks for 30 steps: robot 0, which sees only feature 1
+    # until then, locks belief 1. From then on only feature 0 lies under every robot.
+    # Robots 1 and 2 tell robot 0 their vote (0) whenever they are in D, and robot 0 tells
+    # robot 1 its locked decision (1), also once its own estimate favours 0.
     from swarmsim.decision import DecisionState
 
     strategy = MultiFeature(make_scenario({"mfdm.concentration_init": 0.95}))
@@ -348,10 +366,11 @@ def test_mfdm_locked_robot_keeps_cycling_and_broadcasting(make_scenario):
     for t in range(300):
         states.append(int(d.state[0]))
         sender, receiver = (NONE, NONE) if t < 30 else (np.array([1, 2, 0]), np.array([0, 0, 1]))
-        loop.step(d, t, sender, receiver, np.ones(3, dtype=np.int8), rng)
+        samples = np.array([1 if t < 30 else 0, 0, 0], dtype=np.int8)
+        loop.step(d, t, sender, receiver, samples, rng)
         if t == 29:
-            assert d.locked[0]
-        heard_from_0 += int(d.b_has[1, 0] and d.b_belief[1, 0] == 1)
+            assert d.locked[0] and d.belief[0] == 1
+        heard_from_0 += int(d.b_has[1, 0] and d.b_belief[1, 0] == 1 and d.estimate[0] < 0.5)
     assert d.locked[0] and d.belief[0] == 1
     assert d.concentration[0] < 0.9  # C moved on; the decision did not
     assert states.count(DISSEMINATION) > 50 and states.count(EXPLORATION) > 50
@@ -374,32 +393,102 @@ def test_mfdm_concentration_starts_locked_side_after_30_steps(make_scenario):
 
 
 @pytest.mark.parametrize(
-    ("own_vote", "estimate", "expected"),
+    ("vote", "estimate", "expected"),
     [
-        ("belief", 0.7, 0),  # SPEC: the own vote is the belief (0); B empty -> keeps 0
+        ("belief", 0.7, 0),  # the own vote is the belief (0); B empty -> keeps 0
         ("estimate", 0.7, 1),  # the estimate favours feature 1 -> votes 1 -> adopts 1
         ("estimate", 0.3, 0),
         ("estimate", 0.5, 0),  # an undecided estimate votes the belief
     ],
 )
-def test_mfdm_own_vote(decision_state, make_scenario, own_vote, estimate, expected):
-    strategy, d = mfdm(decision_state, make_scenario, [0], own_vote=own_vote)
+def test_mfdm_own_vote(decision_state, make_scenario, vote, estimate, expected):
+    strategy, d = mfdm(decision_state, make_scenario, [0], vote=vote)
     d.estimate[0] = estimate
     strategy.end_dissemination(d, np.array([0]), None)
     assert d.belief[0] == expected
 
 
-def test_mfdm_own_vote_estimate_against_neighbours(decision_state, make_scenario):
-    # own vote 1 (estimate 0.8) against one received 0: tie 1-1 -> keep the own vote (1)
-    strategy, d = mfdm(decision_state, make_scenario, [0, 0], own_vote="estimate")
+def test_mfdm_own_estimate_vote_against_neighbours(decision_state, make_scenario):
+    # own vote 1 (estimate 0.8, belief 0) against one received 0: tie 1-1 -> keep the belief (0)
+    strategy, d = mfdm(decision_state, make_scenario, [0, 0])
+    d.estimate[0] = 0.8
+    put_b(d, 0, 1, 0)
+    strategy.end_dissemination(d, np.array([0]), None)
+    assert d.belief[0] == 0
+    # with dmmd.tie: one the same tie goes to 1
+    strategy = MultiFeature(make_scenario({"dmmd.tie": "one"}))
+    d = decision_state([0, 0])
+    strategy.setup(d)
     d.estimate[0] = 0.8
     put_b(d, 0, 1, 0)
     strategy.end_dissemination(d, np.array([0]), None)
     assert d.belief[0] == 1
-    # with two received zeros the majority is 0
-    strategy, d = mfdm(decision_state, make_scenario, [0, 0, 0], own_vote="estimate")
+    # own vote 1 and one received 1 against one received 0: 2-1 -> 1
+    strategy, d = mfdm(decision_state, make_scenario, [0, 0, 0])
     d.estimate[0] = 0.8
-    put_b(d, 0, 1, 0)
+    put_b(d, 0, 1, 1)
     put_b(d, 0, 2, 0)
     strategy.end_dissemination(d, np.array([0]), None)
+    assert d.belief[0] == 1
+
+
+def _mfdm_hand_made_set(make_scenario, vote: str):
+    """Robot 0 in E hears senders 1, 2, 3, all in D, through the loop (one step):
+
+    sender   belief   cumulative estimate   estimate vote
+      1        0            0.7                  1
+      2        1            0.3                  0
+      3        1            0.5                  1 (exactly 0.5: its belief)
+    """
+    from swarmsim.decision import DecisionState
+
+    strategy = MultiFeature(make_scenario({"mfdm.vote": vote}))
+    d = DecisionState.initial(4, np.array([1, 0, 1, 1]), np.zeros(4, dtype=np.int64), 60)
+    strategy.setup(d)
+    d.estimate[:] = [0.2, 0.7, 0.3, 0.5]
+    d.state[1:] = DISSEMINATION
+    d.phase_len[:] = 10**6  # nobody's period ends during the test
+    loop = DecisionLoop(strategy, 60, 120)
+    loop.step(d, 0, np.array([1, 2, 3]), np.array([0, 0, 0]), np.zeros(4, dtype=np.int8), np.random.default_rng(0))
+    return strategy, d
+
+
+def test_mfdm_heartbeats_carry_estimate_votes(make_scenario):
+    strategy, d = _mfdm_hand_made_set(make_scenario, "estimate")
+    assert d.b_has[0, 1:].all()
+    assert d.b_belief[0, 1:].tolist() == [1, 0, 1]
+    # C in ascending sender order: 0.5 -> 0.55 (1) -> 0.495 (0) -> 0.5455 (1)
+    assert d.concentration[0] == pytest.approx(0.5455)
+    # end of D: votes 1, 0, 1 plus the own estimate vote 0 (estimate 0.2): 2-2, a tie -> keeps belief 1
+    strategy.end_dissemination(d, np.array([0]), None)
+    assert d.belief[0] == 1
+    # the same received set with an own estimate of 0.8 (vote 1): 3-1 -> 1; with 0.5 and
+    # belief 0 the own vote is the belief (0): 2-2 -> keeps 0
+    d.estimate[0], d.belief[0] = 0.8, 0
+    strategy.end_dissemination(d, np.array([0]), None)
+    assert d.belief[0] == 1
+    d.estimate[0], d.belief[0] = 0.5, 0
+    strategy.end_dissemination(d, np.array([0]), None)
     assert d.belief[0] == 0
+
+
+def test_mfdm_vote_belief_carries_beliefs(make_scenario):
+    strategy, d = _mfdm_hand_made_set(make_scenario, "belief")
+    assert d.b_belief[0, 1:].tolist() == [0, 1, 1]
+    # C: 0.5 -> 0.45 (0) -> 0.505 (1) -> 0.5545 (1)
+    assert d.concentration[0] == pytest.approx(0.5545)
+    # end of D: beliefs 0, 1, 1 plus the own belief 1 -> 1 (its estimate 0.2 plays no part)
+    strategy.end_dissemination(d, np.array([0]), None)
+    assert d.belief[0] == 1
+
+
+def test_mfdm_locked_robot_votes_its_decision(make_scenario, decision_state):
+    strategy, d = mfdm(decision_state, make_scenario, [1, 0])
+    d.estimate[:] = [0.2, 0.2]  # both estimates favour 0
+    d.locked[0] = True
+    assert strategy.vote(d).tolist() == [1, 0]
+
+
+def test_mfdm_own_vote_is_a_retired_key(make_scenario):
+    with pytest.raises(ScenarioError, match=r"mfdm.own_vote: unknown key \(replaced by 'mfdm.vote'\)"):
+        make_scenario({"mfdm.own_vote": "estimate"})

@@ -125,20 +125,20 @@ def test_override_text_round_trips(value):
     assert parts == ["a", "b"] and parsed == value and type(parsed) is type(value)
 
 
-EXPECTED = {  # SPEC section 9
-    "fig2": (18, {"comms.layout": {"continuous", "distributed"}, "decision.strategy": {"dc", "dmmd", "mfdm"},
+EXPECTED = {  # name: (replicates, cells, values); the paper's experiments (docs/reproduction.md)
+    "fig2": (20, 18, {"comms.layout": {"continuous", "distributed"}, "decision.strategy": {"dc", "dmmd", "mfdm"},
                   "planner.movement": {"rb", "cag", "caco"}, "comms.denied_ratio": {0.5},
                   "features.fill_ratio": {0.65}}),
-    "fig3": (6, {"comms.layout": {"continuous", "distributed"}, "decision.strategy": {"dc"},
+    "fig3": (20, 6, {"comms.layout": {"continuous", "distributed"}, "decision.strategy": {"dc"},
                  "planner.movement": {"rb", "cag", "caco"}, "comms.denied_ratio": {0.5},
                  "features.fill_ratio": {0.65}}),
-    "fig4a": (9, {"comms.layout": {"uniform"}, "decision.strategy": {"dc", "dmmd", "mfdm"},
+    "fig4a": (20, 9, {"comms.layout": {"uniform"}, "decision.strategy": {"dc", "dmmd", "mfdm"},
                   "planner.movement": {"rb", "cag", "caco"}, "comms.denied_ratio": {0.0},
                   "features.fill_ratio": {0.65}}),
-    "fig4b": (18, {"comms.layout": {"continuous", "distributed"}, "decision.strategy": {"dc", "dmmd", "mfdm"},
+    "fig4b": (20, 18, {"comms.layout": {"continuous", "distributed"}, "decision.strategy": {"dc", "dmmd", "mfdm"},
                    "planner.movement": {"rb", "cag", "caco"}, "comms.denied_ratio": {0.5},
                    "features.fill_ratio": {0.53}}),
-    "ablation": (48, {"comms.layout": {"continuous", "distributed"}, "decision.strategy": {"dmmd"},
+    "ablation": (10, 120, {"comms.layout": {"continuous", "distributed"}, "decision.strategy": {"dmmd", "mfdm"},
                       "planner.movement": {"rb", "cag", "caco"}, "comms.denied_ratio": {0.5},
                       "features.fill_ratio": {0.65}}),
 }
@@ -146,15 +146,15 @@ EXPECTED = {  # SPEC section 9
 
 @pytest.mark.parametrize("name", sorted(EXPECTED))
 def test_paper_sweep_files(name):
-    cells, values = EXPECTED[name]
+    replicates, cells, values = EXPECTED[name]
     sweep = load_sweep(PAPER / f"{name}.yaml")
-    assert sweep.replicates == 20
+    assert sweep.replicates == replicates
     plan = sweep_plan(sweep)
     assert len(plan.cells) == cells
     for key, expected in values.items():
         got = {c.scenario[key.split(".")[0]][key.split(".")[1]] for c in plan.cells}
         assert got == expected, key
-    for cell in plan.cells:  # everything else at the SPEC defaults of section 1
+    for cell in plan.cells:  # everything else at the defaults
         assert cell.scenario["arena"]["size"] == 64 and cell.scenario["swarm"]["count"] == 36
         assert cell.scenario["run"]["max_steps"] == 9000
 
@@ -163,13 +163,90 @@ def test_ablation_covers_each_alternative_against_the_default():
     sweep = load_sweep(PAPER / "ablation.yaml")
     plan = sweep_plan(sweep)
     variants = {c.columns["variant"] for c in plan.cells}
-    assert variants == {"baseline", "planner.explore_reward=uncertainty", "planner.include_centre=true",
-                        "swarm.initial_phase=zero", "dmmd.tie=one", "radio.loss_model=both",
-                        "robot.max_speed=0.25", "robot.max_speed=1.0"}
+    assert variants == {"baseline", "radio.empty_observation=skip", "planner.explore_reward=certainty",
+                        "mfdm.vote=belief", "dmmd.tie=one", "planner.include_centre=true",
+                        "swarm.initial_phase=zero", "radio.loss_model=both", "robot.max_speed=0.25",
+                        "robot.max_speed=1.0"}
+    assert len(plan.cells) == 10 * 2 * 2 * 3
     base = next(c for c in plan.cells if c.columns["variant"] == "baseline").scenario
-    assert (base["planner"]["explore_reward"], base["planner"]["include_centre"], base["swarm"]["initial_phase"],
-            base["dmmd"]["tie"], base["radio"]["loss_model"], base["robot"]["max_speed"]) == (
-        "certainty", False, "random", "keep", "sender", 0.5)
+    assert (base["radio"]["empty_observation"], base["planner"]["explore_reward"], base["mfdm"]["vote"],
+            base["planner"]["include_centre"], base["swarm"]["initial_phase"], base["dmmd"]["tie"],
+            base["radio"]["loss_model"], base["robot"]["max_speed"]) == (
+        "zero", "uncertainty", "estimate", False, "random", "keep", "sender", 0.5)
+
+
+def test_readings_sweep_is_the_two_by_two_factorial_on_figure_twos_seeds():
+    plan = sweep_plan(load_sweep(PAPER / "readings.yaml"))
+    fig2 = sweep_plan(load_sweep(PAPER / "fig2.yaml"))
+    assert plan.root_seed == fig2.root_seed
+    readings = {(c.scenario["radio"]["empty_observation"], c.scenario["planner"]["explore_reward"])
+                for c in plan.cells}
+    assert readings == {("zero", "uncertainty"), ("zero", "certainty"), ("skip", "uncertainty"),
+                        ("skip", "certainty")}
+    assert {c.scenario["planner"]["movement"] for c in plan.cells} == {"cag", "caco"}
+    assert len(plan.cells) == 4 * 2 * 3 * 2
+
+
+PRINTED = ["radio.empty_observation=skip", "planner.explore_reward=certainty", "mfdm.vote=belief"]
+
+
+def test_sweep_set_applies_on_top_of_the_file_and_is_recorded(folder):
+    sweep = write_sweep(folder, {"scenario": "../scenarios/tiny.yaml", "replicates": 1, "seed": 3,
+                                 "set": {"swarm.count": 5},
+                                 "axes": {"planner.movement": ["rb", "cag"]}})
+    out = folder / "out"
+    assert run_sweep(sweep, out, workers=1, progress=False,
+                     overrides=[*PRINTED, "swarm.count=4"]) == 0
+    rows = read_results_csv(out / "results.csv")
+    # --set wins over the file's set (swarm.count 4, not 5), and its keys are columns
+    assert [(r["planner.movement"], r["swarm.count"], r["radio.empty_observation"],
+             r["planner.explore_reward"], r["mfdm.vote"]) for r in rows] == [
+        ("rb", "4", "skip", "certainty", "belief"), ("cag", "4", "skip", "certainty", "belief")]
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["command_line_overrides"] == [*PRINTED, "swarm.count=4"]
+    assert manifest["cells"][1]["overrides"] == ["swarm.count=4", *sorted(PRINTED), "planner.movement=cag"]
+    assert {c["columns"]["radio.empty_observation"] for c in manifest["cells"]} == {"skip"}
+    # each row reproduces with `swarmsim run BASE --set ... --seed 3 --replicate 0`
+    scenario = load_scenario(folder / "scenarios" / "tiny.yaml", ["swarm.count=4", *PRINTED, "planner.movement=cag"])
+    row, _ = run_once(scenario, replicate_seed(3, 0), replicate=0)
+    assert row["trajectory_hash"] == rows[1]["trajectory_hash"]
+    # the same --set options in another order resume (nothing to run); other ones are refused
+    assert run_sweep(sweep, out, workers=1, progress=False,
+                     overrides=["swarm.count=4", *reversed(PRINTED)]) == 0
+    for other in ([], PRINTED, [*PRINTED[:2], "swarm.count=4"]):
+        with pytest.raises(UsageError, match="different set of --set options"):
+            run_sweep(sweep, out, workers=1, progress=False, overrides=other)
+    assert len(read_results_csv(out / "results.csv")) == 2
+
+
+@pytest.mark.parametrize(("option", "message"), [
+    ("planner.movement=caco", r"--set planner.movement: is an axis of s.yaml"),
+    ("dmmd.tie=one", r"--set dmmd.tie: is a variant of s.yaml"),
+    ("run.seed=4", r"run.seed cannot be swept or set"),
+    ("radio.empty_observation=nan", r"--set: radio.empty_observation: .*'zero' or 'skip'"),
+    ("radio.empty_obsrvation=zero", r"did you mean 'radio.empty_observation'"),
+    ("radio", r"expected KEY=VALUE"),
+])
+def test_sweep_set_bad_input_is_one_line_and_writes_nothing(folder, option, message):
+    sweep = write_sweep(folder, {"scenario": "../scenarios/tiny.yaml", "replicates": 1,
+                                 "axes": {"planner.movement": ["rb", "cag"]},
+                                 "variants": {"dmmd.tie": ["one"]}})
+    out = folder / "out"
+    with pytest.raises(ScenarioError, match=message):
+        run_sweep(sweep, out, workers=1, progress=False, overrides=[option])
+    assert not out.exists()
+
+
+def test_sweep_set_on_the_command_line(folder, capsys):
+    sweep = write_sweep(folder, {"scenario": "../scenarios/tiny.yaml", "replicates": 1,
+                                 "axes": {"planner.movement": ["rb"]}})
+    out = folder / "out"
+    assert main(["sweep", str(sweep), "--out", str(out), "--workers", "1", "--no-progress",
+                 "--set", "radio.empty_observation=skip"]) == 0
+    assert [r["radio.empty_observation"] for r in read_results_csv(out / "results.csv")] == ["skip"]
+    assert main(["sweep", str(sweep), "--out", str(out), "--workers", "1", "--no-progress",
+                 "--set", "planner.movement=cag"]) == 2
+    assert "error: --set planner.movement: is an axis" in capsys.readouterr().err
 
 
 def test_sweep_replicates_override_and_cli(folder, capsys):

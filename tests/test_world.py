@@ -1,4 +1,4 @@
-"""World maps (SPEC section 1): feature map, denied layouts, quality falloff, map files."""
+"""World maps (docs/model.md): feature map, denied layouts, quality falloff, map files."""
 
 from __future__ import annotations
 
@@ -133,7 +133,7 @@ def test_distributed_patches_cover_the_walls_as_often_as_the_middle():
 @pytest.mark.parametrize("layout", ["continuous", "distributed"])
 @pytest.mark.parametrize("ratio", [0.5, 0.25, 0.0])
 def test_make_world_denied_count_is_exact(make_scenario, layout, ratio):
-    # SPEC allows +-1 cell; the implementation is exact: round(r_c * 64^2)
+    # the model allows +-1 cell; the implementation is exact: round(r_c * 64^2)
     scenario = make_scenario({"comms.layout": layout, "comms.denied_ratio": ratio})
     world = make_world(scenario, np.random.default_rng(11))
     target = int(round(ratio * 64 * 64))

@@ -1,4 +1,4 @@
-"""The planner interface and the geometry every planner shares (SPEC section 7).
+"""The planner interface and the geometry every planner shares (docs/model.md).
 
 The window is the ``planner.window`` square centred on the robot, split into
 ``planner.areas`` equal squares (3 x 3 by default). An area's reward is summed

@@ -23,6 +23,14 @@ class Strategy:
     def setup(self, d: DecisionState) -> None:
         """Initialise any strategy-specific arrays of ``d`` (called once)."""
 
+    def vote(self, d: DecisionState) -> np.ndarray:
+        """The opinion (0 or 1) each robot's heartbeat carries, shape (N,): its belief.
+
+        Receivers record it in B when the sender is in D; a strategy that votes with
+        something else (MFDM with ``mfdm.vote: estimate``) overrides this.
+        """
+        return d.belief
+
     def end_exploration(self, d: DecisionState, idx: np.ndarray) -> np.ndarray:
         """Update the estimate from the E period just ended; return the modulation g."""
         self.update_estimate_last_period(d, idx)
@@ -32,7 +40,8 @@ class Strategy:
         """Apply the belief update at the end of D (B is cleared afterwards by the loop)."""
 
     def on_beliefs(self, d: DecisionState, receivers: np.ndarray, senders: np.ndarray, t: int) -> None:
-        """Called with the beliefs taken this step (senders in D), in ascending pair order."""
+        """Called with the opinions taken this step (senders in D), in ascending pair order,
+        after they are recorded: ``d.b_belief[receivers, senders]`` holds them."""
 
     def after_step(self, d: DecisionState, t: int) -> None:
         """Called at the end of every timestep."""
@@ -46,16 +55,17 @@ class Strategy:
 
 
 def majority(d: DecisionState, idx: np.ndarray, tie: str, own: np.ndarray | None = None) -> np.ndarray:
-    """Majority over the latest belief of each distinct sender in B plus the robot's own vote.
+    """Majority over the latest opinion of each distinct sender in B plus the robot's own vote.
 
-    The own vote is the robot's belief unless ``own`` gives another. Ties keep the
-    robot's own vote (``tie='keep'``) or choose 1 (``tie='one'``).
+    The own vote is the robot's belief unless ``own`` gives another (MFDM's estimate
+    vote). Ties keep the robot's belief (``tie='keep'``) or choose 1 (``tie='one'``).
     """
-    own = d.belief[idx] if own is None else own
+    belief = d.belief[idx]
+    own = belief if own is None else own
     has = d.b_has[idx]
     ones = (has & (d.b_belief[idx] == 1)).sum(axis=1) + (own == 1)
     zeros = (has & (d.b_belief[idx] == 0)).sum(axis=1) + (own == 0)
-    tied = own if tie == "keep" else np.ones(len(idx), dtype=np.int8)
+    tied = belief if tie == "keep" else np.ones(len(idx), dtype=np.int8)
     return np.where(ones > zeros, 1, np.where(zeros > ones, 0, tied)).astype(np.int8)
 
 

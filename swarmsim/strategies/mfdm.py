@@ -2,16 +2,21 @@
 
 - Estimate: rho_1 is the cumulative fraction of feature-1 samples over all E
   periods, rho_0 = 1 - rho_1; the modulation is g = max(rho_1, rho_0).
-- Belief update at the end of D: the majority rule of DMMD (same ``dmmd.tie``).
-  As SPEC defines it the robot's own vote is its belief, so nothing links the
-  feature samples to the beliefs and the swarm's choice is a fair coin (see
-  docs/model.md). ``mfdm.own_vote: estimate`` (not the default) makes the own
-  vote the feature its cumulative estimate favours (rho_1 > 0.5 votes 1,
-  rho_1 < 0.5 votes 0, exactly 0.5 votes its belief).
+- Votes (``mfdm.vote``). The paper: agents "share their estimates ... and take the
+  most frequent estimate that they have received in that period as their belief".
+  Under ``estimate`` (default) a robot's *estimate vote* is the feature its
+  cumulative estimate favours: 1 if rho_1 > 0.5, 0 if rho_1 < 0.5, its current
+  belief at exactly 0.5. Its heartbeats carry that vote (a locked robot's carry its
+  locked decision), and at the end of D its belief becomes the majority of the
+  received votes, the latest of each distinct sender, plus its own estimate vote;
+  ties follow ``dmmd.tie`` (``keep``: the belief stays). Under ``belief``
+  heartbeats carry beliefs and the own vote is the belief, as in DMMD; nothing
+  then links the samples to the beliefs and the swarm's choice is a fair coin
+  (see docs/model.md), kept for study only.
 - Concentration C starts at ``mfdm.concentration_init`` (0.5). Whenever a robot
-  takes a belief b from a sender it has not heard from in the last
+  receives a vote b from a sender it has not heard from in the last
   ``mfdm.memory`` (180) timesteps, C = (1 - rate) C + rate b with rate 0.1.
-  "Heard from" means a belief was taken from that sender (it was in D); every
+  "Heard from" means a vote was taken from that sender (it was in D); every
   such reception refreshes the memory. Several fresh senders in one step are
   applied in ascending sender order.
 - Lock-in: when C has stayed <= ``lock_threshold`` (0.1) or >= 1 - threshold
@@ -53,12 +58,21 @@ class MultiFeature(Strategy):
         d.estimate[idx[has]] = self.cum_one[idx[has]] / total[has]
         return np.maximum(d.estimate[idx], 1.0 - d.estimate[idx])
 
+    @staticmethod
+    def estimate_vote(d: DecisionState, idx: np.ndarray | slice = slice(None)) -> np.ndarray:
+        """The feature each robot's cumulative estimate favours (its belief at exactly 0.5)."""
+        est = d.estimate[idx]
+        return np.where(est > 0.5, 1, np.where(est < 0.5, 0, d.belief[idx])).astype(np.int8)
+
+    def vote(self, d: DecisionState) -> np.ndarray:
+        """Estimate votes (a locked robot votes its decision), or beliefs under ``mfdm.vote: belief``."""
+        if self.scenario.mfdm.vote == "belief":
+            return d.belief
+        return np.where(d.locked, d.belief, self.estimate_vote(d)).astype(np.int8)
+
     def end_dissemination(self, d: DecisionState, idx: np.ndarray, rng: np.random.Generator) -> None:
         free = idx[~d.locked[idx]]
-        own = None
-        if self.scenario.mfdm.own_vote == "estimate":
-            est = d.estimate[free]
-            own = np.where(est > 0.5, 1, np.where(est < 0.5, 0, d.belief[free])).astype(np.int8)
+        own = self.estimate_vote(d, free) if self.scenario.mfdm.vote == "estimate" else None
         d.belief[free] = majority(d, free, self.scenario.dmmd.tie, own)
 
     def on_beliefs(self, d: DecisionState, receivers: np.ndarray, senders: np.ndarray, t: int) -> None:
@@ -71,7 +85,7 @@ class MultiFeature(Strategy):
         order = np.lexsort((s, r))
         rate = cfg.concentration_rate
         for k in order:
-            d.concentration[r[k]] = (1.0 - rate) * d.concentration[r[k]] + rate * d.belief[s[k]]
+            d.concentration[r[k]] = (1.0 - rate) * d.concentration[r[k]] + rate * d.b_belief[r[k], s[k]]
 
     def after_step(self, d: DecisionState, t: int) -> None:
         cfg = self.scenario.mfdm

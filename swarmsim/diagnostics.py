@@ -1,0 +1,124 @@
+"""Mechanism diagnostics: where the robots were and whom they could hear (docs/model.md).
+
+They explain *why* a strategy or planner is fast or slow, and none of them draws
+a random number, so recording them never changes a run. Every timestep
+:meth:`Diagnostics.observe` takes the robots as they are at the start of the step
+(positions, states, the within-range pairs the radio uses); the run's figures are
+means over those robot-steps or steps:
+
+- ``mean_neighbours``: robots within radio range of a robot, mean over robot-steps;
+- ``denied_fraction``: fraction of robot-steps on a denied cell (q_c = 0), and
+  ``denied_fraction_e`` / ``denied_fraction_d``, the same among the robot-steps in
+  E and in D (NaN where a run has none in that state);
+- ``largest_cluster``: size of the largest connected component of the
+  "within range" graph as a fraction of the swarm, mean over steps;
+- ``coverage``: fraction of the arena's cells that some robot has stood on (the
+  start positions, and the position after every step).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: The diagnostics of a run, in the order results and traces list them.
+DIAGNOSTIC_FIELDS = (
+    "mean_neighbours", "denied_fraction", "denied_fraction_e", "denied_fraction_d",
+    "largest_cluster", "coverage",
+)
+
+
+def largest_component(count: int, i: np.ndarray, j: np.ndarray) -> int:
+    """Size of the largest connected component of the graph on ``count`` nodes with edges (i, j).
+
+    Union-find by size with path halving; a plain loop, because a step has few edges and
+    scipy's sparse-graph route costs more in building its matrix than this in total.
+    """
+    if count == 0:
+        return 0
+    if len(i) == 0:
+        return 1
+    parent = list(range(count))
+    size = [1] * count
+    largest = 1
+
+    def find(a: int) -> int:
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    for a, b in zip(i.tolist(), j.tolist(), strict=True):
+        ra, rb = find(a), find(b)
+        if ra != rb:
+            if size[ra] > size[rb]:
+                ra, rb = rb, ra
+            parent[ra] = rb  # union by size
+            size[rb] += size[ra]
+            largest = max(largest, size[rb])
+    return largest
+
+
+def _ratio(num: float, den: float) -> float:
+    return num / den if den else float("nan")
+
+
+class Diagnostics:
+    """Running sums of the diagnostics of one run; :meth:`summary` gives the run's figures."""
+
+    def __init__(self, count: int, size: int, ix: np.ndarray, iy: np.ndarray):
+        self.count = int(count)
+        self.steps = 0
+        self._pairs = 0  # within-range unordered pairs, summed over steps
+        self._cluster = 0  # largest component sizes, summed over steps
+        self._in_d = 0  # robot-steps in D
+        self._denied = 0  # robot-steps on a denied cell
+        self._denied_d = 0  # of which in D
+        self.visited = np.zeros((size, size), dtype=bool)
+        self.visited[ix, iy] = True
+
+    def observe(self, pair_i: np.ndarray, pair_j: np.ndarray, on_denied: np.ndarray,
+                in_d: np.ndarray) -> dict[str, float]:
+        """Account for one step: the within-range pairs, and per robot whether it stands
+        on a denied cell and whether it is in D, all at the start of the step.
+
+        Returns this step's values of every diagnostic but ``coverage`` (see :attr:`coverage`).
+        """
+        n = self.count
+        cluster = largest_component(n, pair_i, pair_j)
+        d_robots = int(np.count_nonzero(in_d))
+        denied = int(np.count_nonzero(on_denied))
+        denied_d = int(np.count_nonzero(on_denied[in_d])) if d_robots else 0
+        self.steps += 1
+        self._pairs += len(pair_i)
+        self._cluster += cluster
+        self._in_d += d_robots
+        self._denied += denied
+        self._denied_d += denied_d
+        return {
+            "mean_neighbours": 2.0 * len(pair_i) / n,
+            "denied_fraction": denied / n,
+            "denied_fraction_e": _ratio(denied - denied_d, n - d_robots),
+            "denied_fraction_d": _ratio(denied_d, d_robots),
+            "largest_cluster": cluster / n,
+        }
+
+    def visit(self, ix: np.ndarray, iy: np.ndarray) -> None:
+        """Mark the cells the robots stand on after a step."""
+        self.visited[ix, iy] = True
+
+    @property
+    def coverage(self) -> float:
+        """Fraction of the arena's cells visited so far."""
+        return float(self.visited.mean())
+
+    def summary(self) -> dict[str, float]:
+        """The run's diagnostics (:data:`DIAGNOSTIC_FIELDS`); NaN for means over no steps."""
+        robot_steps = self.steps * self.count
+        return {
+            "mean_neighbours": _ratio(2.0 * self._pairs, robot_steps),
+            "denied_fraction": _ratio(self._denied, robot_steps),
+            "denied_fraction_e": _ratio(self._denied - self._denied_d, robot_steps - self._in_d),
+            "denied_fraction_d": _ratio(self._denied_d, self._in_d),
+            "largest_cluster": _ratio(self._cluster, robot_steps),
+            "coverage": self.coverage,
+        }

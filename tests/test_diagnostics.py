@@ -1,0 +1,156 @@
+"""Mechanism diagnostics (docs/model.md): hand-computed cases and brute force over real runs.
+
+That they draw no random number is proven by tests/test_reference_hashes.py: its hashes were
+pinned before the diagnostics existed, and every step now computes them.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+from swarmsim import Simulation
+from swarmsim.decision import DISSEMINATION
+from swarmsim.diagnostics import DIAGNOSTIC_FIELDS, Diagnostics, largest_component
+from swarmsim.outcomes import TRACE_COLUMNS
+from swarmsim.world import cells_of
+
+
+def edges(pairs):
+    i = np.array([a for a, _ in pairs], dtype=np.intp)
+    j = np.array([b for _, b in pairs], dtype=np.intp)
+    return i, j
+
+
+@pytest.mark.parametrize(
+    ("count", "pairs", "largest"),
+    [
+        (0, [], 0),
+        (1, [], 1),
+        (5, [], 1),  # nobody in range of anybody: five components of one
+        (5, [(0, 1), (1, 2), (2, 3), (3, 4)], 5),  # a chain
+        (6, [(0, 1), (1, 2), (3, 4)], 3),  # {0, 1, 2}, {3, 4}, {5}
+        (6, [(0, 5), (1, 4), (2, 3), (3, 4)], 4),  # {1, 2, 3, 4} joined through 3-4
+        (4, [(0, 1), (0, 1), (1, 0)], 2),  # repeated edges change nothing
+    ],
+)
+def test_largest_component_hand_cases(count, pairs, largest):
+    assert largest_component(count, *edges(pairs)) == largest
+
+
+def test_observe_hand_computed_step():
+    # 4 robots in a 4x4 arena. Pairs in range: (0, 1), (1, 2): 4 ordered neighbours over
+    # 4 robots = 1.0 per robot; components {0, 1, 2}, {3}: largest 3/4.
+    # Robots 0 and 3 on denied cells; robots 2 and 3 in D:
+    #   denied 2/4; in E (0, 1): 1 of 2 denied = 0.5; in D (2, 3): 1 of 2 = 0.5
+    diag = Diagnostics(4, 4, np.array([0, 1, 2, 3]), np.array([0, 0, 0, 0]))
+    step = diag.observe(*edges([(0, 1), (1, 2)]), np.array([True, False, False, True]),
+                        np.array([False, False, True, True]))
+    assert step == {"mean_neighbours": 1.0, "denied_fraction": 0.5, "denied_fraction_e": 0.5,
+                    "denied_fraction_d": 0.5, "largest_cluster": 0.75}
+    # a second step: nobody in range, nobody denied, all in E
+    step = diag.observe(*edges([]), np.zeros(4, dtype=bool), np.zeros(4, dtype=bool))
+    assert step["mean_neighbours"] == 0.0 and step["largest_cluster"] == 0.25
+    assert math.isnan(step["denied_fraction_d"])  # nobody in D this step
+    diag.visit(np.array([0, 1, 3, 3]), np.array([1, 1, 3, 3]))
+    # the run: 4 neighbours over 8 robot-steps; 2 denied of 8; E: 1 denied of 6, D: 1 of 2;
+    # largest (3 + 1) / 8 robot-steps; cells visited: 4 at the start + 3 new = 7 of 16
+    assert diag.summary() == {"mean_neighbours": 0.5, "denied_fraction": 0.25, "denied_fraction_e": 1 / 6,
+                              "denied_fraction_d": 0.5, "largest_cluster": 0.5, "coverage": 7 / 16}
+
+
+def test_summary_of_no_steps():
+    diag = Diagnostics(3, 8, np.array([0, 1, 2]), np.array([0, 0, 0]))
+    summary = diag.summary()
+    assert summary["coverage"] == 3 / 64
+    assert all(math.isnan(summary[k]) for k in DIAGNOSTIC_FIELDS if k != "coverage")
+
+
+def test_fields_are_in_results_and_traces():
+    assert set(DIAGNOSTIC_FIELDS) <= set(TRACE_COLUMNS)
+
+
+def brute_force(sim: Simulation, steps: int) -> tuple[dict, list[dict]]:
+    """Step ``sim`` and recompute every diagnostic from its snapshots with plain Python."""
+    sc = sim.scenario
+    n, size, radius = sc.swarm.count, sc.arena.size, sc.radio.range
+    denied = sim.maps.denied
+    visited = {tuple(c) for c in np.column_stack(cells_of(sim.positions, size)).tolist()}
+    per_step, totals = [], {"pairs": 0, "robot_steps": 0, "denied": 0, "e": 0, "d": 0, "denied_e": 0,
+                            "denied_d": 0, "largest": 0}
+    for _ in range(steps):
+        snap = sim.snapshot()
+        pos = snap.positions
+        adjacency = {a: set() for a in range(n)}
+        for a, b in itertools.combinations(range(n), 2):
+            if math.dist(pos[a], pos[b]) <= radius:
+                adjacency[a].add(b)
+                adjacency[b].add(a)
+        seen, largest = set(), 0
+        for start in range(n):  # breadth-first components
+            if start in seen:
+                continue
+            todo, size_c = [start], 0
+            seen.add(start)
+            while todo:
+                a = todo.pop()
+                size_c += 1
+                for b in adjacency[a] - seen:
+                    seen.add(b)
+                    todo.append(b)
+            largest = max(largest, size_c)
+        on_denied = [bool(denied[min(int(p[0]), size - 1), min(int(p[1]), size - 1)]) for p in pos]
+        in_d = [int(s) == DISSEMINATION for s in snap.state]
+        e_count = in_d.count(False)
+        den_e = sum(o and not d for o, d in zip(on_denied, in_d, strict=True))
+        den_d = sum(o and d for o, d in zip(on_denied, in_d, strict=True))
+        degree = sum(len(v) for v in adjacency.values())
+        sim.step()
+        visited |= {tuple(c) for c in np.column_stack(cells_of(sim.positions, size)).tolist()}
+        per_step.append({
+            "mean_neighbours": degree / n, "denied_fraction": sum(on_denied) / n,
+            "denied_fraction_e": den_e / e_count if e_count else math.nan,
+            "denied_fraction_d": den_d / (n - e_count) if n - e_count else math.nan,
+            "largest_cluster": largest / n, "coverage": len(visited) / size**2,
+        })
+        totals["pairs"] += degree
+        totals["robot_steps"] += n
+        totals["e"] += e_count
+        totals["d"] += n - e_count
+        totals["denied_e"] += den_e
+        totals["denied_d"] += den_d
+        totals["denied"] += sum(on_denied)
+        totals["largest"] += largest
+    run = {
+        "mean_neighbours": totals["pairs"] / totals["robot_steps"],
+        "denied_fraction": totals["denied"] / totals["robot_steps"],
+        "denied_fraction_e": totals["denied_e"] / totals["e"],
+        "denied_fraction_d": totals["denied_d"] / totals["d"] if totals["d"] else math.nan,
+        "largest_cluster": totals["largest"] / totals["robot_steps"],
+        "coverage": len(visited) / size**2,
+    }
+    return run, per_step
+
+
+@pytest.mark.parametrize("layout", ["continuous", "distributed"])
+def test_run_diagnostics_match_brute_force(make_scenario, layout):
+    # a crowded 16x16 arena so that robots meet, clusters form and some stand on denied cells
+    scenario = make_scenario({
+        "arena.size": 16, "swarm.count": 14, "comms.layout": layout, "comms.patch_size": 3,
+        "decision.explore_steps": 10, "decision.disseminate_steps": 20, "decision.strategy": "dmmd",
+        "run.stop_at_consensus": False,
+    })
+    sim = Simulation(scenario, seed=3, record_trace=True)
+    run, per_step = brute_force(sim, 120)
+    result = sim.result()
+    for key, value in run.items():
+        assert getattr(result, key) == pytest.approx(value, nan_ok=True), key
+    trace = sim.trace.as_arrays()
+    for key in DIAGNOSTIC_FIELDS:
+        np.testing.assert_allclose(trace[key], [row[key] for row in per_step], err_msg=key)
+    # the case is not degenerate: robots met, clustered, and stood on denied cells in both states
+    assert 0 < result.denied_fraction_e < 1 and 0 < result.denied_fraction_d < 1
+    assert max(trace["largest_cluster"]) > 3 / 14 and min(trace["mean_neighbours"]) < max(trace["mean_neighbours"])
