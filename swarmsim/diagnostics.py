@@ -6,7 +6,9 @@ a random number, so recording them never changes a run. Every timestep
 (positions, states, the within-range pairs the radio uses); the run's figures are
 means over those robot-steps or steps:
 
-- ``mean_neighbours``: robots within radio range of a robot, mean over robot-steps;
+- ``mean_neighbours``: robots within radio range of a robot, mean over robot-steps,
+  and ``mean_neighbours_e`` / ``mean_neighbours_d``, the same among the robot-steps
+  in E and in D (a robot in D is the one whose neighbours hear its opinion);
 - ``denied_fraction``: fraction of robot-steps on a denied cell (q_c = 0), and
   ``denied_fraction_e`` / ``denied_fraction_d``, the same among the robot-steps in
   E and in D (NaN where a run has none in that state);
@@ -22,7 +24,8 @@ import numpy as np
 
 #: The diagnostics of a run, in the order results and traces list them.
 DIAGNOSTIC_FIELDS = (
-    "mean_neighbours", "denied_fraction", "denied_fraction_e", "denied_fraction_d",
+    "mean_neighbours", "mean_neighbours_e", "mean_neighbours_d",
+    "denied_fraction", "denied_fraction_e", "denied_fraction_d",
     "largest_cluster", "coverage",
 )
 
@@ -71,6 +74,7 @@ class Diagnostics:
         self._pairs = 0  # within-range unordered pairs, summed over steps
         self._cluster = 0  # largest component sizes, summed over steps
         self._in_d = 0  # robot-steps in D
+        self._degree_d = 0  # neighbours of robots in D, summed over robot-steps
         self._denied = 0  # robot-steps on a denied cell
         self._denied_d = 0  # of which in D
         self.visited = np.zeros((size, size), dtype=bool)
@@ -88,14 +92,19 @@ class Diagnostics:
         d_robots = int(np.count_nonzero(in_d))
         denied = int(np.count_nonzero(on_denied))
         denied_d = int(np.count_nonzero(on_denied[in_d])) if d_robots else 0
+        # neighbours of robots in D: pairs count once for each end in D
+        degree_d = int(np.count_nonzero(in_d[pair_i]) + np.count_nonzero(in_d[pair_j])) if d_robots else 0
         self.steps += 1
         self._pairs += len(pair_i)
+        self._degree_d += degree_d
         self._cluster += cluster
         self._in_d += d_robots
         self._denied += denied
         self._denied_d += denied_d
         return {
             "mean_neighbours": 2.0 * len(pair_i) / n,
+            "mean_neighbours_e": _ratio(2 * len(pair_i) - degree_d, n - d_robots),
+            "mean_neighbours_d": _ratio(degree_d, d_robots),
             "denied_fraction": denied / n,
             "denied_fraction_e": _ratio(denied - denied_d, n - d_robots),
             "denied_fraction_d": _ratio(denied_d, d_robots),
@@ -116,6 +125,8 @@ class Diagnostics:
         robot_steps = self.steps * self.count
         return {
             "mean_neighbours": _ratio(2.0 * self._pairs, robot_steps),
+            "mean_neighbours_e": _ratio(2 * self._pairs - self._degree_d, robot_steps - self._in_d),
+            "mean_neighbours_d": _ratio(self._degree_d, self._in_d),
             "denied_fraction": _ratio(self._denied, robot_steps),
             "denied_fraction_e": _ratio(self._denied - self._denied_d, robot_steps - self._in_d),
             "denied_fraction_d": _ratio(self._denied_d, self._in_d),

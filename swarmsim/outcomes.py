@@ -96,6 +96,8 @@ class RunResult:
     locked_fraction: float
     messages_delivered: int
     mean_neighbours: float
+    mean_neighbours_e: float
+    mean_neighbours_d: float
     denied_fraction: float
     denied_fraction_e: float
     denied_fraction_d: float

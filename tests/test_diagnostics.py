@@ -49,17 +49,21 @@ def test_observe_hand_computed_step():
     diag = Diagnostics(4, 4, np.array([0, 1, 2, 3]), np.array([0, 0, 0, 0]))
     step = diag.observe(*edges([(0, 1), (1, 2)]), np.array([True, False, False, True]),
                         np.array([False, False, True, True]))
-    assert step == {"mean_neighbours": 1.0, "denied_fraction": 0.5, "denied_fraction_e": 0.5,
-                    "denied_fraction_d": 0.5, "largest_cluster": 0.75}
+    # robot 2 (in D) has one neighbour, robot 3 (in D) none: 1/2 in D; robots 0, 1 (E): 3/2
+    assert step == {"mean_neighbours": 1.0, "mean_neighbours_e": 1.5, "mean_neighbours_d": 0.5,
+                    "denied_fraction": 0.5, "denied_fraction_e": 0.5, "denied_fraction_d": 0.5,
+                    "largest_cluster": 0.75}
     # a second step: nobody in range, nobody denied, all in E
     step = diag.observe(*edges([]), np.zeros(4, dtype=bool), np.zeros(4, dtype=bool))
     assert step["mean_neighbours"] == 0.0 and step["largest_cluster"] == 0.25
-    assert math.isnan(step["denied_fraction_d"])  # nobody in D this step
+    assert math.isnan(step["denied_fraction_d"]) and math.isnan(step["mean_neighbours_d"])  # nobody in D
     diag.visit(np.array([0, 1, 3, 3]), np.array([1, 1, 3, 3]))
-    # the run: 4 neighbours over 8 robot-steps; 2 denied of 8; E: 1 denied of 6, D: 1 of 2;
-    # largest (3 + 1) / 8 robot-steps; cells visited: 4 at the start + 3 new = 7 of 16
-    assert diag.summary() == {"mean_neighbours": 0.5, "denied_fraction": 0.25, "denied_fraction_e": 1 / 6,
-                              "denied_fraction_d": 0.5, "largest_cluster": 0.5, "coverage": 7 / 16}
+    # the run: 4 neighbours over 8 robot-steps, 3 over the 6 in E, 1 over the 2 in D; 2 denied
+    # of 8; E: 1 denied of 6, D: 1 of 2; largest (3 + 1) / 8 robot-steps; cells visited: 4 at
+    # the start + 3 new = 7 of 16
+    assert diag.summary() == {"mean_neighbours": 0.5, "mean_neighbours_e": 0.5, "mean_neighbours_d": 0.5,
+                              "denied_fraction": 0.25, "denied_fraction_e": 1 / 6, "denied_fraction_d": 0.5,
+                              "largest_cluster": 0.5, "coverage": 7 / 16}
 
 
 def test_summary_of_no_steps():
@@ -80,7 +84,7 @@ def brute_force(sim: Simulation, steps: int) -> tuple[dict, list[dict]]:
     denied = sim.maps.denied
     visited = {tuple(c) for c in np.column_stack(cells_of(sim.positions, size)).tolist()}
     per_step, totals = [], {"pairs": 0, "robot_steps": 0, "denied": 0, "e": 0, "d": 0, "denied_e": 0,
-                            "denied_d": 0, "largest": 0}
+                            "denied_d": 0, "largest": 0, "degree_d": 0}
     for _ in range(steps):
         snap = sim.snapshot()
         pos = snap.positions
@@ -108,15 +112,19 @@ def brute_force(sim: Simulation, steps: int) -> tuple[dict, list[dict]]:
         den_e = sum(o and not d for o, d in zip(on_denied, in_d, strict=True))
         den_d = sum(o and d for o, d in zip(on_denied, in_d, strict=True))
         degree = sum(len(v) for v in adjacency.values())
+        degree_d = sum(len(adjacency[a]) for a in range(n) if in_d[a])
         sim.step()
         visited |= {tuple(c) for c in np.column_stack(cells_of(sim.positions, size)).tolist()}
         per_step.append({
             "mean_neighbours": degree / n, "denied_fraction": sum(on_denied) / n,
+            "mean_neighbours_e": (degree - degree_d) / e_count if e_count else math.nan,
+            "mean_neighbours_d": degree_d / (n - e_count) if n - e_count else math.nan,
             "denied_fraction_e": den_e / e_count if e_count else math.nan,
             "denied_fraction_d": den_d / (n - e_count) if n - e_count else math.nan,
             "largest_cluster": largest / n, "coverage": len(visited) / size**2,
         })
         totals["pairs"] += degree
+        totals["degree_d"] += degree_d
         totals["robot_steps"] += n
         totals["e"] += e_count
         totals["d"] += n - e_count
@@ -126,6 +134,8 @@ def brute_force(sim: Simulation, steps: int) -> tuple[dict, list[dict]]:
         totals["largest"] += largest
     run = {
         "mean_neighbours": totals["pairs"] / totals["robot_steps"],
+        "mean_neighbours_e": (totals["pairs"] - totals["degree_d"]) / totals["e"],
+        "mean_neighbours_d": totals["degree_d"] / totals["d"] if totals["d"] else math.nan,
         "denied_fraction": totals["denied"] / totals["robot_steps"],
         "denied_fraction_e": totals["denied_e"] / totals["e"],
         "denied_fraction_d": totals["denied_d"] / totals["d"] if totals["d"] else math.nan,
