@@ -130,11 +130,11 @@ def _flatten(data: Mapping, prefix: str = "") -> dict[str, Any]:
 
 
 def check_map_file(scenario) -> None:
-    """Read ``comms.map_file`` once up front so a bad map is bad input, not N error rows."""
-    if scenario.comms.map_file:
-        from swarmsim.mapfile import load_quality_map
+    """Read ``comms.map_file`` and the maps of ``dynamics.schedule`` once up front so a bad map
+    is bad input, not N error rows."""
+    from swarmsim.mapfile import check_map_files
 
-        load_quality_map(scenario.comms.map_file, scenario.arena.size)
+    check_map_files(scenario)
 
 
 def batch_plan(scenario_path: str | Path, overrides: Sequence[str], replicates: int,

@@ -140,7 +140,7 @@ def state_digests(sim, include_maps: bool = False) -> dict[str, str]:
                                        -1 if sim.consensus_value is None else sim.consensus_value])),
         "rng": _stream_states(sim),
     }
-    if include_maps:
+    if include_maps or sim.dynamics is not None:  # a dynamic map can change at every step
         out["maps"] = _digest(sim.maps.features, sim.maps.quality)
     return out
 
@@ -297,10 +297,9 @@ def check_determinism(
         raise ValueError(f"isolation must be 'process' or 'inprocess', got {isolation!r}")
     overrides = list(overrides)
     scenario = load_scenario(scenario_path, overrides)
-    if scenario.comms.map_file:
-        from swarmsim.mapfile import load_quality_map
+    from swarmsim.mapfile import check_map_files
 
-        load_quality_map(scenario.comms.map_file, scenario.arena.size)
+    check_map_files(scenario)
     seed = scenario.run.seed if seed is None else int(seed)
     steps = int(steps)
 

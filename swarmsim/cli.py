@@ -63,7 +63,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--replicate", type=_nonneg_int, default=None,
                    help="reproduce replicate I of a batch seeded with --seed (SeedSequence(seed).spawn(n)[I])")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
-    p.add_argument("--trace", type=Path, default=None, metavar="FILE", help="write the per-timestep series as CSV")
+    p.add_argument("--trace", type=Path, default=None, metavar="FILE", help="write the per-timestep series as CSV (and a dynamic run's map history "
+                        "beside it as FILE-stem.maps.npz)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar even on a terminal")
 
     p = sub.add_parser("batch", help="seeded replicates in parallel, resumable")
@@ -136,10 +137,9 @@ def cmd_run(args) -> int:
         raise UsageError(f"--trace {args.trace}: folder {args.trace.parent} does not exist")
     if args.trace is not None and args.trace.is_dir():
         raise UsageError(f"--trace {args.trace}: is a directory, expected a CSV file name")
-    if scenario.comms.map_file:
-        from swarmsim.mapfile import load_quality_map
+    from swarmsim.mapfile import check_map_files
 
-        load_quality_map(scenario.comms.map_file, scenario.arena.size)
+    check_map_files(scenario)
     bar = None
     on_step = None
     if sys.stderr.isatty() and not args.no_progress:

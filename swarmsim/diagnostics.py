@@ -16,6 +16,9 @@ means over those robot-steps or steps:
   "within range" graph as a fraction of the swarm, mean over steps;
 - ``coverage``: fraction of the arena's cells that some robot has stood on (the
   start positions, and the position after every step).
+
+:class:`MapError` accumulates ``map_error``, the mean over robots and sampled steps of
+|GP mean - true q_c| at each robot's own position, every :data:`MAP_ERROR_EVERY` steps.
 """
 
 from __future__ import annotations
@@ -133,3 +136,33 @@ class Diagnostics:
             "largest_cluster": _ratio(self._cluster, robot_steps),
             "coverage": self.coverage,
         }
+
+
+#: Steps between two samples of the map error (at t = 0, k, 2k, ...). Each sample fits
+#: every robot's GP whose store changed, which is most of them; docs/model.md gives the cost.
+MAP_ERROR_EVERY = 10
+
+
+class MapError:
+    """``map_error``: the mean of |clip(GP mean, 0, 1) - q_c| over robots and sampled steps."""
+
+    def __init__(self, every: int = MAP_ERROR_EVERY):
+        self.every = int(every)
+        self._sum = 0.0
+        self._samples = 0  # robot-samples
+
+    def due(self, t: int) -> bool:
+        """Whether the step that starts after ``t`` completed steps is sampled."""
+        return t % self.every == 0
+
+    def observe(self, mean: np.ndarray, truth: np.ndarray) -> float:
+        """Account for one sample: each robot's GP mean and the true q_c at its cell; returns its mean error."""
+        err = np.abs(np.clip(mean, 0.0, 1.0) - truth)
+        self._sum += float(err.sum())
+        self._samples += len(err)
+        return float(err.mean()) if len(err) else float("nan")
+
+    @property
+    def value(self) -> float:
+        """The run's map error so far (NaN before the first sample)."""
+        return _ratio(self._sum, self._samples)

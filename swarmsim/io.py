@@ -9,6 +9,8 @@ import os
 import tempfile
 from pathlib import Path
 
+import numpy as np
+
 from swarmsim.outcomes import TRACE_COLUMNS, Trace
 
 
@@ -48,6 +50,20 @@ def trace_csv(trace: Trace) -> str:
     return buf.getvalue()
 
 
-def write_trace_csv(path: str | Path, trace: Trace) -> None:
-    """Write a trace CSV atomically."""
+def map_history_path(trace_path: str | Path) -> Path:
+    """Where the map history of a trace goes: ``run.csv`` -> ``run.maps.npz`` beside it."""
+    trace_path = Path(trace_path)
+    return trace_path.with_name(f"{trace_path.stem}.maps.npz")
+
+
+def write_trace_csv(path: str | Path, trace: Trace) -> list[Path]:
+    """Write a trace CSV atomically and, for a dynamic run, its map history beside it (compressed
+    ``.npz`` of :meth:`swarmsim.outcomes.MapHistory.arrays`); returns the files written."""
     write_atomic(path, trace_csv(trace))
+    written = [Path(path)]
+    if trace.maps is not None:
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **trace.maps.arrays())
+        write_atomic(map_history_path(path), buf.getvalue())
+        written.append(map_history_path(path))
+    return written

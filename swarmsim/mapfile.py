@@ -1,7 +1,8 @@
-"""Loading a communication-quality map from a file (`comms.map_file`).
+"""Loading communication-quality maps from files (`comms.map_file`, `dynamics.schedule`).
 
 This is I/O and lives outside the simulation core: the CLI, the batch runner and
-the viewer call :func:`load_quality_map` and hand the array to ``Simulation``.
+the viewer call :func:`load_quality_map` / :func:`load_schedule_maps` and hand the
+arrays to ``Simulation``.
 
 - ``.npy``: a ``size x size`` float array in [0, 1], indexed ``[x, y]``.
 - ``.png`` / ``.jpg`` / other images: greyscale brightness in [0, 1]; the image's
@@ -18,11 +19,28 @@ import numpy as np
 from swarmsim.errors import ScenarioError
 
 
-def load_quality_map(path: str | Path, size: int) -> np.ndarray:
-    """Read a q_c map and check its shape and range; raises ScenarioError on any problem."""
+def check_map_files(scenario) -> None:
+    """Read every map file of a scenario once up front (``comms.map_file``, ``dynamics.schedule``),
+    so that a missing or bad one is bad input before the run starts."""
+    if scenario.comms.map_file:
+        load_quality_map(scenario.comms.map_file, scenario.arena.size)
+    load_schedule_maps(scenario)
+
+
+def load_schedule_maps(scenario) -> list[np.ndarray] | None:
+    """The q_c maps of ``dynamics.schedule`` in its order (None when the scenario has no
+    schedule); a missing or bad file is a ScenarioError naming ``dynamics.schedule``."""
+    if not scenario.dynamics.schedule:
+        return None
+    return [load_quality_map(name, scenario.arena.size, key=f"dynamics.schedule (step {step})")
+            for step, name in scenario.dynamics.schedule]
+
+
+def load_quality_map(path: str | Path, size: int, key: str = "comms.map_file") -> np.ndarray:
+    """Read a q_c map and check its shape and range; raises ScenarioError, naming ``key``, on any problem."""
     path = Path(path)
     if not path.is_file():
-        raise ScenarioError(f"comms.map_file: {path}: no such file")
+        raise ScenarioError(f"{key}: {path}: no such file")
     try:
         if path.suffix.lower() == ".npy":
             # Memory-mapped: a header that declares a huge shape is rejected before anything is read.
@@ -36,12 +54,12 @@ def load_quality_map(path: str | Path, size: int) -> np.ndarray:
                     grey = np.asarray(image.convert("L"), dtype=np.float64) / 255.0
             quality = np.flipud(grey).T
     except Exception as exc:  # any decoder failure is bad input
-        raise ScenarioError(f"comms.map_file: {path}: cannot read map ({exc})") from None
+        raise ScenarioError(f"{key}: {path}: cannot read map ({exc})") from None
     if quality.dtype.kind not in "biuf":  # strings, complex, datetimes, ...
-        raise ScenarioError(f"comms.map_file: {path}: values must be real numbers, got {quality.dtype}")
+        raise ScenarioError(f"{key}: {path}: values must be real numbers, got {quality.dtype}")
     if quality.shape != (size, size):
-        raise ScenarioError(f"comms.map_file: {path}: shape {quality.shape}, the arena needs ({size}, {size})")
+        raise ScenarioError(f"{key}: {path}: shape {quality.shape}, the arena needs ({size}, {size})")
     quality = np.array(quality, dtype=np.float64)  # a copy in memory, detached from the file
     if not np.all(np.isfinite(quality)) or quality.min() < 0 or quality.max() > 1:
-        raise ScenarioError(f"comms.map_file: {path}: values must lie in [0, 1]")
+        raise ScenarioError(f"{key}: {path}: values must lie in [0, 1]")
     return quality

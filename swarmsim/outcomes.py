@@ -1,4 +1,4 @@
-"""Outcomes of a run (docs/model.md): consensus, estimate error, trajectory hash, trace."""
+"""Outcomes of a run (docs/model.md): consensus, estimate error, trajectory hash, trace, map history."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import numpy as np
 from swarmsim.diagnostics import DIAGNOSTIC_FIELDS
 
 TRACE_COLUMNS = ("t", "fraction_one", "fraction_d", "mean_obs_c", "messages_delivered", "locked_fraction",
-                 *DIAGNOSTIC_FIELDS)
+                 *DIAGNOSTIC_FIELDS, "denied_ratio", "map_error")
 
 
 def consensus_belief(beliefs: np.ndarray) -> int | None:
@@ -58,11 +58,48 @@ class TrajectoryHash:
         return self._digest.hex()
 
 
+class MapHistory:
+    """The map of a dynamic run at its start and after every change: steps and denied masks.
+
+    q_c follows from a mask by the falloff of docs/model.md, except for scheduled map
+    files, so ``keep_quality`` keeps q_c itself too. Masks are held bit-packed.
+    """
+
+    def __init__(self, keep_quality: bool = False):
+        self.keep_quality = keep_quality
+        self.steps: list[int] = []
+        self._packed: list[np.ndarray] = []
+        self._quality: list[np.ndarray] = []
+        self._shape: tuple[int, int] = (0, 0)
+
+    def record(self, t: int, denied: np.ndarray, quality: np.ndarray) -> None:
+        """Keep the maps in force from step ``t`` on."""
+        self._shape = denied.shape
+        self.steps.append(int(t))
+        self._packed.append(np.packbits(denied, axis=None))
+        if self.keep_quality:
+            self._quality.append(np.array(quality, dtype=np.float64))
+
+    def __len__(self) -> int:
+        return len(self.steps)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """``step`` (K,), ``denied`` (K, size, size) and, if kept, ``quality`` (K, size, size)."""
+        cells = self._shape[0] * self._shape[1]
+        denied = np.array([np.unpackbits(p, count=cells).reshape(self._shape) for p in self._packed], dtype=bool)
+        out = {"step": np.array(self.steps, dtype=np.int64), "denied": denied.reshape(len(self), *self._shape)}
+        if self.keep_quality:
+            out["quality"] = np.array(self._quality).reshape(len(self), *self._shape)
+        return out
+
+
 @dataclass
 class Trace:
-    """Per-timestep series of a run, one list per column of :data:`TRACE_COLUMNS`."""
+    """Per-timestep series of a run, one list per column of :data:`TRACE_COLUMNS` (and the
+    :class:`MapHistory` of a dynamic run)."""
 
     columns: dict[str, list] = field(default_factory=lambda: {c: [] for c in TRACE_COLUMNS})
+    maps: MapHistory | None = None  # the map history of a dynamic run
 
     def append(self, **row) -> None:
         for name in TRACE_COLUMNS:
@@ -95,6 +132,7 @@ class RunResult:
     mean_estimate: float
     locked_fraction: float
     messages_delivered: int
+    map_error: float
     mean_neighbours: float
     mean_neighbours_e: float
     mean_neighbours_d: float

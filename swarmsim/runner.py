@@ -17,7 +17,7 @@ from swarmsim.scenario import Scenario
 RESULT_FIELDS = (
     "seed", "replicate", "outcome", "consensus_step", "consensus_belief", "correct", "steps_run",
     "estimate_error", "wall_s", "trajectory_hash", "true_fill_ratio", "mean_estimate",
-    "locked_fraction", "messages_delivered", *DIAGNOSTIC_FIELDS,
+    "locked_fraction", "messages_delivered", *DIAGNOSTIC_FIELDS, "map_error",
 )
 
 

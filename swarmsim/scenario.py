@@ -147,6 +147,58 @@ class GpConfig(_Section):
     variance: float = Field(1.0, gt=0, le=1e6)
     noise: float = Field(1e-4, gt=0, le=1e3)
     backend: Literal["batched", "sklearn"] = "batched"
+    # Forgetting, off by default: an observation older than max_age steps is replaced first
+    # and left out of every fit; time_scale multiplies the kernel by exp(-|t - t'| / time_scale).
+    max_age: int | None = Field(None, ge=1, le=100_000_000)
+    time_scale: float | None = Field(None, gt=0, le=1e9)
+
+
+class DynamicsConfig(_Section):
+    """How the communication map changes during a run (docs/model.md, "Dynamic maps")."""
+
+    kind: Literal["static", "drift", "grow", "redraw", "schedule"] = "static"
+    velocity: tuple[float, float] = (0.01, 0.0)  # drift: cells per step along x and y
+    edges: Literal["wrap", "reflect"] = "wrap"  # drift: what the walls do to the region
+    ratio_min: float = Field(0.25, ge=0, le=1)  # grow: the denied ratio's lower bound
+    ratio_max: float = Field(0.75, ge=0, le=1)  # grow: its upper bound
+    period: int = Field(6000, ge=1, le=100_000_000)  # grow: steps of one min -> max -> min cycle
+    every: int = Field(1000, ge=1, le=100_000_000)  # redraw: steps between fresh maps
+    update_every: int = Field(1, ge=1, le=100_000_000)  # drift, grow: steps between map updates
+    schedule: tuple[tuple[int, str], ...] = ()  # schedule: [step, map_file] pairs
+
+    @field_validator("velocity", mode="before")
+    @classmethod
+    def _velocity_pair(cls, value: Any) -> Any:
+        if isinstance(value, list | tuple) and len(value) == 2:
+            return tuple(value)
+        raise ValueError(f"expected [vx, vy] (cells per step), got {value!r}")
+
+    @field_validator("velocity")
+    @classmethod
+    def _at_most_one_cell(cls, value: tuple[float, float]) -> tuple[float, float]:
+        if max(abs(value[0]), abs(value[1])) > 1:
+            raise ValueError(f"at most one cell per step along each axis, got {list(value)}")
+        return value
+
+    @field_validator("schedule", mode="before")
+    @classmethod
+    def _schedule_pairs(cls, value: Any) -> Any:
+        if not isinstance(value, list | tuple):
+            raise ValueError(f"expected a list of [step, map_file] pairs, got {value!r}")
+        pairs, last = [], 0
+        for k, pair in enumerate(value):
+            if not (isinstance(pair, list | tuple) and len(pair) == 2):
+                raise ValueError(f"entry {k}: expected [step, map_file], got {pair!r}")
+            step, name = pair
+            if isinstance(step, bool) or not isinstance(step, int) or step < 1:
+                raise ValueError(f"entry {k}: the step must be an integer >= 1, got {step!r}")
+            if step <= last:
+                raise ValueError(f"entry {k}: steps must increase strictly, got {step} after {last}")
+            if not isinstance(name, str) or not name.strip():
+                raise ValueError(f"entry {k}: expected the path of a map file, got {name!r}")
+            pairs.append((step, name))
+            last = step
+        return tuple(pairs)
 
 
 class PlannerConfig(_Section):
@@ -198,6 +250,7 @@ class Scenario(_Section):
     mfdm: MfdmConfig = MfdmConfig()
     gp: GpConfig = GpConfig()
     planner: PlannerConfig = PlannerConfig()
+    dynamics: DynamicsConfig = DynamicsConfig()
     run: RunConfig = RunConfig()
 
     @model_validator(mode="after")
@@ -213,9 +266,52 @@ class Scenario(_Section):
             )
         return self
 
+    @model_validator(mode="after")
+    def _dynamics_fit(self) -> Scenario:
+        check_dynamics(self)
+        return self
+
     def to_dict(self) -> dict[str, Any]:
         """The scenario as a plain nested dict (every key, defaults included)."""
         return self.model_dump(mode="json")
+
+
+#: The dynamics keys each kind uses; giving another one a value other than its default is an error.
+DYNAMICS_KEYS = {
+    "static": (),
+    "drift": ("velocity", "edges", "update_every"),
+    "grow": ("ratio_min", "ratio_max", "period", "update_every"),
+    "redraw": ("every",),
+    "schedule": ("schedule",),
+}
+
+
+def check_dynamics(scenario: Scenario) -> None:
+    """The checks of the ``dynamics`` section that need other keys; messages name their key."""
+    dyn, comms = scenario.dynamics, scenario.comms
+    kind = dyn.kind
+    defaults = DynamicsConfig()
+    for key in DynamicsConfig.model_fields:
+        # A key at its default is harmless, and must be: a resolved scenario (to_dict) lists every key.
+        if key != "kind" and key not in DYNAMICS_KEYS[kind] and getattr(dyn, key) != getattr(defaults, key):
+            users = [k for k, keys in DYNAMICS_KEYS.items() if key in keys]
+            raise ValueError(f"dynamics.{key}: not used by kind '{kind}' (only by {', '.join(users)})")
+    if kind in ("drift", "grow", "redraw"):
+        if comms.map_file:
+            raise ValueError(f"dynamics.kind: '{kind}' changes a generated layout, but comms.map_file is set "
+                             "(a changing map from files is kind 'schedule')")
+        if comms.layout == "uniform":
+            raise ValueError(f"dynamics.kind: '{kind}' needs denied cells; layout 'uniform' has none")
+    if kind == "grow":
+        if dyn.ratio_min > dyn.ratio_max:
+            raise ValueError(f"dynamics.ratio_min: {dyn.ratio_min} is greater than dynamics.ratio_max "
+                             f"{dyn.ratio_max}")
+        if not dyn.ratio_min <= comms.denied_ratio <= dyn.ratio_max:
+            raise ValueError(f"comms.denied_ratio: {comms.denied_ratio} lies outside [dynamics.ratio_min, "
+                             f"dynamics.ratio_max] = [{dyn.ratio_min}, {dyn.ratio_max}]; the grow schedule "
+                             "starts from it")
+    if kind == "schedule" and not dyn.schedule:
+        raise ValueError("dynamics.schedule: kind 'schedule' needs at least one [step, map_file] pair")
 
 
 def _check_registered(value: str, registry: Mapping[str, Any], what: str) -> str:
@@ -375,8 +471,8 @@ def merge_overrides(data: Any, overrides: Iterable[str]) -> dict[str, Any]:
 def load_scenario(path: str | Path | None = None, overrides: Iterable[str] = ()) -> Scenario:
     """Load and validate a scenario file, with ``--set`` style overrides applied on top.
 
-    ``path=None`` starts from the defaults. A relative ``comms.map_file`` is
-    resolved against the scenario file's folder.
+    ``path=None`` starts from the defaults. A relative ``comms.map_file`` or map file of
+    ``dynamics.schedule`` is resolved against the scenario file's folder.
     """
     overrides = list(overrides)
     source = str(path) if path is not None else "<defaults>"
@@ -389,11 +485,19 @@ def load_scenario(path: str | Path | None = None, overrides: Iterable[str] = ())
     else:
         merged = data
     scenario = scenario_from_dict(merged, source)
-    map_file = scenario.comms.map_file
-    if map_file and path is not None and not Path(map_file).is_absolute():
-        resolved = str((Path(path).parent / map_file).resolve())
-        comms = scenario.comms.model_copy(update={"map_file": resolved})
+    if path is None:
+        return scenario
+
+    def resolve(name: str) -> str:
+        return name if Path(name).is_absolute() else str((Path(path).parent / name).resolve())
+
+    if scenario.comms.map_file:
+        comms = scenario.comms.model_copy(update={"map_file": resolve(scenario.comms.map_file)})
         scenario = scenario.model_copy(update={"comms": comms})
+    if scenario.dynamics.schedule:
+        schedule = tuple((step, resolve(name)) for step, name in scenario.dynamics.schedule)
+        dynamics = scenario.dynamics.model_copy(update={"schedule": schedule})
+        scenario = scenario.model_copy(update={"dynamics": dynamics})
     return scenario
 
 

@@ -2,8 +2,9 @@
 
 Each :meth:`Simulation.step` is one timestep of the paper's Algorithm 1 for all
 robots at once: radio (heartbeats, acknowledgements, obs_c), observation store,
-decision work (E/D, beliefs), planning and movement. The simulation owns all
-mutable state; the outside world reads it through :meth:`snapshot` (copies) and
+decision work (E/D, beliefs), planning and movement; between steps a dynamic map
+changes (:mod:`swarmsim.dynamics`). The simulation owns all mutable state; the
+outside world reads it through :meth:`snapshot` (copies), :attr:`quality_map` and
 :meth:`predict_map`, and never writes into it. Nothing here does I/O.
 
 >>> from swarmsim import Scenario, Simulation
@@ -26,8 +27,10 @@ from swarmsim.decision import (
     initial_beliefs,
     initial_phases,
 )
-from swarmsim.diagnostics import Diagnostics
+from swarmsim.diagnostics import Diagnostics, MapError
+from swarmsim.dynamics import make_dynamics
 from swarmsim.outcomes import (
+    MapHistory,
     RunResult,
     Trace,
     TrajectoryHash,
@@ -42,7 +45,7 @@ from swarmsim.radio import exchange, neighbour_pairs
 from swarmsim.rng import Streams, as_seed_sequence
 from swarmsim.scenario import Scenario
 from swarmsim.strategies import STRATEGIES
-from swarmsim.world import cells_of, make_world
+from swarmsim.world import WorldMaps, cells_of, make_world
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
@@ -73,6 +76,9 @@ class Snapshot:
     consensus_belief: int | None
     outcome: str | None  # None while the run goes on
     done: bool
+    map_version: int  # 0 for the initial map, +1 at every change
+    map_changed_at: int  # t of the last map change (0: the initial map)
+    denied_ratio: float  # fraction of denied cells in the current map
 
 
 class Simulation:
@@ -80,8 +86,10 @@ class Simulation:
 
     ``seed`` is an int or a ``numpy.random.SeedSequence`` (a batch replicate's child);
     ``None`` takes ``scenario.run.seed``. ``quality_map`` replaces the generated q_c
-    (see :func:`swarmsim.mapfile.load_quality_map`). ``record_trace`` keeps the
-    per-timestep series of docs/model.md (outcomes and diagnostics).
+    (see :func:`swarmsim.mapfile.load_quality_map`); ``schedule_maps`` are the q_c maps
+    of ``dynamics.schedule`` (see :func:`swarmsim.mapfile.load_schedule_maps`).
+    ``record_trace`` keeps the per-timestep series of docs/model.md (outcomes and
+    diagnostics) and the history of the map (:attr:`map_history`).
     """
 
     def __init__(
@@ -90,6 +98,7 @@ class Simulation:
         seed: int | np.random.SeedSequence | None = None,
         quality_map: np.ndarray | None = None,
         record_trace: bool = False,
+        schedule_maps: list[np.ndarray] | None = None,
     ):
         if scenario.comms.map_file and quality_map is None:
             raise ValueError("scenario sets comms.map_file: load it with swarmsim.mapfile.load_quality_map "
@@ -102,6 +111,14 @@ class Simulation:
         n, size = sc.swarm.count, sc.arena.size
         self.count = n
         self.maps = make_world(sc, self.streams.maps, quality_map)
+        self.dynamics = make_dynamics(sc, self.maps.denied, schedule_maps)
+        self.map_version = 0
+        self.map_changed_at = 0
+        self._denied_count = int(self.maps.denied.sum())
+        self.map_history = None
+        if record_trace and self.dynamics is not None:
+            self.map_history = MapHistory(keep_quality=sc.dynamics.kind == "schedule")
+            self.map_history.record(0, self.maps.denied, self.maps.quality)
         start = place_robots(n, size, sc.robot.radius, self.streams.placement)
         self.arena = Arena(size, start, sc.robot.radius, substeps_for(sc.robot.max_speed, sc.robot.substeps))
         self.positions = self.arena.positions()
@@ -123,9 +140,11 @@ class Simulation:
         self.links = np.empty((0, 2), dtype=np.intp)
         self.messages_delivered = 0
         self.total_messages = 0
-        self.trace = Trace() if record_trace else None
+        self.trace = Trace(maps=self.map_history) if record_trace else None
         self._cells = cells_of(self.positions, size)
         self.diagnostics = Diagnostics(n, size, *self._cells)
+        self.map_error = MapError()
+        self._all = np.arange(n)
         self._hash = TrajectoryHash()
         self._hash.update(self.positions, self.decisions.state, self.decisions.belief)
         self.consensus_step: int | None = None
@@ -153,6 +172,8 @@ class Simulation:
         ix, iy = self._cells
         in_d = d.state == DISSEMINATION
         step_diag = self.diagnostics.observe(radio_pairs.i, radio_pairs.j, self.maps.denied[ix, iy], in_d)
+        map_error = self._observe_map_error(ix, iy)
+        denied_ratio = self.denied_ratio
         ex = exchange(radio_pairs, self.maps.quality[ix, iy], sc.radio.loss_model, self.streams.radio,
                       sc.radio.empty_observation)
         self.obs_c = ex.obs_c
@@ -175,6 +196,8 @@ class Simulation:
         self._cells = cells_of(self.positions, sc.arena.size)
         self.diagnostics.visit(*self._cells)
         self.t += 1
+        if self.dynamics is not None:
+            self._change_map()
 
         self._hash.update(self.positions, d.state, d.belief)
         self._check_consensus()
@@ -187,8 +210,33 @@ class Simulation:
                 messages_delivered=ex.messages_delivered,
                 locked_fraction=float(d.locked.mean()),
                 coverage=self.diagnostics.coverage,
+                denied_ratio=denied_ratio,
+                map_error=map_error,
                 **step_diag,
             )
+
+    def _observe_map_error(self, ix: np.ndarray, iy: np.ndarray) -> float:
+        """This step's map error (NaN on a step that is not sampled); draws no random number."""
+        if not self.map_error.due(self.t):
+            return float("nan")
+        here = np.ascontiguousarray(self.positions[:, None, :])
+        mean = self.gp.predict_mean(self.store, self._all, here)[:, 0]
+        return self.map_error.observe(mean, self.maps.quality[ix, iy])
+
+    def _change_map(self) -> None:
+        """Apply the dynamics after ``t`` completed steps (docs/model.md, "Dynamic maps")."""
+        new = self.dynamics.change(self.t, self.streams.maps)
+        if new is None:
+            return
+        denied, quality = new
+        denied.setflags(write=False)
+        quality.setflags(write=False)
+        self.maps = WorldMaps(features=self.maps.features, quality=quality, denied=denied)
+        self.map_version += 1
+        self.map_changed_at = self.t
+        self._denied_count = int(denied.sum())
+        if self.map_history is not None:
+            self.map_history.record(self.t, denied, quality)
 
     def _plan(self, pos: np.ndarray) -> None:
         sc = self.scenario
@@ -253,6 +301,17 @@ class Simulation:
     # -- reading ------------------------------------------------------------------------------
 
     @property
+    def quality_map(self) -> np.ndarray:
+        """The current q_c map, ``(size, size)`` indexed ``[x, y]`` (read-only; replaced, never
+        written, when the map changes: compare :attr:`map_version` to see a change)."""
+        return self.maps.quality
+
+    @property
+    def denied_ratio(self) -> float:
+        """The fraction of denied cells (q_c = 0) in the current map."""
+        return self._denied_count / self.maps.denied.size
+
+    @property
     def trajectory_hash(self) -> str:
         """Hex sha256 over every timestep so far (equal hashes mean identical runs)."""
         return self._hash.hexdigest()
@@ -281,6 +340,7 @@ class Simulation:
             mean_estimate=float(d.estimate.mean()),
             locked_fraction=float(d.locked.mean()),
             messages_delivered=self.total_messages,
+            map_error=self.map_error.value,
             **self.diagnostics.summary(),
         )
 
@@ -306,6 +366,9 @@ class Simulation:
             consensus_belief=self.consensus_value,
             outcome=self.outcome,
             done=self.done,
+            map_version=self.map_version,
+            map_changed_at=self.map_changed_at,
+            denied_ratio=self.denied_ratio,
         )
 
     def predict_map(self, robots, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -213,16 +213,17 @@ def sweep_plan(sweep: Sweep, replicates: int | None = None, overrides: list[str]
     has_variants = bool(sweep.variants)
     columns = ["cell", *ROW_FIELDS, *(["variant"] if has_variants else []), *recorded]
     cells, described = [], []
-    checked_maps: set[tuple[str, int]] = set()
+    checked_maps: set[tuple] = set()
     for index, (label, over) in enumerate(sweep_cells(sweep)):
         cell_overrides = fixed + [override_text(k, v) for k, v in over.items()]
         name = label if not sweep.axes else ", ".join(
             ([label] if label else []) + [f"{k}={over[k]}" for k in sweep.axes])
         try:
             scenario = load_scenario(sweep.scenario, cell_overrides)
-            if scenario.comms.map_file and (scenario.comms.map_file, scenario.arena.size) not in checked_maps:
+            maps = (scenario.comms.map_file, scenario.dynamics.schedule, scenario.arena.size)
+            if (scenario.comms.map_file or scenario.dynamics.schedule) and maps not in checked_maps:
                 check_map_file(scenario)
-                checked_maps.add((scenario.comms.map_file, scenario.arena.size))
+                checked_maps.add(maps)
         except ScenarioError as exc:
             raise ScenarioError(f"{sweep.path}: cell {index} ({name}): {str(exc).removeprefix(source)}") from None
         resolved = scenario.to_dict()

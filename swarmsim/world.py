@@ -56,25 +56,37 @@ def continuous_mask(size: int, target: int, rng: np.random.Generator) -> np.ndar
     mask = np.zeros((size, size), dtype=bool)
     if target <= 0:
         return mask
+    seed = divmod(int(rng.integers(size * size)), size)
     in_frontier = np.zeros((size, size), dtype=bool)
-    seed = int(rng.integers(size * size))
-    frontier = [divmod(seed, size)]
-    in_frontier[frontier[0]] = True
-    count = 0
-    while count < target:
+    in_frontier[seed] = True
+    expand_region(mask, in_frontier, [seed], target, rng)
+    return mask
+
+
+def expand_region(mask: np.ndarray, in_frontier: np.ndarray, frontier: list, add: int,
+                  rng: np.random.Generator) -> None:
+    """Add ``add`` cells to ``mask`` in place, each drawn uniformly from the 4-neighbour frontier.
+
+    ``frontier`` lists the candidate cells ``(x, y)`` and ``in_frontier`` marks every cell
+    that is or ever was a candidate (the mask's cells included); both are updated in place.
+    Stops early if the frontier runs out (the whole arena is in the mask).
+    """
+    size = mask.shape[0]
+    for _ in range(add):
+        if not frontier:
+            return
         k = int(rng.integers(len(frontier)))
         frontier[k], frontier[-1] = frontier[-1], frontier[k]
         x, y = frontier.pop()
         mask[x, y] = True
-        count += 1
         for nx, ny in ((x + 1, y), (x - 1, y), (x, y + 1), (x, y - 1)):
             if 0 <= nx < size and 0 <= ny < size and not in_frontier[nx, ny]:
                 in_frontier[nx, ny] = True
                 frontier.append((nx, ny))
-    return mask
 
 
-def _patch_offsets(patch: int, shape: str) -> np.ndarray:
+def patch_offsets(patch: int, shape: str) -> np.ndarray:
+    """The cells ``(dx, dy)`` of a patch relative to its corner: a square or a disc of side ``patch``."""
     dx, dy = np.meshgrid(np.arange(patch), np.arange(patch), indexing="ij")
     offsets = np.stack([dx.ravel(), dy.ravel()], axis=1)
     if shape == "disc":
@@ -93,21 +105,28 @@ def distributed_mask(size: int, target: int, patch: int, shape: str, rng: np.ran
     is exact.
     """
     mask = np.zeros((size, size), dtype=bool)
+    add_patches(mask, target, patch, shape, rng)
+    return mask
+
+
+def add_patches(mask: np.ndarray, add: int, patch: int, shape: str, rng: np.random.Generator) -> None:
+    """Deny ``add`` more cells of ``mask`` in place by patches placed as :func:`distributed_mask` places them."""
+    size = mask.shape[0]
     patch = min(patch, size)
-    offsets = _patch_offsets(patch, shape)
+    offsets = patch_offsets(patch, shape)
     count = 0
-    while count < target:
+    add = min(add, int((~mask).sum()))
+    while count < add:
         corner = rng.integers(-(patch - 1), size, size=2)
         cells = offsets + corner
         cells = cells[np.all((cells >= 0) & (cells < size), axis=1)]
         new = cells[~mask[cells[:, 0], cells[:, 1]]]
         if len(new) == 0:
             continue
-        if count + len(new) > target:
-            new = new[rng.permutation(len(new))[: target - count]]
+        if count + len(new) > add:
+            new = new[rng.permutation(len(new))[: add - count]]
         mask[new[:, 0], new[:, 1]] = True
         count += len(new)
-    return mask
 
 
 def quality_from_mask(mask: np.ndarray, edge_quality: float, falloff: float) -> np.ndarray:
@@ -133,6 +152,16 @@ def denied_mask(comms: CommsConfig, size: int, rng: np.random.Generator) -> np.n
     return distributed_mask(size, target, comms.patch_size, comms.patch_shape, rng)
 
 
+def checked_quality(quality: np.ndarray, size: int) -> np.ndarray:
+    """A given q_c map as float64, checked for the arena's shape and values in [0, 1] (ValueError)."""
+    quality = np.array(quality, dtype=np.float64)
+    if quality.shape != (size, size):
+        raise ValueError(f"communication map has shape {quality.shape}, the arena needs ({size}, {size})")
+    if not np.all(np.isfinite(quality)) or quality.min() < 0 or quality.max() > 1:
+        raise ValueError("communication map values must lie in [0, 1]")
+    return quality
+
+
 def make_world(scenario: Scenario, rng: np.random.Generator, quality: np.ndarray | None = None) -> WorldMaps:
     """Build the maps of a run. ``quality`` replaces the generated q_c (a loaded map file)."""
     size = scenario.arena.size
@@ -141,11 +170,7 @@ def make_world(scenario: Scenario, rng: np.random.Generator, quality: np.ndarray
         mask = denied_mask(scenario.comms, size, rng)
         quality = quality_from_mask(mask, scenario.comms.edge_quality, scenario.comms.falloff)
     else:
-        quality = np.asarray(quality, dtype=np.float64)
-        if quality.shape != (size, size):
-            raise ValueError(f"communication map has shape {quality.shape}, the arena needs ({size}, {size})")
-        if not np.all(np.isfinite(quality)) or quality.min() < 0 or quality.max() > 1:
-            raise ValueError("communication map values must lie in [0, 1]")
+        quality = checked_quality(quality, size)
     quality.setflags(write=False)
     features.setflags(write=False)
     denied = quality <= 0.0

@@ -11,13 +11,13 @@ from swarmsim.errors import ScenarioError
 from swarmsim.mapfile import load_quality_map
 from swarmsim.scenario import CommsConfig
 from swarmsim.world import (
-    _patch_offsets,
     cells_of,
     continuous_mask,
     denied_mask,
     distributed_mask,
     feature_map,
     make_world,
+    patch_offsets,
     quality_from_mask,
 )
 
@@ -110,7 +110,7 @@ def test_distributed_mask_is_many_small_patches():
 def test_disc_patch_is_round():
     # one 5-cell-wide disc: centre (2, 2), keep offsets with squared distance <= 2.5^2 = 6.25,
     # i.e. the 5x5 square minus its 4 corners (squared distance 8): 21 cells.
-    offsets = _patch_offsets(5, "disc")
+    offsets = patch_offsets(5, "disc")
     expected = np.ones((5, 5), dtype=bool)
     expected[[0, 0, 4, 4], [0, 4, 0, 4]] = False
     got = np.zeros((5, 5), dtype=bool)

@@ -1,0 +1,311 @@
+"""Dynamic communication maps: the denied mask changes between steps (docs/model.md, "Dynamic maps").
+
+:func:`make_dynamics` builds the dynamics of a scenario's ``dynamics.kind`` from the
+run's initial denied mask (``None`` for ``static``, so a static run does no work per
+step). After ``t`` completed steps the simulation calls :meth:`MapDynamics.change`,
+which returns the new ``(denied, quality)`` maps, or ``None`` when nothing changed:
+
+- ``drift``: the initial mask translated by the whole part of ``velocity * t`` cells,
+  wrapping around the arena or, under ``reflect``, bouncing off the walls as one rigid
+  body (its bounding box stays inside);
+- ``grow``: the denied count follows a triangle wave between ``ratio_min`` and
+  ``ratio_max`` that starts at ``comms.denied_ratio`` on its rising side; a continuous
+  region grows at its outer frontier and shrinks at its inner frontier without breaking
+  apart, distributed patches appear and vanish;
+- ``redraw``: a fresh mask of the same layout every ``every`` steps;
+- ``schedule``: given q_c maps at given steps.
+
+Every random draw comes from the generator passed in (the run's ``maps`` stream); the
+feature map never changes. Nothing here does I/O: scheduled maps arrive as arrays.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from swarmsim.scenario import Scenario
+from swarmsim.world import (
+    add_patches,
+    checked_quality,
+    denied_mask,
+    expand_region,
+    patch_offsets,
+    quality_from_mask,
+)
+
+# Ring around a cell, in cyclic order: N, NE, E, SE, S, SW, W, NW as (dx, dy) on [x, y] maps.
+# Consecutive ring cells are 4-adjacent to each other; the edge cells (even positions) to the centre.
+_RING = ((0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1))
+
+
+def _removable(code: int) -> bool:
+    """Whether removing a cell with this ring pattern keeps its region's cells 4-connected locally.
+
+    True when the ring's denied edge cells all lie in one run of consecutive denied ring
+    cells: the paths through the removed cell can then go around it inside the ring.
+    """
+    bits = [(code >> k) & 1 for k in range(8)]
+    if not any(bits[k] for k in (0, 2, 4, 6)) or all(bits):
+        return True
+    start = bits.index(0)  # walk the cycle from a free cell, labelling runs of denied cells
+    run, runs = -1, {}
+    for step in range(1, 9):
+        k = (start + step) % 8
+        if bits[k] and not bits[(k - 1) % 8]:
+            run += 1
+        if bits[k] and k % 2 == 0:
+            runs[k] = run
+    return len(set(runs.values())) == 1
+
+
+_REMOVABLE = np.array([_removable(code) for code in range(256)])
+
+
+def _shifted(mask: np.ndarray, dx: int, dy: int) -> np.ndarray:
+    """``out[x, y] = mask[x + dx, y + dy]``, False outside the arena."""
+    padded = np.pad(mask, 1)
+    size = mask.shape[0]
+    return padded[1 + dx:1 + dx + size, 1 + dy:1 + dy + size]
+
+
+def _touching(mask: np.ndarray, other: np.ndarray) -> np.ndarray:
+    """Cells of ``mask`` with a 4-neighbour (inside the arena) in ``other``."""
+    near = np.zeros_like(mask)
+    for dx, dy in _RING[::2]:
+        near |= _shifted(other, dx, dy)
+    return mask & near
+
+
+def grow_region(mask: np.ndarray, add: int, rng: np.random.Generator) -> None:
+    """Add ``add`` cells to a region in place, each uniform over its outer 4-neighbour frontier.
+
+    An empty mask starts, as the continuous layout does, from a uniformly random cell.
+    """
+    size = mask.shape[0]
+    if add <= 0:
+        return
+    if not mask.any():
+        seed = divmod(int(rng.integers(size * size)), size)
+        in_frontier = np.zeros_like(mask)
+        in_frontier[seed] = True
+        expand_region(mask, in_frontier, [seed], add, rng)
+        return
+    outer = _touching(~mask, mask)
+    frontier = [(int(x), int(y)) for x, y in np.argwhere(outer)]
+    expand_region(mask, mask | outer, frontier, add, rng)
+
+
+def shrink_region(mask: np.ndarray, remove: int, rng: np.random.Generator) -> None:
+    """Free ``remove`` cells of a region in place, one at a time, at its inner frontier.
+
+    Each freed cell is uniform over the denied cells next to a free cell whose removal
+    keeps the region locally 4-connected (so it never breaks apart); should there be
+    none (a one-cell-thick ring), over the whole inner frontier.
+    """
+    for _ in range(min(remove, int(mask.sum()))):
+        code = np.zeros(mask.shape, dtype=np.intp)
+        for k, (dx, dy) in enumerate(_RING):
+            code |= _shifted(mask, dx, dy).astype(np.intp) << k
+        inner = _touching(mask, ~mask)
+        candidates = inner & _REMOVABLE[code]
+        if not candidates.any():
+            candidates = inner if inner.any() else mask
+        flat = np.flatnonzero(candidates)
+        mask.flat[flat[int(rng.integers(len(flat)))]] = False
+
+
+def remove_patches(mask: np.ndarray, remove: int, patch: int, shape: str, rng: np.random.Generator) -> None:
+    """Free ``remove`` denied cells in place by patch footprints, the mirror of :func:`add_patches`.
+
+    A footprint is placed as a new patch would be; the denied cells under it are freed (none:
+    another footprint is drawn), the last footprint trimmed cell by cell in random order.
+    """
+    size = mask.shape[0]
+    patch = min(patch, size)
+    offsets = patch_offsets(patch, shape)
+    count, remove = 0, min(remove, int(mask.sum()))
+    while count < remove:
+        cells = offsets + rng.integers(-(patch - 1), size, size=2)
+        cells = cells[np.all((cells >= 0) & (cells < size), axis=1)]
+        gone = cells[mask[cells[:, 0], cells[:, 1]]]
+        if len(gone) == 0:
+            continue
+        if count + len(gone) > remove:
+            gone = gone[rng.permutation(len(gone))[: remove - count]]
+        mask[gone[:, 0], gone[:, 1]] = False
+        count += len(gone)
+
+
+def whole_cells(offset: float) -> int:
+    """The whole part of an offset in cells, toward zero; within 1e-9 of a whole cell counts as it."""
+    return int(math.copysign(math.floor(abs(offset) + 1e-9), offset))
+
+
+def reflect_position(position: int, free: int) -> int:
+    """An integer position folded into ``[0, free]`` by bouncing off both ends (0 if ``free`` is 0)."""
+    if free <= 0:
+        return 0
+    k = position % (2 * free)
+    return free - abs(free - k)
+
+
+class MapDynamics:
+    """How the denied mask of a run changes; subclasses define :meth:`_mask`."""
+
+    def __init__(self, scenario: Scenario, denied: np.ndarray):
+        self.mask = np.array(denied, dtype=bool)
+        self.edge_quality = scenario.comms.edge_quality
+        self.falloff = scenario.comms.falloff
+
+    def change(self, t: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray] | None:
+        """The maps ``(denied, quality)`` for the steps after ``t`` completed ones, or None if unchanged."""
+        mask = self._mask(t, rng)
+        if mask is None:
+            return None
+        self.mask = mask
+        return mask.copy(), quality_from_mask(mask, self.edge_quality, self.falloff)
+
+    def _mask(self, t: int, rng: np.random.Generator) -> np.ndarray | None:
+        raise NotImplementedError
+
+
+class Drift(MapDynamics):
+    """The initial mask translated by whole cells, wrapping or reflecting at the walls."""
+
+    def __init__(self, scenario: Scenario, denied: np.ndarray):
+        super().__init__(scenario, denied)
+        cfg = scenario.dynamics
+        self.base = self.mask.copy()
+        self.velocity = cfg.velocity
+        self.reflect = cfg.edges == "reflect"
+        self.update_every = cfg.update_every
+        size = self.base.shape[0]
+        self.low, self.free = [0, 0], [0, 0]
+        for axis in (0, 1):
+            span = np.flatnonzero(self.base.any(axis=1 - axis))
+            if len(span):
+                self.low[axis] = int(span[0])
+                self.free[axis] = size - int(span[-1] - span[0] + 1)
+        self.shift = (0, 0)
+
+    def shift_at(self, t: int) -> tuple[int, int]:
+        """Cells the mask is displaced by after ``t`` steps, per axis."""
+        shift = []
+        for axis in (0, 1):
+            whole = whole_cells(self.velocity[axis] * t)
+            if self.reflect:
+                whole = reflect_position(self.low[axis] + whole, self.free[axis]) - self.low[axis]
+            shift.append(whole % self.base.shape[0])
+        return shift[0], shift[1]
+
+    def _mask(self, t, rng):
+        if t % self.update_every or not self.base.any():
+            return None
+        shift = self.shift_at(t)
+        if shift == self.shift:
+            return None
+        self.shift = shift
+        # Under reflect the bounding box stays inside the arena, so the roll never wraps a denied cell.
+        return np.roll(self.base, shift, axis=(0, 1))
+
+
+def grow_ratio(t: int, start: float, low: float, high: float, period: int) -> float:
+    """The triangle wave between ``low`` and ``high``, ``period`` steps per cycle, at ``start`` for t = 0.
+
+    It rises first (from ``start`` toward ``high``) unless ``start`` is ``high``.
+    """
+    if high <= low:
+        return low
+    phase = (start - low) / (high - low) / 2 + t / period
+    x = phase % 1.0
+    return low + (high - low) * (2 * x if x < 0.5 else 2 - 2 * x)
+
+
+class Grow(MapDynamics):
+    """The denied count follows :func:`grow_ratio`; regions grow and shrink, patches appear and vanish."""
+
+    def __init__(self, scenario: Scenario, denied: np.ndarray):
+        super().__init__(scenario, denied)
+        self.cfg = scenario.dynamics
+        self.comms = scenario.comms
+        self.cells = self.mask.size
+
+    def target(self, t: int) -> int:
+        """The denied cell count after ``t`` steps."""
+        cfg = self.cfg
+        ratio = grow_ratio(t, self.comms.denied_ratio, cfg.ratio_min, cfg.ratio_max, cfg.period)
+        return int(round(ratio * self.cells))
+
+    def _mask(self, t, rng):
+        if t % self.cfg.update_every:
+            return None
+        diff = self.target(t) - int(self.mask.sum())
+        if diff == 0:
+            return None
+        mask = self.mask.copy()
+        comms = self.comms
+        if comms.layout == "continuous":
+            (grow_region if diff > 0 else shrink_region)(mask, abs(diff), rng)
+        elif diff > 0:
+            add_patches(mask, diff, comms.patch_size, comms.patch_shape, rng)
+        else:
+            remove_patches(mask, -diff, comms.patch_size, comms.patch_shape, rng)
+        return mask
+
+
+class Redraw(MapDynamics):
+    """A fresh mask of the scenario's layout (same count) every ``dynamics.every`` steps."""
+
+    def __init__(self, scenario: Scenario, denied: np.ndarray):
+        super().__init__(scenario, denied)
+        self.every = scenario.dynamics.every
+        self.comms = scenario.comms
+
+    def _mask(self, t, rng):
+        if t % self.every:
+            return None
+        return denied_mask(self.comms, self.mask.shape[0], rng)
+
+
+class Schedule(MapDynamics):
+    """Given q_c maps that take over after given steps (denied where q_c = 0, as for a map file)."""
+
+    def __init__(self, scenario: Scenario, denied: np.ndarray, maps: Sequence[np.ndarray]):
+        super().__init__(scenario, denied)
+        steps = [step for step, _ in scenario.dynamics.schedule]
+        if len(maps) != len(steps):
+            raise ValueError(f"dynamics.schedule lists {len(steps)} maps, {len(maps)} were given")
+        size = self.mask.shape[0]
+        self.maps = dict(zip(steps, (checked_quality(q, size) for q in maps), strict=True))
+
+    def change(self, t, rng):
+        quality = self.maps.get(t)
+        if quality is None:
+            return None
+        self.mask = quality <= 0.0
+        return self.mask.copy(), quality.copy()
+
+
+KINDS = {"drift": Drift, "grow": Grow, "redraw": Redraw}
+
+
+def make_dynamics(scenario: Scenario, denied: np.ndarray,
+                  schedule_maps: Sequence[np.ndarray] | None = None) -> MapDynamics | None:
+    """The dynamics of ``scenario`` starting from the run's initial denied mask; None if static.
+
+    ``schedule_maps`` are the q_c arrays of ``dynamics.schedule`` in its order
+    (see :func:`swarmsim.mapfile.load_schedule_maps`).
+    """
+    kind = scenario.dynamics.kind
+    if kind == "static":
+        return None
+    if kind == "schedule":
+        if schedule_maps is None:
+            raise ValueError("scenario sets dynamics.schedule: load its maps with "
+                             "swarmsim.mapfile.load_schedule_maps and pass them as schedule_maps "
+                             "(or use swarmsim.make_simulation)")
+        return Schedule(scenario, denied, schedule_maps)
+    return KINDS[kind](scenario, denied)
