@@ -8,7 +8,7 @@ than run it:
   (only ``default_rng``, ``Generator``, ``SeedSequence`` and the bit-generator types
   are allowed), except the determinism checker's one function whose job is to
   disturb that global state;
-- the core modules (world, physics, radio, decision, strategies, commsmap,
+- the core modules (world, dynamics, physics, radio, decision, strategies, commsmap,
   planners, simulation, outcomes) import nothing from viser, yaml, argparse, the
   CLI or other I/O layers, and do no file or console I/O.
 """
@@ -24,7 +24,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PRODUCT = sorted(p for folder in ("swarmsim", "viewer") for p in (ROOT / folder).rglob("*.py"))
-CORE_NAMES = ("world", "physics", "radio", "decision", "strategies", "commsmap", "planners", "simulation", "outcomes")
+CORE_NAMES = ("world", "dynamics", "physics", "radio", "decision", "strategies", "commsmap", "planners", "simulation",
+              "outcomes")
 CORE = sorted(
     p for name in CORE_NAMES
     for p in ([ROOT / "swarmsim" / f"{name}.py"] if (ROOT / "swarmsim" / f"{name}.py").exists()

@@ -1,4 +1,5 @@
-"""Every shipped scenario in scenarios/*.yaml loads and runs."""
+"""Every shipped scenario in scenarios/*.yaml and scenarios/dynamic/*.yaml loads and runs;
+every sweep file in scenarios/dynamic/ validates."""
 
 from __future__ import annotations
 
@@ -8,17 +9,31 @@ import numpy as np
 import pytest
 
 from swarmsim import load_scenario, make_simulation
+from swarmsim.scenario import read_yaml
+from swarmsim.sweep import load_sweep, sweep_plan
 
 pytestmark = pytest.mark.usefixtures("one_blas_thread")
 
-SCENARIOS = sorted((Path(__file__).resolve().parents[1] / "scenarios").glob("*.yaml"))
+ROOT = Path(__file__).resolve().parents[1] / "scenarios"
+DYNAMIC = sorted((ROOT / "dynamic").glob("*.yaml"))
+SWEEPS = [p for p in DYNAMIC if "scenario" in read_yaml(p)]  # a sweep file names its base scenario
+SCENARIOS = sorted(ROOT.glob("*.yaml")) + [p for p in DYNAMIC if p not in SWEEPS]
 
 
 def test_there_are_scenarios():
-    assert {p.name for p in SCENARIOS} >= {"continuous.yaml", "distributed.yaml", "uniform.yaml"}
+    assert {p.name for p in SCENARIOS} >= {"continuous.yaml", "distributed.yaml", "uniform.yaml", "drift.yaml",
+                                           "redraw.yaml", "grow.yaml", "schedule.yaml"}
+    assert {p.name for p in SWEEPS} == {"study-continuous.yaml", "study-distributed.yaml"}
 
 
-@pytest.mark.parametrize("path", SCENARIOS, ids=[p.stem for p in SCENARIOS])
+@pytest.mark.parametrize("path", SWEEPS, ids=[p.stem for p in SWEEPS])
+def test_dynamic_sweep_files_validate(path):
+    plan = sweep_plan(load_sweep(path))
+    kinds = {cell.scenario["dynamics"]["kind"] for cell in plan.cells}
+    assert len(plan.cells) == 36 and plan.replicates == 20 and "static" in kinds and len(kinds) == 2
+
+
+@pytest.mark.parametrize("path", SCENARIOS, ids=[p.relative_to(ROOT).with_suffix("").as_posix() for p in SCENARIOS])
 def test_scenario_loads_and_runs_300_steps(path):
     scenario = load_scenario(path)
     sim = make_simulation(scenario, seed=1)
