@@ -97,6 +97,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="figure file (.png/.pdf/.svg); the estimates figure goes beside it as FILE-estimates "
                         "(default: DIR/consensus.png and DIR/estimates.png)")
     p.add_argument("--title", default=None, help="title of the figures (default: the sweep's description)")
+    p.add_argument("--against", default=None, metavar="KEY",
+                   help="instead: one figure against a numeric swept key (e.g. comms.patch_size): time to "
+                        "consensus, outcomes and mechanism diagnostics per strategy and movement")
 
     p = sub.add_parser("serve", help="the live viewer in the browser")
     scenario_args(p)
@@ -202,6 +205,11 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_plot(args) -> int:
+    if args.against is not None:
+        from swarmsim.trends import plot_trend
+
+        print(plot_trend(args.results, args.against, args.out, args.title))
+        return EXIT_OK
     from swarmsim.plots import plot_results
 
     written = plot_results(args.results, args.out, args.title)

@@ -30,3 +30,27 @@ def test_scenario_loads_and_runs_300_steps(path):
     assert np.all((sim.positions >= 0) & (sim.positions <= size))
     assert int(sim.store.count.sum()) > 0 or scenario.comms.denied_ratio == 1.0
     assert result.trajectory_hash == sim.trajectory_hash
+
+
+SWEEPS = sorted(p for p in (Path(__file__).resolve().parents[1] / "scenarios").rglob("*.yaml") if p not in SCENARIOS)
+
+
+def test_every_other_file_is_a_sweep():
+    from swarmsim.sweep import load_sweep
+
+    assert SWEEPS, "scenarios/ ships its sweep files in subfolders"
+    for path in SWEEPS:
+        load_sweep(path)  # raises on a file that is neither a scenario nor a valid sweep
+
+
+@pytest.mark.parametrize("path", SWEEPS, ids=[f"{p.parent.name}/{p.stem}" for p in SWEEPS])
+def test_sweep_cells_load_and_the_first_and_last_run_200_steps(path):
+    from swarmsim.rng import replicate_seed
+    from swarmsim.scenario import scenario_from_dict
+    from swarmsim.sweep import load_sweep, sweep_plan
+
+    plan = sweep_plan(load_sweep(path))  # validates every cell's scenario
+    for cell in {plan.cells[0].index: plan.cells[0], plan.cells[-1].index: plan.cells[-1]}.values():
+        sim = make_simulation(scenario_from_dict(cell.scenario), seed=replicate_seed(plan.root_seed, 0))
+        sim.run(max_steps=200)
+        assert sim.t == 200 or sim.done
