@@ -1,5 +1,5 @@
 """Every shipped scenario in scenarios/*.yaml and scenarios/dynamic/*.yaml loads and runs;
-every sweep file in scenarios/dynamic/ validates."""
+every other file under scenarios/ is a valid sweep whose first and last cells run."""
 
 from __future__ import annotations
 
@@ -16,18 +16,18 @@ pytestmark = pytest.mark.usefixtures("one_blas_thread")
 
 ROOT = Path(__file__).resolve().parents[1] / "scenarios"
 DYNAMIC = sorted((ROOT / "dynamic").glob("*.yaml"))
-SWEEPS = [p for p in DYNAMIC if "scenario" in read_yaml(p)]  # a sweep file names its base scenario
-SCENARIOS = sorted(ROOT.glob("*.yaml")) + [p for p in DYNAMIC if p not in SWEEPS]
+DYNAMIC_SWEEPS = [p for p in DYNAMIC if "scenario" in read_yaml(p)]  # a sweep file names its base scenario
+SCENARIOS = sorted(ROOT.glob("*.yaml")) + [p for p in DYNAMIC if p not in DYNAMIC_SWEEPS]
 
 
 def test_there_are_scenarios():
     assert {p.name for p in SCENARIOS} >= {"continuous.yaml", "distributed.yaml", "uniform.yaml", "drift.yaml",
                                            "redraw.yaml", "grow.yaml", "schedule.yaml"}
-    assert {p.name for p in SWEEPS} == {"study-continuous.yaml", "study-distributed.yaml"}
+    assert {p.name for p in DYNAMIC_SWEEPS} == {"study-continuous.yaml", "study-distributed.yaml"}
 
 
-@pytest.mark.parametrize("path", SWEEPS, ids=[p.stem for p in SWEEPS])
-def test_dynamic_sweep_files_validate(path):
+@pytest.mark.parametrize("path", DYNAMIC_SWEEPS, ids=[p.stem for p in DYNAMIC_SWEEPS])
+def test_dynamic_study_sweeps_cross_static_with_one_dynamic_world(path):
     plan = sweep_plan(load_sweep(path))
     kinds = {cell.scenario["dynamics"]["kind"] for cell in plan.cells}
     assert len(plan.cells) == 36 and plan.replicates == 20 and "static" in kinds and len(kinds) == 2
@@ -47,7 +47,7 @@ def test_scenario_loads_and_runs_300_steps(path):
     assert result.trajectory_hash == sim.trajectory_hash
 
 
-SWEEPS = sorted(p for p in (Path(__file__).resolve().parents[1] / "scenarios").rglob("*.yaml") if p not in SCENARIOS)
+SWEEPS = sorted(p for p in ROOT.rglob("*.yaml") if p not in SCENARIOS)
 
 
 def test_every_other_file_is_a_sweep():
