@@ -23,6 +23,7 @@ import numpy as np
 from scipy.linalg import blas, lapack
 from scipy.spatial.distance import cdist
 
+from swarmsim.forgetting import expired
 from swarmsim.scenario import GpConfig
 
 
@@ -35,6 +36,7 @@ class ObservationStore:
         self.value = np.zeros((count, capacity))
         self.time = np.zeros((count, capacity), dtype=np.int64)
         self.count = np.zeros(count, dtype=np.int64)
+        self.now = 0  # the step the maps are read at (set by the simulation; forgetting uses it)
         self.version = np.zeros(count, dtype=np.int64)  # bumped on every change
         self.slot_version = np.zeros((count, capacity), dtype=np.int64)  # bumped when a slot is written
         self._pair = np.full((count, capacity, capacity), np.inf)  # pairwise distances, inf unused
@@ -249,37 +251,51 @@ class BatchedGP(GPBackend):
 
 
 class SklearnGP(GPBackend):
-    """One scikit-learn ``GaussianProcessRegressor(optimizer=None)`` per robot."""
+    """One scikit-learn ``GaussianProcessRegressor(optimizer=None)`` per robot, with the kernel
+    of :func:`swarmsim.sklearn_kernel.oracle_kernel`; forgetting (:mod:`swarmsim.forgetting`)
+    by leaving expired observations out of the fit and, with a time scale, the time as a
+    third input column, predicted at ``store.now``."""
 
     def __init__(self, cfg: GpConfig, count: int, capacity: int):
         super().__init__(cfg, count)
         from sklearn.gaussian_process import GaussianProcessRegressor
-        from sklearn.gaussian_process.kernels import ConstantKernel, Matern
 
-        kernel = ConstantKernel(cfg.variance, constant_value_bounds="fixed") * Matern(
-            length_scale=cfg.length_scale, length_scale_bounds="fixed", nu=cfg.nu
-        )
+        from swarmsim.sklearn_kernel import oracle_kernel
+
+        kernel = oracle_kernel(cfg)
         self._models = [
             GaussianProcessRegressor(kernel=kernel, alpha=cfg.noise, optimizer=None, normalize_y=False)
             for _ in range(count)
         ]
+        self._fitted = [None] * count  # (store version, observations kept) of each robot's fit
+
+    def _inputs(self, pos: np.ndarray, times) -> np.ndarray:
+        if self.cfg.time_scale is None:
+            return pos
+        return np.column_stack([pos, np.broadcast_to(np.asarray(times, dtype=np.float64), len(pos))])
 
     def _predict(self, store, idx, points, with_std: bool):
+        cfg = self.cfg
         mean = np.zeros(points.shape[:2])
-        std = np.full(points.shape[:2], np.sqrt(self.cfg.variance)) if with_std else None
+        std = np.full(points.shape[:2], np.sqrt(cfg.variance)) if with_std else None
         for row, i in enumerate(np.asarray(idx)):
             n = int(store.count[i])
-            if n == 0:
-                continue
+            keep = ~expired(store.time[i, :n], store.now, cfg.max_age)
+            if not keep.any():
+                continue  # the prior
             model = self._models[i]
-            if self.fitted_version[i] != store.version[i]:
-                model.fit(store.pos[i, :n], store.value[i, :n])
+            # Between two writes of a store its expired set only grows, so its size names it.
+            key = (int(store.version[i]), int(keep.sum()))
+            if self._fitted[i] != key:
+                model.fit(self._inputs(store.pos[i, :n][keep], store.time[i, :n][keep]), store.value[i, :n][keep])
+                self._fitted[i] = key
                 self.fitted_version[i] = store.version[i]
                 self.fits += 1
+            query = self._inputs(points[row], store.now)
             if with_std:
-                mean[row], std[row] = model.predict(points[row], return_std=True)
+                mean[row], std[row] = model.predict(query, return_std=True)
             else:
-                mean[row] = model.predict(points[row])
+                mean[row] = model.predict(query)
         return mean, std
 
 

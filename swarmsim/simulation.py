@@ -165,6 +165,7 @@ class Simulation:
         sc = self.scenario
         d = self.decisions
         pos = self.positions
+        self.store.now = self.t  # maps are read at the current step (forgetting, docs/model.md)
         reach = max(sc.radio.range, sc.robot.avoid_distance)
         near = neighbour_pairs(pos, reach)
         radio_pairs = near.within(sc.radio.range) if sc.robot.avoid_distance > sc.radio.range else near

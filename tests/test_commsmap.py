@@ -337,7 +337,10 @@ def test_backends_give_the_same_run(make_scenario, movement):
         results[backend] = sim.result()
         assert sim.gp.fits > 0  # the GP was really consulted
         assert sim.store.count.max() == scenario.gp.capacity
-    assert results["batched"] == results["sklearn"]
+    batched, oracle = (results[k].as_dict() for k in ("batched", "sklearn"))
+    # map_error is a mean of GP means, which the backends agree on to rounding, not bit for bit
+    assert batched.pop("map_error") == pytest.approx(oracle.pop("map_error"), rel=0, abs=1e-9)
+    assert batched == oracle
     assert results["batched"].trajectory_hash == results["sklearn"].trajectory_hash
 
 
