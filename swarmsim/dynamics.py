@@ -105,16 +105,24 @@ def shrink_region(mask: np.ndarray, remove: int, rng: np.random.Generator) -> No
     keeps the region locally 4-connected (so it never breaks apart); should there be
     none (a one-cell-thick ring), over the whole inner frontier.
     """
+    size = mask.shape[0]
+    code = np.zeros(mask.shape, dtype=np.intp)  # each cell's ring pattern, kept up to date
+    for k, (dx, dy) in enumerate(_RING):
+        code |= _shifted(mask, dx, dy).astype(np.intp) << k
+    inner = _touching(mask, ~mask)
     for _ in range(min(remove, int(mask.sum()))):
-        code = np.zeros(mask.shape, dtype=np.intp)
-        for k, (dx, dy) in enumerate(_RING):
-            code |= _shifted(mask, dx, dy).astype(np.intp) << k
-        inner = _touching(mask, ~mask)
         candidates = inner & _REMOVABLE[code]
         if not candidates.any():
             candidates = inner if inner.any() else mask
         flat = np.flatnonzero(candidates)
-        mask.flat[flat[int(rng.integers(len(flat)))]] = False
+        x, y = divmod(int(flat[int(rng.integers(len(flat)))]), size)
+        mask[x, y] = inner[x, y] = False
+        for k, (dx, dy) in enumerate(_RING):
+            nx, ny = x + dx, y + dy
+            if 0 <= nx < size and 0 <= ny < size:
+                code[nx, ny] &= ~(1 << ((k + 4) % 8))  # the freed cell sits opposite in their ring
+                if k % 2 == 0 and mask[nx, ny]:
+                    inner[nx, ny] = True
 
 
 def remove_patches(mask: np.ndarray, remove: int, patch: int, shape: str, rng: np.random.Generator) -> None:
