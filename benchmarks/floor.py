@@ -38,10 +38,12 @@ from threadpoolctl import threadpool_limits
 from swarmsim import Simulation, load_scenario
 from swarmsim.commsmap import matern
 from swarmsim.physics import Arena
+from swarmsim.planners.base import candidates
 
 
 class CountingBackend:
-    """Wraps a GP backend and records, per call, how many robots predict what and how many refit."""
+    """Wraps a GP backend and records, per planning call, how many robots predict what and how
+    many refit (and how many store slots each refit changed)."""
 
     def __init__(self, inner):
         self.inner = inner
@@ -54,30 +56,31 @@ class CountingBackend:
         self.changed_slots: list[int] = []  # per refit: store slots written since the last fit
         self._inverse_of: dict[int, int] = {}
 
-    def _call(self, name, store, idx, points):
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+    def window_rewards(self, store, idx, positions, exploring, layout, size, include_centre, explore_reward):
         idx = np.asarray(idx)
+        cand = candidates(positions, layout, size, include_centre)
+        points = (cand.point_valid & cand.valid[:, :, None]).sum(axis=(1, 2))
         self.store_sizes.extend(int(c) for c in store.count[idx])
-        (self.e_points if name == "predict" else self.d_points).extend([points.shape[1]] * len(idx))
+        self.e_points.extend(int(p) for p in points[exploring])
+        self.d_points.extend(int(p) for p in points[~exploring])
         stale = np.unique(idx[self.inner.fitted_version[idx] != store.version[idx]])
-        if hasattr(self.inner, "k_slot_version"):  # the batched backend tracks what it last saw
-            self.changed_slots.extend((store.slot_version[stale] != self.inner.k_slot_version[stale]).sum(axis=1))
-        fits, start = self.inner.fits, time.perf_counter()
-        out = getattr(self.inner, name)(store, idx, points)
+        if hasattr(self.inner, "seen"):  # the batched backend records the slot versions it holds
+            used = np.arange(store.capacity)[None, :] < store.count[stale][:, None]
+            self.changed_slots.extend(((store.slot_version[stale] != self.inner.seen[stale]) & used).sum(axis=1))
+        e_stale = np.isin(idx[exploring], stale).sum()
+        start = time.perf_counter()
+        out = self.inner.window_rewards(store, idx, positions, exploring, layout, size, include_centre, explore_reward)
         self.seconds += time.perf_counter() - start
-        if name == "predict":
-            self.e_fits += self.inner.fits - fits
-            for i in idx:
-                version = int(self.inner.fitted_version[i])
-                if self._inverse_of.get(int(i)) != version:
-                    self._inverse_of[int(i)] = version
-                    self.inverses += 1
+        self.e_fits += int(e_stale)
+        for i in idx[exploring]:
+            version = int(self.inner.fitted_version[i])
+            if self._inverse_of.get(int(i)) != version:
+                self._inverse_of[int(i)] = version
+                self.inverses += 1
         return out
-
-    def predict(self, store, idx, points):
-        return self._call("predict", store, idx, points)
-
-    def predict_mean(self, store, idx, points):
-        return self._call("predict_mean", store, idx, points)
 
 
 def record_velocities(arena: Arena) -> list[np.ndarray]:

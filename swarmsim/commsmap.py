@@ -12,99 +12,58 @@ same mean and standard deviation:
 
 - :class:`SklearnGP`, one ``GaussianProcessRegressor(optimizer=None)`` per robot
   (the correctness oracle);
-- :class:`BatchedGP` (default), the same mathematics for many robots at once
-  (stacked Cholesky factors and batched triangular solves), refitting a robot
-  only when its store changed since its last fit.
+- :class:`BatchedGP` (default), the same mathematics in compiled kernels
+  (:mod:`swarmsim.kernels.gp`): each robot's Cholesky factor is updated in place
+  for the slots written since its last fit, never refactorised.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import blas, lapack
-from scipy.spatial.distance import cdist
 
+from swarmsim import jit
+from swarmsim.jit import arg
+from swarmsim.kernels import gp as kgp
+from swarmsim.kernels import matern as kmatern
+from swarmsim.kernels import planning as kplanning
+from swarmsim.kernels import store as kstore
+from swarmsim.kernels.matern import nu_code, scale_of
+from swarmsim.planners.base import WindowLayout, area_rewards, candidates
 from swarmsim.scenario import GpConfig
 
 
 class ObservationStore:
-    """Stores of all robots as arrays: ``pos (N, cap, 2)``, ``value``, ``time``, ``count``."""
+    """Stores of all robots as arrays: ``pos (N, cap, 2)``, ``value``, ``time``, ``count``.
+
+    ``version[i]`` is bumped on every change of robot i's store and ``slot_version[i, s]``
+    whenever slot s is written; ``nn_dist[i, s]`` is the distance from slot s to its
+    nearest other stored point (inf if none). Distances are ``sqrt(dx^2 + dy^2)``.
+    """
 
     def __init__(self, count: int, capacity: int):
+        jit.load()
         self.capacity = int(capacity)
         self.pos = np.zeros((count, capacity, 2))
         self.value = np.zeros((count, capacity))
         self.time = np.zeros((count, capacity), dtype=np.int64)
         self.count = np.zeros(count, dtype=np.int64)
-        self.version = np.zeros(count, dtype=np.int64)  # bumped on every change
-        self.slot_version = np.zeros((count, capacity), dtype=np.int64)  # bumped when a slot is written
-        self._pair = np.full((count, capacity, capacity), np.inf)  # pairwise distances, inf unused
-        self.nn_dist = np.full((count, capacity), np.inf)  # nearest-neighbour distance in store
+        self.version = np.zeros(count, dtype=np.int64)
+        self.slot_version = np.zeros((count, capacity), dtype=np.int64)
+        self.nn_dist = np.full((count, capacity), np.inf)
 
     def add(self, idx: np.ndarray, points: np.ndarray, values: np.ndarray, t: int, rng: np.random.Generator) -> None:
-        """Offer one observation to each robot in ``idx`` (Algorithm 4).
+        """Offer one observation to each robot in ``idx`` (distinct robots; Algorithm 4).
 
         Draws one uniform per robot that is at capacity, whether or not it replaces.
         """
         if len(idx) == 0:
             return
-        full = self.count[idx] >= self.capacity
-        self._append(idx[~full], points[~full], values[~full], t)
-        if full.any():
-            self._replace(idx[full], points[full], values[full], t, rng.random(int(full.sum())))
-
-    def _distances(self, idx: np.ndarray, points: np.ndarray) -> np.ndarray:
-        delta = self.pos[idx] - points[:, None, :]
-        dist = np.hypot(delta[..., 0], delta[..., 1])
-        dist[np.arange(self.capacity)[None, :] >= self.count[idx][:, None]] = np.inf
-        return dist
-
-    def _write(self, idx: np.ndarray, slot: np.ndarray, points, values, t, dist: np.ndarray) -> None:
-        dist[np.arange(len(idx)), slot] = np.inf
-        self.pos[idx, slot] = points
-        self.value[idx, slot] = values
-        self.time[idx, slot] = t
-        self._pair[idx, slot, :] = dist
-        self._pair[idx, :, slot] = dist
-        self.version[idx] += 1
-        self.slot_version[idx, slot] += 1
-
-    def _append(self, idx: np.ndarray, points: np.ndarray, values: np.ndarray, t: int) -> None:
-        if len(idx) == 0:
-            return
-        slot = self.count[idx].copy()
-        dist = self._distances(idx, points)
-        self._write(idx, slot, points, values, t, dist)
-        self.count[idx] += 1
-        self.nn_dist[idx] = np.minimum(self.nn_dist[idx], dist)
-        self.nn_dist[idx, slot] = dist.min(axis=1)
-
-    def _replace(self, idx: np.ndarray, points, values, t: int, u: np.ndarray) -> None:
-        dist = self._distances(idx, points)
-        nearest_new = dist.min(axis=1)
-        closest_a = np.argmin(self.nn_dist[idx], axis=1)
-        closest = self.nn_dist[idx, closest_a]
-        go = nearest_new > closest
-        if not go.any():
-            return
-        idx, dist, a, u = idx[go], dist[go], closest_a[go], u[go]
-        b = np.argmin(self._pair[idx, a, :], axis=1)
-        slot = np.where(u < 0.5, a, b)
-        rows = np.arange(len(idx))
-        # Nearest-neighbour distances, updated exactly: a slot whose nearest was the replaced
-        # point is recomputed from its row, every other slot can only get closer to the new one.
-        old = self._pair[idx, :, slot]
-        lost = old == self.nn_dist[idx]
-        lost[rows, slot] = False
-        self._write(idx, slot, points[go], values[go], t, dist)
-        nn = np.minimum(self.nn_dist[idx], dist)
-        nn[rows, slot] = dist.min(axis=1)
-        r, j = np.nonzero(lost)
-        nn[r, j] = self._pair[idx[r], j, :].min(axis=1)
-        self.nn_dist[idx] = nn
-
-    def pair_distances(self, robots: np.ndarray, slots: np.ndarray) -> np.ndarray:
-        """Distances from slot ``slots[m]`` of robot ``robots[m]`` to all its slots, inf where unused."""
-        return self._pair[robots, slots, :]
+        idx = arg(idx, np.int64)
+        full = kstore.count_full(idx, self.count, self.capacity)
+        u = rng.random(full) if full else _NO_DRAWS
+        kstore.add(idx, arg(points, np.float64), arg(values, np.float64),
+                   int(t), u, self.pos, self.value, self.time, self.count, self.version, self.slot_version,
+                   self.nn_dist)
 
     def observations(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Copies of robot i's stored positions, values and times."""
@@ -112,38 +71,25 @@ class ObservationStore:
         return self.pos[i, :n].copy(), self.value[i, :n].copy(), self.time[i, :n].copy()
 
 
-_MATERN_SCALE = {0.5: 1.0, 1.5: np.sqrt(3.0), 2.5: np.sqrt(5.0)}  # sqrt(2 nu)
+_NO_DRAWS = np.empty(0)
 
 
-def matern(dist: np.ndarray, cfg: GpConfig, out: np.ndarray | None = None) -> np.ndarray:
-    """``variance * Matern(nu)`` of distance, as scikit-learn computes it.
-
-    With ``out`` (which may be ``dist`` itself) the result is written in place.
-    """
-    # m = -s with s = sqrt(2 nu) d / l; negating the scale is exact, and saves a pass.
-    m = dist * -(_MATERN_SCALE[cfg.nu] / cfg.length_scale)
-    k = np.exp(m, out=out)
-    if cfg.nu == 1.5:
-        np.subtract(1.0, m, out=m)
-        k *= m  # (1 + s) exp(-s)
-    elif cfg.nu == 2.5:
-        poly = m * m
-        poly /= 3.0
-        poly -= m
-        poly += 1.0
-        k *= poly  # (1 + s + s^2 / 3) exp(-s)
-    if cfg.variance != 1.0:
-        k *= cfg.variance
-    return k
-
-
-# Robots per block of batched GP work: large enough to amortise numpy's per-call cost,
-# small enough that a block's cross-kernel (CHUNK x points x capacity) stays in cache.
-CHUNK = 8
+def matern(dist: np.ndarray, cfg: GpConfig) -> np.ndarray:
+    """``variance * Matern(nu)`` of distances, as scikit-learn defines it (the compiled formula)."""
+    dist = arg(dist, np.float64)
+    out = np.empty_like(dist)
+    kmatern.of_distances(dist.reshape(-1), scale_of(cfg.nu, cfg.length_scale), cfg.variance, nu_code(cfg.nu),
+                         out.reshape(-1))
+    return out
 
 
 class GPBackend:
-    """The interface shared by the GP backends: predict mean and std for some robots."""
+    """The interface shared by the GP backends: predict mean and std for some robots.
+
+    ``update=False`` asks for a read that leaves the backend's state as it was (what a
+    viewer does between steps): the step's own predictions are the only ones that may
+    bring a robot's GP in step with its store for good.
+    """
 
     def __init__(self, cfg: GpConfig, count: int):
         self.cfg = cfg
@@ -151,101 +97,104 @@ class GPBackend:
         self.fitted_version = np.full(count, -1, dtype=np.int64)
         self.fits = 0  # number of robot refits, for benchmarks and tests
 
-    def predict(self, store: ObservationStore, idx: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def predict(self, store: ObservationStore, idx: np.ndarray, points: np.ndarray,
+                update: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """Mean and std of robots ``idx`` at ``points`` of shape ``(len(idx), P, 2)``."""
-        return self._predict(store, idx, points, with_std=True)
+        return self._predict(store, idx, points, with_std=True, update=update)
 
-    def predict_mean(self, store: ObservationStore, idx: np.ndarray, points: np.ndarray) -> np.ndarray:
+    def predict_mean(self, store: ObservationStore, idx: np.ndarray, points: np.ndarray,
+                     update: bool = True) -> np.ndarray:
         """The mean alone (what a robot in D plans with), without solving for the variance."""
-        return self._predict(store, idx, points, with_std=False)[0]
+        return self._predict(store, idx, points, with_std=False, update=update)[0]
 
     def _predict(self, store: ObservationStore, idx: np.ndarray, points: np.ndarray,
-                 with_std: bool) -> tuple[np.ndarray, np.ndarray | None]:
+                 with_std: bool, update: bool) -> tuple[np.ndarray, np.ndarray | None]:
         """Mean, and std if ``with_std`` (else None): what each backend implements."""
         raise NotImplementedError
 
+    def window_rewards(self, store: ObservationStore, idx: np.ndarray, positions: np.ndarray,
+                       exploring: np.ndarray, layout: WindowLayout, size: float, include_centre: bool,
+                       explore_reward: str) -> tuple[np.ndarray, np.ndarray]:
+        """The planning step's area rewards ``(k, A)`` and candidate flags of robots ``idx`` at
+        ``positions`` (SPEC section 7), from predictions at the lattice points that count.
+
+        This is the definition, over :func:`~swarmsim.planners.base.candidates` and
+        :meth:`predict`; the batched backend computes the same in one compiled kernel.
+        """
+        cand = candidates(positions, layout, size, include_centre)
+        k, a, s, _ = cand.points.shape
+        needed = np.flatnonzero(cand.valid.any(axis=0))
+        points = cand.points[:, needed].reshape(k, len(needed) * s, 2)
+        mean = np.zeros((k, len(needed) * s))
+        std = np.zeros((k, len(needed) * s))
+        if exploring.any():
+            mean[exploring], std[exploring] = self.predict(store, idx[exploring], points[exploring])
+        if not exploring.all():
+            mean[~exploring] = self.predict_mean(store, idx[~exploring], points[~exploring])
+        rewards = np.zeros((k, a))
+        rewards[:, needed] = area_rewards(mean.reshape(k, len(needed), s), std.reshape(k, len(needed), s),
+                                          cand.point_valid[:, needed], exploring, explore_reward, self.cfg.variance)
+        return np.where(cand.valid, rewards, 0.0), cand.valid
+
 
 class BatchedGP(GPBackend):
-    """Stacked Cholesky factors for all robots, refitted only when a store changed."""
+    """Compiled GP for all robots: each robot's Cholesky factor is updated in place for the
+    store slots written since its last fit (never refactorised); see :mod:`swarmsim.kernels.gp`."""
 
     def __init__(self, cfg: GpConfig, count: int, capacity: int):
         super().__init__(cfg, count)
-        self.chol = np.tile(np.eye(capacity), (count, 1, 1))
+        jit.load()
+        self.L = np.zeros((count, capacity, capacity))
+        self.px = np.zeros((count, capacity))
+        self.py = np.zeros((count, capacity))
+        self.y = np.zeros((count, capacity))
         self.alpha = np.zeros((count, capacity))
-        # Kernel matrices of the stores, updated row by row for the slots written since the last fit.
-        self.kmat = np.zeros((count, capacity, capacity))
-        self.k_slot_version = np.zeros((count, capacity), dtype=np.int64)
+        self.slot_of = np.zeros((count, capacity), dtype=np.int64)
+        self.position = np.full((count, capacity), -1, dtype=np.int64)
+        self.seen = np.zeros((count, capacity), dtype=np.int64)  # slot versions in the factor
+        self.size = np.zeros(count, dtype=np.int64)
+        self._params = (scale_of(cfg.nu, cfg.length_scale), float(cfg.variance), float(cfg.noise), nu_code(cfg.nu))
 
-    def _update_kernel(self, store: ObservationStore, idx: np.ndarray) -> None:
-        rows, slots = np.nonzero(store.slot_version[idx] != self.k_slot_version[idx])
-        if len(rows) == 0:
-            return
-        robots = idx[rows]
-        dist = store.pair_distances(robots, slots)
-        used = np.isfinite(dist)
-        krow = matern(np.where(used, dist, 0.0), self.cfg)
-        krow[~used] = 0.0
-        self.kmat[robots, slots, :] = krow
-        self.kmat[robots, :, slots] = krow
-        self.k_slot_version[robots, slots] = store.slot_version[robots, slots]
+    def _state(self, store: ObservationStore) -> tuple:
+        return (store.pos, store.value, store.count, store.version, store.slot_version, self.fitted_version,
+                self.seen, self.px, self.py, self.y, self.L, self.alpha, self.slot_of, self.position, self.size,
+                *self._params)
 
-    def _refit(self, store: ObservationStore, idx: np.ndarray) -> None:
-        for start in range(0, len(idx), CHUNK):
-            self._update_kernel(store, idx[start:start + CHUNK])
-        cfg = self.cfg
-        cap = store.capacity
-        diag = np.arange(cap)
-        # LAPACK directly, one robot at a time: numpy's and scipy's batched wrappers cost more
-        # than the factorisations. A C-order L is the F-order upper factor U = L^T, so
-        # dpotrf/dpotrs work on the rows in place without copies.
-        for i in idx:
-            n = int(store.count[i])
-            k = self.kmat[i].copy()
-            k[diag, diag] = 1.0
-            k[diag[:n], diag[:n]] = cfg.variance + cfg.noise
-            u, info = lapack.dpotrf(k.T, lower=0, clean=1, overwrite_a=1)
-            if info != 0:
-                raise np.linalg.LinAlgError(f"GP kernel matrix of robot {i} is not positive definite")
-            self.chol[i] = u.T
-            y = np.zeros(cap)
-            y[:n] = store.value[i, :n]
-            self.alpha[i] = lapack.dpotrs(u, y, lower=0)[0]
-        self.fitted_version[idx] = store.version[idx]
-        self.fits += len(idx)
+    @staticmethod
+    def _check(result: int) -> int:
+        """The kernels return a count, or ``-1 - i`` when robot i's kernel matrix is not positive definite."""
+        if result < 0:
+            raise np.linalg.LinAlgError(f"GP kernel matrix of robot {-1 - result} is not positive definite")
+        return result
 
-    def _refit_stale(self, store: ObservationStore, idx: np.ndarray) -> None:
-        stale = idx[self.fitted_version[idx] != store.version[idx]]
-        if len(stale):
-            self._refit(store, np.unique(stale))
+    def sync(self, store: ObservationStore, idx: np.ndarray) -> None:
+        """Bring the GPs of robots ``idx`` in step with their stores, for good."""
+        self.fits += self._check(kgp.sync(arg(idx, np.int64), *self._state(store)))
 
-    def _cross(self, store: ObservationStore, idx: np.ndarray, points: np.ndarray) -> np.ndarray:
-        """Kernel between each robot's points and its stored observations, 0 for unused slots."""
-        ks = np.zeros((len(idx), points.shape[1], store.capacity))
-        counts = store.count[idx]
-        for row, i in enumerate(idx):
-            ks[row, :, :counts[row]] = cdist(points[row], store.pos[i, :counts[row]])
-        matern(ks, self.cfg, out=ks)
-        for row in np.flatnonzero(counts < store.capacity):
-            ks[row, :, counts[row]:] = 0.0  # unused slots
-        return ks
+    def window_rewards(self, store, idx, positions, exploring, layout, size, include_centre, explore_reward):
+        k, areas = len(idx), len(layout.centroids)
+        rewards = np.empty((k, areas))
+        valid = np.empty((k, areas), dtype=bool)
+        centre = -1 if include_centre else layout.centre
+        explore = kplanning.CERTAINTY if explore_reward == "certainty" else kplanning.UNCERTAINTY
+        self.fits += self._check(kplanning.window_rewards(
+            arg(idx, np.int64), arg(positions, np.float64),
+            arg(exploring, bool), layout.centroids, layout.points, float(size), centre,
+            explore, *self._state(store), rewards, valid))
+        return rewards, valid
 
-    def _predict(self, store, idx, points, with_std: bool):
-        idx = np.asarray(idx, dtype=np.intp)
-        self._refit_stale(store, idx)
+    def _predict(self, store, idx, points, with_std: bool, update: bool):
+        idx = arg(idx, np.int64)
+        points = arg(points, np.float64)
+        if update:
+            self.sync(store, idx)
         mean = np.empty(points.shape[:2])
-        var = np.empty(points.shape[:2]) if with_std else None
-        for start in range(0, len(idx), CHUNK):
-            part = slice(start, start + CHUNK)
-            ks = self._cross(store, idx[part], points[part])
-            mean[part] = np.einsum("rpc,rc->rp", ks, self.alpha[idx[part]])
-            if not with_std:
-                continue
-            for row, i in enumerate(idx[part], start):
-                # V = K*^T solved from the right, V U = K* with U = L^T: the right-side solve is
-                # about 1.4x faster than dtrtrs on the transposed system in OpenBLAS.
-                v = blas.dtrsm(1.0, self.chol[i].T, ks[row - start], side=1, lower=0)
-                var[row] = self.cfg.variance - np.einsum("pc,pc->p", v, v)
-        return mean, None if var is None else np.sqrt(np.maximum(var, 0.0))
+        std = np.empty(points.shape[:2]) if with_std else _NO_STD
+        self._check(kgp.predict(idx, points, *self._state(store), with_std, mean, std))
+        return mean, std if with_std else None
+
+
+_NO_STD = np.empty((0, 0))
 
 
 class SklearnGP(GPBackend):
@@ -264,7 +213,8 @@ class SklearnGP(GPBackend):
             for _ in range(count)
         ]
 
-    def _predict(self, store, idx, points, with_std: bool):
+    def _predict(self, store, idx, points, with_std: bool, update: bool):
+        # A refit is a fresh fit of the current store, whatever came before: ``update`` changes nothing.
         mean = np.zeros(points.shape[:2])
         std = np.full(points.shape[:2], np.sqrt(self.cfg.variance)) if with_std else None
         for row, i in enumerate(np.asarray(idx)):

@@ -37,7 +37,7 @@ from swarmsim.outcomes import (
 )
 from swarmsim.physics import Arena, place_robots, steer, substeps_for
 from swarmsim.planners import PLANNERS
-from swarmsim.planners.base import WindowLayout, area_rewards, candidates
+from swarmsim.planners.base import WindowLayout, candidates
 from swarmsim.radio import exchange, neighbour_pairs
 from swarmsim.rng import Streams, as_seed_sequence
 from swarmsim.scenario import Scenario
@@ -197,42 +197,22 @@ class Simulation:
         idx = np.flatnonzero(need)
         if len(idx) == 0:
             return
-        cand = candidates(pos[idx], self.layout, sc.arena.size, sc.planner.include_centre, self.planner.needs_rewards)
+        here = pos[idx]
         rewards = None
         if self.planner.needs_rewards:
-            rewards = self._rewards(idx, cand)
-        choice = self.planner.choose(rewards, cand.valid, self.streams.planner)
-        target = cand.centroids[np.arange(len(idx)), choice]
-        stuck = ~cand.valid.any(axis=1)
-        target[stuck] = pos[idx][stuck]
+            exploring = self.decisions.state[idx] != DISSEMINATION
+            rewards, valid = self.gp.window_rewards(self.store, idx, here, exploring, self.layout, sc.arena.size,
+                                                    sc.planner.include_centre, sc.planner.explore_reward)
+        else:
+            valid = candidates(here, self.layout, sc.arena.size, sc.planner.include_centre, with_points=False).valid
+        choice = self.planner.choose(rewards, valid, self.streams.planner)
+        target = here + self.layout.centroids[choice]
+        stuck = ~valid.any(axis=1)
+        target[stuck] = here[stuck]
         r = sc.robot.radius
         self.waypoints[idx] = np.clip(target, r, sc.arena.size - r)
         self.has_waypoint[idx] = True
         self.since_plan[idx] = 0
-
-    def _rewards(self, idx: np.ndarray, cand) -> np.ndarray:
-        """Area rewards from each robot's GP; robots in D need only the mean.
-
-        Areas that no robot of this batch may choose (the centre, outside the arena)
-        are not predicted; their reward is 0 and they stay invalid.
-        """
-        sc = self.scenario
-        k, a, s, _ = cand.points.shape
-        needed = np.flatnonzero(cand.valid.any(axis=0))
-        points = cand.points[:, needed].reshape(k, len(needed) * s, 2)
-        exploring = self.decisions.state[idx] != DISSEMINATION
-        mean = np.zeros((k, len(needed) * s))
-        std = np.zeros((k, len(needed) * s))
-        if exploring.any():
-            mean[exploring], std[exploring] = self.gp.predict(self.store, idx[exploring], points[exploring])
-        if not exploring.all():
-            mean[~exploring] = self.gp.predict_mean(self.store, idx[~exploring], points[~exploring])
-        rewards = np.zeros((k, a))
-        rewards[:, needed] = area_rewards(
-            mean.reshape(k, len(needed), s), std.reshape(k, len(needed), s), cand.point_valid[:, needed],
-            exploring, sc.planner.explore_reward, sc.gp.variance,
-        )
-        return rewards
 
     def _check_consensus(self) -> None:
         if self.consensus_step is None:
@@ -313,12 +293,12 @@ class Simulation:
 
         Reading a map never changes the run: refits are deterministic functions of the stores.
         """
-        return self.gp.predict(self.store, *self._map_request(robots, points))
+        return self.gp.predict(self.store, *self._map_request(robots, points), update=False)
 
     def predict_mean_map(self, robots, points: np.ndarray) -> np.ndarray:
         """GP mean alone of ``robots`` at ``points`` (P, 2), shape (len(robots), P); cheaper than
         :meth:`predict_map` because the variance is not solved for."""
-        return self.gp.predict_mean(self.store, *self._map_request(robots, points))
+        return self.gp.predict_mean(self.store, *self._map_request(robots, points), update=False)
 
     @staticmethod
     def _map_request(robots, points) -> tuple[np.ndarray, np.ndarray]:

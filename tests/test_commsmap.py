@@ -107,8 +107,13 @@ def test_replacement_chooses_both_members_at_random():
     assert abs(counts[0] - 1000) < 112
 
 
+def euclid(delta: np.ndarray) -> np.ndarray:
+    return np.sqrt(delta[..., 0] * delta[..., 0] + delta[..., 1] * delta[..., 1])
+
+
 def reference_algorithm_4(points, values, capacity, rng):
-    """Algorithm 4 written out with Python lists and brute-force distances."""
+    """Algorithm 4 written out with Python lists and brute-force distances (the store's
+    ``sqrt(dx^2 + dy^2)``)."""
     pos, val, tim = [], [], []
     for t, (p, v) in enumerate(zip(points, values, strict=True)):
         if len(pos) < capacity:
@@ -116,10 +121,10 @@ def reference_algorithm_4(points, values, capacity, rng):
             continue
         u = rng.random(1)[0]
         arr = np.array(pos)
-        dist = np.hypot(*(arr[:, None, :] - arr[None, :, :]).transpose(2, 0, 1))
+        dist = euclid(arr[:, None, :] - arr[None, :, :])
         np.fill_diagonal(dist, np.inf)
         a, b = np.unravel_index(np.argmin(dist), dist.shape)  # a < b: the first closest pair
-        new_nn = np.hypot(*(arr - p).T).min()
+        new_nn = euclid(arr - p).min()
         if new_nn > dist[a, b]:
             slot = min(a, b) if u < 0.5 else max(a, b)
             pos[slot], val[slot], tim[slot] = p, v, t
@@ -143,9 +148,9 @@ def test_store_matches_the_reference_on_many_offers(walk):
     assert np.array_equal(got[1], val)
     assert np.array_equal(got[2], tim)
     # the cached nearest-neighbour distances are the brute-force ones
-    dist = np.hypot(*(pos[:, None, :] - pos[None, :, :]).transpose(2, 0, 1))
+    dist = euclid(pos[:, None, :] - pos[None, :, :])
     np.fill_diagonal(dist, np.inf)
-    assert store.nn_dist[0] == pytest.approx(dist.min(axis=1))
+    assert np.array_equal(store.nn_dist[0], dist.min(axis=1))
 
 
 def test_stores_of_different_robots_are_independent():
@@ -341,9 +346,19 @@ def test_backends_give_the_same_run(make_scenario, movement):
     assert results["batched"].trajectory_hash == results["sklearn"].trajectory_hash
 
 
+def brute_nearest(store: ObservationStore) -> np.ndarray:
+    """Each slot's distance to its nearest other stored point, from the positions (inf if none)."""
+    delta = store.pos[:, :, None, :] - store.pos[:, None, :, :]
+    dist = np.sqrt(delta[..., 0] * delta[..., 0] + delta[..., 1] * delta[..., 1])
+    used = np.arange(store.capacity)[None, :] < store.count[:, None]
+    dist[~(used[:, :, None] & used[:, None, :])] = np.inf
+    dist[:, np.arange(store.capacity), np.arange(store.capacity)] = np.inf
+    return np.where(used, dist.min(axis=2), np.inf)
+
+
 def test_cached_nearest_neighbours_stay_exact_under_replacement():
-    # The store updates nn_dist incrementally; it must equal the brute-force minimum of the
-    # cached pair distances exactly, after every step, for every robot (walks make ties).
+    # The store updates nn_dist incrementally; it must equal the brute-force minimum over the
+    # stored positions exactly, after every step, for every robot (walks make ties).
     gen = np.random.default_rng(5)
     robots, cap = 6, 12
     store = ObservationStore(robots, cap)
@@ -352,5 +367,5 @@ def test_cached_nearest_neighbours_stay_exact_under_replacement():
     for t in range(400):
         idx = np.flatnonzero(gen.random(robots) < 0.8)
         store.add(idx, tracks[t, idx], gen.random(len(idx)), t, rng)
-        assert np.array_equal(store.nn_dist, store._pair.min(axis=2))
+        assert np.array_equal(store.nn_dist, brute_nearest(store))
     assert (store.count == cap).all()

@@ -1,0 +1,116 @@
+"""Kernel of the observation store: Algorithm 4 for every robot that observed this step.
+
+Distances are ``sqrt(dx * dx + dy * dy)``, always computed from the stored positions in
+the same way, so that a distance recomputed later equals the one cached in ``nn_dist``
+bit for bit. The nearest-neighbour distances are kept exactly and incrementally: a new
+point can only bring the others closer, and only the slots whose nearest point was the
+replaced one are recomputed from their positions.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from swarmsim.jit import inner, kernel
+
+
+@inner
+def distances(pos: np.ndarray, n: int, x: float, y: float, out: np.ndarray) -> None:
+    """``out[k]`` = distance from ``(x, y)`` to ``pos[k]`` for ``k < n``."""
+    for k in range(n):
+        dx = pos[k, 0] - x
+        dy = pos[k, 1] - y
+        out[k] = math.sqrt(dx * dx + dy * dy)
+
+
+@inner
+def _nearest_to_slot(pos: np.ndarray, n: int, j: int) -> tuple[int, float]:
+    """The first slot nearest to slot ``j`` (other than ``j``) and its distance."""
+    best, where = np.inf, -1
+    xj, yj = pos[j, 0], pos[j, 1]
+    for k in range(n):
+        if k == j:
+            continue
+        dx = pos[k, 0] - xj
+        dy = pos[k, 1] - yj
+        d = math.sqrt(dx * dx + dy * dy)
+        if d < best:
+            best, where = d, k
+    return where, best
+
+
+@inner
+def _write(i, slot, x, y, v, t, pos, value, time, version, slot_version):
+    pos[i, slot, 0] = x
+    pos[i, slot, 1] = y
+    value[i, slot] = v
+    time[i, slot] = t
+    version[i] += 1
+    slot_version[i, slot] += 1
+
+
+@kernel("i8(i8[::1], i8[::1], i8)")
+def count_full(idx, count, capacity):
+    """How many of the robots ``idx`` hold ``capacity`` observations (one uniform each)."""
+    full = 0
+    for i in idx:
+        if count[i] >= capacity:
+            full += 1
+    return full
+
+
+@kernel("void(i8[::1], f8[:, ::1], f8[::1], i8, f8[::1], f8[:, :, ::1], f8[:, ::1], i8[:, ::1], "
+        "i8[::1], i8[::1], i8[:, ::1], f8[:, ::1])")
+def add(idx, points, values, t, u, pos, value, time, count, version, slot_version, nn_dist):
+    """Offer ``points[m]`` (value ``values[m]``) to robot ``idx[m]``; ``u`` has one uniform per
+    robot at capacity, in the order of ``idx``. Robots in ``idx`` are distinct."""
+    capacity = pos.shape[1]
+    dist = np.empty(capacity)
+    drawn = 0
+    for m in range(len(idx)):
+        i = idx[m]
+        x, y, v = points[m, 0], points[m, 1], values[m]
+        n = count[i]
+        nn = nn_dist[i]
+        distances(pos[i], n, x, y, dist)
+        if n < capacity:  # append
+            nearest = np.inf
+            for k in range(n):
+                nearest = min(nearest, dist[k])
+                nn[k] = min(nn[k], dist[k])
+            _write(i, n, x, y, v, t, pos, value, time, version, slot_version)
+            nn[n] = nearest
+            count[i] = n + 1
+            continue
+        draw = u[drawn]
+        drawn += 1
+        nearest = np.inf
+        for k in range(n):
+            nearest = min(nearest, dist[k])
+        a = 0  # the first slot of the closest pair
+        for k in range(1, n):
+            if nn[k] < nn[a]:
+                a = k
+        if not nearest > nn[a]:
+            continue
+        slot = a
+        if not draw < 0.5:
+            slot = _nearest_to_slot(pos[i], n, a)[0]
+        # Slots whose nearest point was the replaced one (their distance to it equals nn).
+        lost = np.zeros(n, dtype=np.bool_)
+        old = np.empty(n)
+        distances(pos[i], n, pos[i, slot, 0], pos[i, slot, 1], old)
+        for k in range(n):
+            lost[k] = k != slot and old[k] == nn[k]
+        _write(i, slot, x, y, v, t, pos, value, time, version, slot_version)
+        dist[slot] = np.inf
+        nearest = np.inf
+        for k in range(n):
+            nn[k] = min(nn[k], dist[k])
+            nearest = min(nearest, dist[k])
+        nn[slot] = nearest
+        for k in range(n):
+            if lost[k]:
+                nn[k] = _nearest_to_slot(pos[i], n, k)[1]
