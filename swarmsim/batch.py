@@ -610,6 +610,10 @@ def run_plan(plan: Plan, out_dir: str | Path, workers: int | None = None, backen
         import_ray()  # a missing extra is bad input: refuse before writing anything
     check_out_dir(out_dir, plan)
     _, todo = _pending(out_dir, plan, retry_errors)
+    if todo:
+        from swarmsim import jit
+
+        jit.load()  # compiled (or from the cache) once here, not in every worker; fails in one line
     n_workers = min(workers or default_workers(), max(1, len(todo)))
     session = None
     if backend == "ray" and todo:

@@ -1,6 +1,7 @@
 """The ``swarmsim`` command line: run, batch, sweep, plot, serve, check.
 
-Exit status: 0 success, 2 bad input (one line on stderr, no traceback), 1 anything else.
+Exit status: 0 success, 2 bad input (one line on stderr, no traceback), 1 anything else
+(the compiled engine unavailable on this machine: one line too).
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ import math
 import sys
 from pathlib import Path
 
-from swarmsim.errors import ScenarioError, UsageError
+from swarmsim.errors import EngineUnavailable, ScenarioError, UsageError
 
 EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -247,6 +248,9 @@ def main(argv: list[str] | None = None) -> int:
     except (ScenarioError, UsageError) as exc:
         print(f"error: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except EngineUnavailable as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_FAIL
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

@@ -21,6 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from swarmsim.jit import arg
+from swarmsim.kernels import decision as kdecision
+
 EXPLORATION = 0
 DISSEMINATION = 1
 
@@ -67,6 +70,10 @@ class DecisionState:
         """The estimate of the ratio of the robot's *current* belief (DC's and DMMD's rho_i)."""
         return np.where(self.belief == 1, self.estimate, 1.0 - self.estimate)
 
+    def rho_at(self, idx: np.ndarray) -> np.ndarray:
+        """``rho[idx]``, computed for those robots only."""
+        return kdecision.rho(arg(idx, np.int64), self.belief, self.estimate)
+
 
 def initial_beliefs(count: int, mode: str, rng: np.random.Generator) -> np.ndarray:
     """Independent 50/50 beliefs (``random``) or exactly half of each, shuffled (``balanced``)."""
@@ -97,12 +104,14 @@ def record_beliefs(
     :meth:`~swarmsim.strategies.base.Strategy.vote`); its belief when not given.
     """
     carried = d.belief if carried is None else carried
-    from_d = d.state[sender] == DISSEMINATION
-    s, r = sender[from_d], receiver[from_d]
-    d.b_has[r, s] = True
-    d.b_belief[r, s] = carried[s]
-    d.b_rho[r, s] = d.rho[s]
-    return from_d
+    return kdecision.record(arg(sender, np.int64), arg(receiver, np.int64), arg(carried, np.int8), d.state,
+                            d.belief, d.estimate, d.b_has, d.b_belief, d.b_rho)
+
+
+def _base_on_beliefs():
+    from swarmsim.strategies.base import Strategy
+
+    return Strategy.on_beliefs
 
 
 class DecisionLoop:
@@ -110,6 +119,8 @@ class DecisionLoop:
 
     def __init__(self, strategy, explore_steps: int, disseminate_steps: int):
         self.strategy = strategy
+        # A strategy that keeps the base class's (empty) on_beliefs is not told about receptions.
+        self._hears = getattr(type(strategy), "on_beliefs", None) is not _base_on_beliefs()
         self.explore_steps = int(explore_steps)
         self.disseminate_steps = int(disseminate_steps)
 
@@ -124,31 +135,18 @@ class DecisionLoop:
     ) -> None:
         """One timestep of decision work after the radio exchange (see module docstring)."""
         taken = record_beliefs(d, sender, receiver, self.strategy.vote(d))
-        if taken.any():
+        if self._hears and taken.any():
             self.strategy.on_beliefs(d, receiver[taken], sender[taken], t)
-
-        exploring = d.state == EXPLORATION
-        d.samples_one += np.where(exploring, feature_samples, 0)
-        d.samples_total += exploring
-        d.phase_t += 1
-
-        end_e = np.flatnonzero(exploring & (d.phase_t >= d.phase_len))
-        end_d = np.flatnonzero(~exploring & (d.phase_t >= d.phase_len))
+        end_e, end_d = kdecision.advance(d.state, d.phase_t, d.phase_len, d.samples_one, d.samples_total,
+                                         arg(feature_samples, np.int8))
 
         if len(end_e):
-            g = self.strategy.end_exploration(d, end_e)
-            d.g[end_e] = g
-            d.state[end_e] = DISSEMINATION
-            d.phase_t[end_e] = 0
-            d.phase_len[end_e] = np.maximum(1, np.round(self.disseminate_steps * g)).astype(np.int64)
+            g = arg(self.strategy.end_exploration(d, end_e), np.float64)
+            kdecision.begin_dissemination(end_e, g, d.g, d.state, d.phase_t, d.phase_len, self.disseminate_steps)
 
         if len(end_d):
             self.strategy.end_dissemination(d, end_d, rng)
-            d.b_has[end_d] = False
-            d.state[end_d] = EXPLORATION
-            d.phase_t[end_d] = 0
-            d.phase_len[end_d] = self.explore_steps
-            d.samples_one[end_d] = 0
-            d.samples_total[end_d] = 0
+            kdecision.begin_exploration(end_d, d.b_has, d.state, d.phase_t, d.phase_len, d.samples_one,
+                                        d.samples_total, self.explore_steps)
 
         self.strategy.after_step(d, t)

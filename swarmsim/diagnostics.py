@@ -22,6 +22,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from swarmsim.jit import arg
+from swarmsim.kernels import diagnostics as kdiag
+
 #: The diagnostics of a run, in the order results and traces list them.
 DIAGNOSTIC_FIELDS = (
     "mean_neighbours", "mean_neighbours_e", "mean_neighbours_d",
@@ -31,34 +34,9 @@ DIAGNOSTIC_FIELDS = (
 
 
 def largest_component(count: int, i: np.ndarray, j: np.ndarray) -> int:
-    """Size of the largest connected component of the graph on ``count`` nodes with edges (i, j).
-
-    Union-find by size with path halving; a plain loop, because a step has few edges and
-    scipy's sparse-graph route costs more in building its matrix than this in total.
-    """
-    if count == 0:
-        return 0
-    if len(i) == 0:
-        return 1
-    parent = list(range(count))
-    size = [1] * count
-    largest = 1
-
-    def find(a: int) -> int:
-        while parent[a] != a:
-            parent[a] = parent[parent[a]]
-            a = parent[a]
-        return a
-
-    for a, b in zip(i.tolist(), j.tolist(), strict=True):
-        ra, rb = find(a), find(b)
-        if ra != rb:
-            if size[ra] > size[rb]:
-                ra, rb = rb, ra
-            parent[ra] = rb  # union by size
-            size[rb] += size[ra]
-            largest = max(largest, size[rb])
-    return largest
+    """Size of the largest connected component of the graph on ``count`` nodes with edges (i, j)
+    (union-find, compiled: :func:`swarmsim.kernels.diagnostics.largest_component`)."""
+    return int(kdiag.largest_component(int(count), arg(i, np.int64), arg(j, np.int64)))
 
 
 def _ratio(num: float, den: float) -> float:
@@ -88,12 +66,9 @@ class Diagnostics:
         Returns this step's values of every diagnostic but ``coverage`` (see :attr:`coverage`).
         """
         n = self.count
-        cluster = largest_component(n, pair_i, pair_j)
-        d_robots = int(np.count_nonzero(in_d))
-        denied = int(np.count_nonzero(on_denied))
-        denied_d = int(np.count_nonzero(on_denied[in_d])) if d_robots else 0
-        # neighbours of robots in D: pairs count once for each end in D
-        degree_d = int(np.count_nonzero(in_d[pair_i]) + np.count_nonzero(in_d[pair_j])) if d_robots else 0
+        # degree_d: neighbours of robots in D (a pair counts once for each end in D)
+        cluster, d_robots, denied, denied_d, degree_d = kdiag.step_counts(
+            arg(pair_i, np.int64), arg(pair_j, np.int64), arg(on_denied, bool), arg(in_d, bool))
         self.steps += 1
         self._pairs += len(pair_i)
         self._degree_d += degree_d

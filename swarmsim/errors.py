@@ -1,4 +1,4 @@
-"""Errors that the command line reports as bad input (exit code 2, one line)."""
+"""Errors that the command line reports in one line: bad input (exit code 2), the engine unavailable (1)."""
 
 
 class ScenarioError(ValueError):
@@ -7,3 +7,8 @@ class ScenarioError(ValueError):
 
 class UsageError(ValueError):
     """A command-line request cannot be carried out as given (bad directory, busy port, ...)."""
+
+
+class EngineUnavailable(RuntimeError):
+    """The compiled engine cannot run on this machine (numba missing, a kernel that does not
+    compile). The message is one line naming the platform and the package versions."""

@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from swarmsim.errors import EngineUnavailable
+
 try:
     import numba
     from numba.core import event as _event
@@ -39,11 +41,7 @@ CACHE_ENV = "SWARMSIM_CACHE_DIR"
 COMPILING_MESSAGE = "swarmsim: compiling kernels, once"
 
 _KERNELS: list[tuple[object, str, str]] = []  # (dispatcher, signature, qualified name)
-_state = {"loaded": False, "cache": None}
-
-
-class EngineUnavailable(RuntimeError):
-    """The compiled engine cannot run on this machine. The message is one line."""
+_state = {"loaded": 0, "cache": None}  # kernels compiled so far; the cache directory
 
 
 def cache_dir() -> Path:
@@ -96,7 +94,11 @@ def _numba_options(options: dict) -> dict:
 
 def arg(a, dtype):
     """``a`` as a C-contiguous, writable array of ``dtype`` (what every kernel signature says);
-    copied only if it is not one already."""
+    copied only if it is not one already (the common case costs a few attribute reads)."""
+    if type(a) is np.ndarray and a.dtype == dtype:
+        flags = a.flags
+        if flags.c_contiguous and flags.writeable:
+            return a
     return np.require(a, dtype=dtype, requirements="CW")
 
 
@@ -111,7 +113,8 @@ class _Unavailable:
 
 
 def kernel(signature: str, **options):
-    """Decorator: ``fn`` becomes a compiled kernel with exactly this numba ``signature``.
+    """Decorator: ``fn`` becomes a compiled kernel with exactly this numba ``signature``
+    (a string such as ``"f8(i8[::1], ro(f8[:, ::1]))"``; see :func:`_parse`).
 
     ``options`` go to ``numba.njit`` (e.g. ``fastmath``). Compiled by :func:`load`.
     """
@@ -153,22 +156,28 @@ class _CompileNotice(_event.Listener if numba is not None else object):
         pass
 
 
+def _parse(signature: str):
+    """A numba signature from its string; ``ro(T)`` is the read-only array type of ``T``
+    (a kernel that only reads the frozen maps takes them without a copy)."""
+    names = {**vars(numba.types), "ro": lambda t: t.copy(readonly=True)}
+    return eval(signature, {"__builtins__": {}}, names)  # noqa: S307 - our own constant strings
+
+
 def load() -> None:
-    """Compile (or load from the cache) every kernel; raise :class:`EngineUnavailable` if one fails."""
-    if _state["loaded"]:
+    """Compile (or load from the cache) every kernel registered so far; raise
+    :class:`EngineUnavailable` if numba is missing or a kernel fails to compile."""
+    if _state["loaded"] == len(_KERNELS) and _KERNELS:
         return
     if numba is None:
         raise unavailable(f"numba cannot be imported ({type(_IMPORT_ERROR).__name__}: {_IMPORT_ERROR})")
-    from swarmsim import kernels  # noqa: F401 - importing the package registers every kernel
+    from swarmsim import kernels  # noqa: F401 - importing the package registers its kernels
 
     with _event.install_listener("numba:compile", _CompileNotice()):
-        for dispatcher, signature, name in _KERNELS:
-            if dispatcher.signatures:
-                continue
+        for dispatcher, signature, name in _KERNELS[_state["loaded"]:]:
             try:
-                dispatcher.compile(signature)
+                dispatcher.compile(_parse(signature))
             except Exception as exc:
                 first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
                 raise unavailable(f"kernel {name} failed to compile ({type(exc).__name__}: {first})") from exc
             dispatcher.disable_compile()
-    _state["loaded"] = True
+            _state["loaded"] += 1

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from swarmsim.diagnostics import DIAGNOSTIC_FIELDS
+from swarmsim.kernels import world as kworld
 
 TRACE_COLUMNS = ("t", "fraction_one", "fraction_d", "mean_obs_c", "messages_delivered", "locked_fraction",
                  *DIAGNOSTIC_FIELDS)
@@ -18,7 +19,9 @@ def consensus_belief(beliefs: np.ndarray) -> int | None:
     if len(beliefs) == 0:
         return None
     first = int(beliefs[0])
-    return first if bool(np.all(beliefs == first)) else None
+    if isinstance(beliefs, np.ndarray) and beliefs.dtype == np.int8 and beliefs.flags.c_contiguous:
+        return first if kworld.all_equal(beliefs, beliefs[0]) else None
+    return first if bool(np.all(np.asarray(beliefs) == first)) else None
 
 
 def estimate_error(estimates: np.ndarray, true_ratio: float) -> float:
@@ -49,9 +52,9 @@ class TrajectoryHash:
 
     def update(self, positions: np.ndarray, states: np.ndarray, beliefs: np.ndarray) -> None:
         h = hashlib.sha256(self._digest)
-        h.update(np.ascontiguousarray(positions, dtype=np.float64).tobytes())
-        h.update(np.ascontiguousarray(states, dtype=np.int8).tobytes())
-        h.update(np.ascontiguousarray(beliefs, dtype=np.int8).tobytes())
+        h.update(np.ascontiguousarray(positions, dtype=np.float64))  # the buffers' bytes, no copies
+        h.update(np.ascontiguousarray(states, dtype=np.int8))
+        h.update(np.ascontiguousarray(beliefs, dtype=np.int8))
         self._digest = h.digest()
 
     def hexdigest(self) -> str:

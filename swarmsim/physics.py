@@ -14,9 +14,14 @@ import math
 import numpy as np
 import pymunk
 import pymunk.batch as pbatch
+from pymunk._chipmunk import lib as _chipmunk
+
+from swarmsim.jit import arg
+from swarmsim.kernels import motion as kmotion
 
 WALL_THICKNESS = 2.0
 COLLISION_SLOP = 0.05
+_cp_space_step = _chipmunk.cpSpaceStep
 
 
 def substeps_for(max_speed: float, requested: int | str = "auto") -> int:
@@ -72,24 +77,14 @@ def steer(
     """Velocities toward the waypoints plus repulsion from robots closer than ``avoid_distance``.
 
     ``pair_i, pair_j, pair_d`` list unordered pairs (i < j) with their distances; pairs
-    beyond ``avoid_distance`` are ignored. The result is capped at ``max_speed``.
+    beyond ``avoid_distance`` are ignored. The result is capped at ``max_speed``. Each robot
+    heads for its waypoint at ``min(distance, max_speed)``; a pair closer than
+    ``avoid_distance`` pushes both apart along their line with speed
+    ``max_speed * (avoid_distance - d) / avoid_distance`` (compiled:
+    :func:`swarmsim.kernels.motion.steer`).
     """
-    delta = waypoints - positions
-    dist = np.hypot(delta[:, 0], delta[:, 1])
-    speed = np.minimum(dist, max_speed)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        velocity = np.where(dist[:, None] > 1e-12, delta * (speed / dist)[:, None], 0.0)
-    if avoid_distance > 0 and len(pair_d):
-        near = (pair_d < avoid_distance) & (pair_d > 1e-12)
-        if near.any():
-            i, j, d = pair_i[near], pair_j[near], pair_d[near]
-            away = (positions[i] - positions[j]) / d[:, None]
-            push = away * (max_speed * (avoid_distance - d) / avoid_distance)[:, None]
-            np.add.at(velocity, i, push)
-            np.add.at(velocity, j, -push)
-    norm = np.hypot(velocity[:, 0], velocity[:, 1])
-    scale = np.where(norm > max_speed, max_speed / np.maximum(norm, 1e-300), 1.0)
-    return velocity * scale[:, None]
+    return kmotion.steer(arg(positions, np.float64), arg(waypoints, np.float64), arg(pair_i, np.int64),
+                         arg(pair_j, np.int64), arg(pair_d, np.float64), float(max_speed), float(avoid_distance))
 
 
 class Arena:
@@ -121,6 +116,9 @@ class Arena:
         self._is_robot = self._order >= 0
         self._robot_order = self._order[self._is_robot]
         self._rows = np.zeros((len(self._order), 2))
+        # The usual case: the robots' records come first, in order, and then the static body's.
+        self._in_order = bool(np.array_equal(self._order[: self.count], np.arange(self.count))
+                              and (self._order[self.count:] < 0).all())
 
     def _add_walls(self) -> None:
         s, t = self.size, WALL_THICKNESS
@@ -146,19 +144,30 @@ class Arena:
         self._buffer.clear()
         pbatch.get_space_bodies(self.space, self._pos_fields, self._buffer)
         rows = np.frombuffer(memoryview(self._buffer.float_buf()).cast("B"), dtype=np.float64).reshape(-1, 2)
+        if self._in_order:
+            return rows[: self.count].copy()
         out = np.empty((self.count, 2))
         out[self._robot_order] = rows[self._is_robot]
         return out
 
     def set_velocities(self, velocity: np.ndarray) -> None:
         """Set every robot's velocity (units per timestep)."""
-        self._rows[self._is_robot] = velocity[self._robot_order]
+        if self._in_order:
+            self._rows[: self.count] = velocity
+        else:
+            self._rows[self._is_robot] = velocity[self._robot_order]
         buf = pbatch.Buffer()
         buf.set_float_buf(self._rows.tobytes())
         pbatch.set_space_bodies(self.space, self._vel_fields, buf)
 
     def step(self) -> None:
-        """Advance one timestep."""
+        """Advance one timestep: ``substeps`` calls of chipmunk's ``cpSpaceStep``.
+
+        The C step directly: ``Space.step`` adds only the bookkeeping of callbacks and of
+        bodies added or removed during a step, which this arena never has (tests check
+        that both give the same positions bit for bit).
+        """
         dt = 1.0 / self.substeps
+        step, space = _cp_space_step, self.space._space
         for _ in range(self.substeps):
-            self.space.step(dt)
+            step(space, dt)

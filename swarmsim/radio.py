@@ -13,7 +13,8 @@ the rule ``radio.empty_observation`` decides: ``zero`` records obs_c = 0 (its
 broadcast went unanswered, so the success it observed is 0), ``skip`` records
 nothing (NaN).
 
-Neighbour search uses a k-d tree, so its cost grows as N log N, never N^2.
+Neighbour search uses a cell grid, so its cost grows with N, never N^2. The exchange
+itself is a compiled kernel; the loss model only gives the delivery probabilities.
 """
 
 from __future__ import annotations
@@ -21,10 +22,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
+
+from swarmsim.jit import arg
+from swarmsim.kernels import radio as kradio
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Neighbours:
     """Unordered pairs ``i < j`` within some radius, sorted, with their distances."""
 
@@ -42,23 +45,16 @@ class Neighbours:
 
 
 def neighbour_pairs(positions: np.ndarray, radius: float) -> Neighbours:
-    """All unordered pairs of robots at distance <= radius (k-d tree, deterministic order)."""
-    n = len(positions)
-    if n < 2:
-        empty = np.empty(0, dtype=np.intp)
-        return Neighbours(empty, empty, np.empty(0))
-    pairs = cKDTree(positions).query_pairs(radius, output_type="ndarray")
-    if len(pairs) == 0:
-        empty = np.empty(0, dtype=np.intp)
-        return Neighbours(empty, empty, np.empty(0))
-    pairs = pairs.astype(np.intp, copy=False)
-    order = np.argsort(pairs[:, 0] * n + pairs[:, 1], kind="stable")
-    i, j = pairs[order, 0], pairs[order, 1]
-    delta = positions[i] - positions[j]
-    return Neighbours(i, j, np.hypot(delta[:, 0], delta[:, 1]))
+    """All unordered pairs of robots at distance <= radius, in ascending ``(i, j)`` order.
+
+    The pairs are those of ``cKDTree.query_pairs`` (``dx^2 + dy^2 <= radius^2``), found on a
+    cell grid (:func:`swarmsim.kernels.radio.pairs_within`); distances are ``hypot``.
+    """
+    i, j, distance = kradio.pairs_within(arg(positions, np.float64), float(radius))
+    return Neighbours(i, j, distance)
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Exchange:
     """What happened on the radio in one timestep.
 
@@ -75,14 +71,13 @@ class Exchange:
     acks_received: np.ndarray  # (N,) int, distinct robots whose ack reached i
     heard: np.ndarray  # (N,) int, |acks U heartbeats| of robot i
     obs_c: np.ndarray  # (N,) float, NaN where no observation (only under ``skip``)
+    delivered_sender: np.ndarray  # senders of the heartbeats that arrived, in pair order
+    delivered_receiver: np.ndarray  # and their receivers
+    acks_delivered: int
 
     @property
     def heartbeats_delivered(self) -> int:
-        return int(self.heartbeat.sum())
-
-    @property
-    def acks_delivered(self) -> int:
-        return int(self.ack.sum())
+        return len(self.delivered_sender)
 
     @property
     def messages_delivered(self) -> int:
@@ -113,32 +108,19 @@ def exchange(
     ``empty_observation`` is what a robot that heard nobody and got no ack records:
     ``zero`` (obs_c = 0) or ``skip`` (NaN, no observation). Draws exactly
     ``2 * 2 * len(pairs)`` uniforms from ``rng`` whatever the outcome, so the stream's
-    position depends only on the pair count.
+    position depends only on the pair count. The loss model gives the delivery
+    probabilities (:func:`delivery_probabilities`); the kernel does the rest.
     """
     if empty_observation not in ("zero", "skip"):
         raise ValueError(f"unknown empty-observation rule {empty_observation!r}")
-    n = len(quality)
-    m = len(pairs)
-    sender = np.concatenate([pairs.i, pairs.j])
-    receiver = np.concatenate([pairs.j, pairs.i])
-    draws = rng.random((2, 2 * m))
-    heartbeat = draws[0] < delivery_probabilities(quality[sender], quality[receiver], loss_model)
-    ack = heartbeat & (draws[1] < delivery_probabilities(quality[receiver], quality[sender], loss_model))
-    # For robot a of pair k=(a, b): it hears b's heartbeat at index m+k and gets b's ack of
-    # its own heartbeat at index k; for robot b the two halves swap.
-    fwd_hb, back_hb = heartbeat[:m], heartbeat[m:]
-    fwd_ack, back_ack = ack[:m], ack[m:]
-    acks_received = np.bincount(pairs.i, fwd_ack, minlength=n) + np.bincount(pairs.j, back_ack, minlength=n)
-    heard = np.bincount(pairs.i, back_hb | fwd_ack, minlength=n) + np.bincount(pairs.j, fwd_hb | back_ack, minlength=n)
-    obs_c = acks_received / np.maximum(heard, 1)  # 0 where the union is empty
-    if empty_observation == "skip":
-        obs_c[heard == 0] = np.nan
-    return Exchange(
-        sender=sender,
-        receiver=receiver,
-        heartbeat=heartbeat,
-        ack=ack,
-        acks_received=acks_received.astype(np.int64),
-        heard=heard.astype(np.int64),
-        obs_c=obs_c,
-    )
+    pair_i, pair_j = arg(pairs.i, np.int64), arg(pairs.j, np.int64)
+    draws = rng.random((2, 2 * len(pair_i)))
+    q_sender, q_receiver = kradio.endpoint_quality(pair_i, pair_j, arg(quality, np.float64))
+    p_heartbeat = delivery_probabilities(q_sender, q_receiver, loss_model)
+    p_ack = delivery_probabilities(q_receiver, q_sender, loss_model)
+    sender, receiver, heartbeat, ack, acks, heard, obs_c, got_s, got_r, n_acks = kradio.exchange(
+        pair_i, pair_j, len(quality), draws, arg(p_heartbeat, np.float64), arg(p_ack, np.float64),
+        empty_observation == "skip")
+    return Exchange(sender=sender, receiver=receiver, heartbeat=heartbeat, ack=ack, acks_received=acks,
+                    heard=heard, obs_c=obs_c, delivered_sender=got_s, delivered_receiver=got_r,
+                    acks_delivered=int(n_acks))

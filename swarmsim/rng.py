@@ -45,4 +45,6 @@ class Streams:
             raise AttributeError(name)
         if name not in self._cache:
             self._cache[name] = stream(self.seed_sequence, name)
-        return self._cache[name]
+        generator = self._cache[name]
+        setattr(self, name, generator)  # later reads are plain attribute reads
+        return generator

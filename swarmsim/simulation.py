@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from swarmsim import jit
 from swarmsim.commsmap import ObservationStore, make_backend
 from swarmsim.decision import (
     DISSEMINATION,
@@ -27,6 +28,8 @@ from swarmsim.decision import (
     initial_phases,
 )
 from swarmsim.diagnostics import Diagnostics
+from swarmsim.jit import arg
+from swarmsim.kernels import motion as kmotion
 from swarmsim.outcomes import (
     RunResult,
     Trace,
@@ -37,12 +40,12 @@ from swarmsim.outcomes import (
 )
 from swarmsim.physics import Arena, place_robots, steer, substeps_for
 from swarmsim.planners import PLANNERS
-from swarmsim.planners.base import WindowLayout, candidates
+from swarmsim.planners.base import WindowLayout
 from swarmsim.radio import exchange, neighbour_pairs
 from swarmsim.rng import Streams, as_seed_sequence
 from swarmsim.scenario import Scenario
 from swarmsim.strategies import STRATEGIES
-from swarmsim.world import cells_of, make_world
+from swarmsim.world import cells_of, make_world, sample_maps
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
@@ -94,6 +97,7 @@ class Simulation:
         if scenario.comms.map_file and quality_map is None:
             raise ValueError("scenario sets comms.map_file: load it with swarmsim.mapfile.load_quality_map "
                              "and pass it as quality_map (or use swarmsim.make_simulation)")
+        jit.load()  # the compiled kernels (EngineUnavailable, one line, if they cannot be had)
         self.scenario = scenario
         self.seed_sequence = as_seed_sequence(scenario.run.seed if seed is None else seed)
         self.seed = int(self.seed_sequence.entropy)
@@ -120,7 +124,8 @@ class Simulation:
         self.since_plan = np.zeros(n, dtype=np.int64)
         self.t = 0
         self.obs_c = np.full(n, np.nan)
-        self.links = np.empty((0, 2), dtype=np.intp)
+        self._link_sender = self._link_receiver = np.empty(0, dtype=np.int64)
+        self._all = np.arange(n, dtype=np.int64)
         self.messages_delivered = 0
         self.total_messages = 0
         self.trace = Trace() if record_trace else None
@@ -151,20 +156,21 @@ class Simulation:
         radio_pairs = near.within(sc.radio.range) if sc.robot.avoid_distance > sc.radio.range else near
 
         ix, iy = self._cells
+        quality, features, on_denied = sample_maps(self.maps, ix, iy)
         in_d = d.state == DISSEMINATION
-        step_diag = self.diagnostics.observe(radio_pairs.i, radio_pairs.j, self.maps.denied[ix, iy], in_d)
-        ex = exchange(radio_pairs, self.maps.quality[ix, iy], sc.radio.loss_model, self.streams.radio,
-                      sc.radio.empty_observation)
+        step_diag = self.diagnostics.observe(radio_pairs.i, radio_pairs.j, on_denied, in_d)
+        ex = exchange(radio_pairs, quality, sc.radio.loss_model, self.streams.radio, sc.radio.empty_observation)
         self.obs_c = ex.obs_c
-        observing = np.flatnonzero(~np.isnan(ex.obs_c))
-        self.store.add(observing, pos[observing], ex.obs_c[observing], self.t, self.streams.store)
+        if sc.radio.empty_observation == "zero":  # every robot observes, every step
+            self.store.add(self._all, pos, ex.obs_c, self.t, self.streams.store)
+        else:
+            observing = np.flatnonzero(~np.isnan(ex.obs_c))
+            self.store.add(observing, pos[observing], ex.obs_c[observing], self.t, self.streams.store)
 
-        delivered = ex.heartbeat
-        sender, receiver = ex.sender[delivered], ex.receiver[delivered]
-        self.links = np.stack([sender, receiver], axis=1)
+        self._link_sender, self._link_receiver = ex.delivered_sender, ex.delivered_receiver
         self.messages_delivered = ex.messages_delivered
-        self.total_messages += ex.messages_delivered
-        self.loop.step(d, self.t, sender, receiver, self.maps.features[ix, iy], self.streams.strategy)
+        self.total_messages += self.messages_delivered
+        self.loop.step(d, self.t, ex.delivered_sender, ex.delivered_receiver, features, self.streams.strategy)
 
         self._plan(pos)
         velocity = steer(pos, self.waypoints, near.i, near.j, near.distance, sc.robot.max_speed, sc.robot.avoid_distance)
@@ -183,7 +189,7 @@ class Simulation:
                 t=self.t,
                 fraction_one=float(d.belief.mean()),
                 fraction_d=float((d.state == DISSEMINATION).mean()),
-                mean_obs_c=float(np.nanmean(ex.obs_c)) if len(observing) else float("nan"),
+                mean_obs_c=float(np.nanmean(ex.obs_c)) if not np.isnan(ex.obs_c).all() else float("nan"),
                 messages_delivered=ex.messages_delivered,
                 locked_fraction=float(d.locked.mean()),
                 coverage=self.diagnostics.coverage,
@@ -192,9 +198,8 @@ class Simulation:
 
     def _plan(self, pos: np.ndarray) -> None:
         sc = self.scenario
-        gap = np.hypot(*(self.waypoints - pos).T)
-        need = ~self.has_waypoint | (gap <= sc.robot.arrive_tolerance) | (self.since_plan >= sc.planner.replan_after)
-        idx = np.flatnonzero(need)
+        idx = kmotion.need_plan(pos, self.waypoints, self.has_waypoint, self.since_plan, float(sc.robot.arrive_tolerance),
+                                int(sc.planner.replan_after))
         if len(idx) == 0:
             return
         here = pos[idx]
@@ -204,15 +209,12 @@ class Simulation:
             rewards, valid = self.gp.window_rewards(self.store, idx, here, exploring, self.layout, sc.arena.size,
                                                     sc.planner.include_centre, sc.planner.explore_reward)
         else:
-            valid = candidates(here, self.layout, sc.arena.size, sc.planner.include_centre, with_points=False).valid
+            centre = -1 if sc.planner.include_centre else self.layout.centre
+            valid = kmotion.candidate_flags(here, self.layout.centroids, float(sc.arena.size), centre)
         choice = self.planner.choose(rewards, valid, self.streams.planner)
-        target = here + self.layout.centroids[choice]
-        stuck = ~valid.any(axis=1)
-        target[stuck] = here[stuck]
         r = sc.robot.radius
-        self.waypoints[idx] = np.clip(target, r, sc.arena.size - r)
-        self.has_waypoint[idx] = True
-        self.since_plan[idx] = 0
+        kmotion.set_waypoints(idx, here, self.layout.centroids, arg(choice, np.int64), valid, float(r),
+                              float(sc.arena.size - r), self.waypoints, self.has_waypoint, self.since_plan)
 
     def _check_consensus(self) -> None:
         if self.consensus_step is None:
@@ -231,6 +233,11 @@ class Simulation:
         return self.result()
 
     # -- reading ------------------------------------------------------------------------------
+
+    @property
+    def links(self) -> np.ndarray:
+        """The heartbeats delivered in the last step, ``(M, 2)`` rows of (sender, receiver)."""
+        return np.stack([self._link_sender, self._link_receiver], axis=1)
 
     @property
     def trajectory_hash(self) -> str:

@@ -10,8 +10,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
 
+from swarmsim.jit import arg
+from swarmsim.kernels import world as kworld
 from swarmsim.scenario import CommsConfig, Scenario
 
 
@@ -117,7 +118,7 @@ def quality_from_mask(mask: np.ndarray, edge_quality: float, falloff: float) -> 
     """
     if not mask.any():
         return np.ones(mask.shape, dtype=np.float64)
-    distance = ndimage.distance_transform_edt(~mask)
+    distance = kworld.distance_to_mask(np.ascontiguousarray(mask, dtype=bool))
     quality = np.minimum(1.0, edge_quality + (1.0 - edge_quality) * distance / falloff)
     quality[mask] = 0.0
     return quality
@@ -155,6 +156,9 @@ def make_world(scenario: Scenario, rng: np.random.Generator, quality: np.ndarray
 
 def cells_of(positions: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
     """The grid cell ``(ix, iy)`` of each position, clipped to the arena."""
-    idx = np.floor(positions).astype(np.intp)
-    np.clip(idx, 0, size - 1, out=idx)
-    return idx[:, 0], idx[:, 1]
+    return kworld.cells_of(arg(positions, np.float64), int(size))
+
+
+def sample_maps(maps: WorldMaps, ix: np.ndarray, iy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """q_c, the feature (int8) and the denied flag under robots in cells ``(ix, iy)``."""
+    return kworld.sample(ix, iy, maps.quality, maps.features, maps.denied)

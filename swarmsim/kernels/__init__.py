@@ -5,6 +5,18 @@ modules beside the simulation (:mod:`swarmsim.commsmap`, :mod:`swarmsim.radio`, 
 own the state and call them. Importing this package registers every kernel.
 """
 
-from swarmsim.kernels import factor, gp, matern, planning, store
+from swarmsim.kernels import (
+    choice,
+    decision,
+    diagnostics,
+    factor,
+    gp,
+    matern,
+    motion,
+    planning,
+    radio,
+    store,
+    world,
+)
 
-__all__ = ["factor", "gp", "matern", "planning", "store"]
+__all__ = ["choice", "decision", "diagnostics", "factor", "gp", "matern", "motion", "planning", "radio", "store", "world"]

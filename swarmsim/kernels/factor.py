@@ -86,41 +86,46 @@ def solve(L: np.ndarray, n: int, y: np.ndarray, out: np.ndarray) -> None:
 
 @inner(fastmath=_DOT)
 def sum_of_squares_solved(L: np.ndarray, n: int, ks: np.ndarray, count: int, out: np.ndarray) -> None:
-    """``out[p] = |L^-1 ks[p, :n]|^2`` for ``p < count``; ``ks`` is overwritten.
+    """``out[p] = |L^-1 ks[p, :n]|^2`` for ``p < count``; ``ks`` is overwritten by ``L^-1 ks``.
 
-    Eight right-hand sides at a time share each row of ``L`` (the loads, not the
-    arithmetic, bound a triangular solve of this size).
+    Forward substitution by rows, written for the loads: a triangular solve of this size is
+    bound by them, not by the arithmetic. Eight right-hand sides at a time share each load
+    of a row of ``L``, and two rows of ``L`` at a time share each load of the solution;
+    the sixteen dot products are vectorised (summed in another order).
     """
     p = 0
     while p + 8 <= count:
         v0, v1, v2, v3 = ks[p], ks[p + 1], ks[p + 2], ks[p + 3]
         v4, v5, v6, v7 = ks[p + 4], ks[p + 5], ks[p + 6], ks[p + 7]
         s0 = s1 = s2 = s3 = s4 = s5 = s6 = s7 = 0.0
-        for j in range(n):
-            lj = L[j]
-            a0, a1, a2, a3 = v0[j], v1[j], v2[j], v3[j]
-            a4, a5, a6, a7 = v4[j], v5[j], v6[j], v7[j]
+        for j in range(0, n, 2):
+            pair = j + 1 < n
+            la, lb = L[j], L[j + 1] if pair else L[j]
+            jb = j + 1 if pair else j
+            a0, a1, a2, a3, a4, a5, a6, a7 = v0[j], v1[j], v2[j], v3[j], v4[j], v5[j], v6[j], v7[j]
+            b0, b1, b2, b3, b4, b5, b6, b7 = v0[jb], v1[jb], v2[jb], v3[jb], v4[jb], v5[jb], v6[jb], v7[jb]
             for k in range(j):
-                lk = lj[k]
-                a0 -= lk * v0[k]
-                a1 -= lk * v1[k]
-                a2 -= lk * v2[k]
-                a3 -= lk * v3[k]
-                a4 -= lk * v4[k]
-                a5 -= lk * v5[k]
-                a6 -= lk * v6[k]
-                a7 -= lk * v7[k]
-            inv = 1.0 / lj[j]
-            a0 *= inv
-            a1 *= inv
-            a2 *= inv
-            a3 *= inv
-            a4 *= inv
-            a5 *= inv
-            a6 *= inv
-            a7 *= inv
-            v0[j], v1[j], v2[j], v3[j] = a0, a1, a2, a3
-            v4[j], v5[j], v6[j], v7[j] = a4, a5, a6, a7
+                x, y = la[k], lb[k]
+                w0, w1, w2, w3, w4, w5, w6, w7 = v0[k], v1[k], v2[k], v3[k], v4[k], v5[k], v6[k], v7[k]
+                a0 -= x * w0
+                a1 -= x * w1
+                a2 -= x * w2
+                a3 -= x * w3
+                a4 -= x * w4
+                a5 -= x * w5
+                a6 -= x * w6
+                a7 -= x * w7
+                b0 -= y * w0
+                b1 -= y * w1
+                b2 -= y * w2
+                b3 -= y * w3
+                b4 -= y * w4
+                b5 -= y * w5
+                b6 -= y * w6
+                b7 -= y * w7
+            d = 1.0 / la[j]
+            a0, a1, a2, a3, a4, a5, a6, a7 = a0 * d, a1 * d, a2 * d, a3 * d, a4 * d, a5 * d, a6 * d, a7 * d
+            v0[j], v1[j], v2[j], v3[j], v4[j], v5[j], v6[j], v7[j] = a0, a1, a2, a3, a4, a5, a6, a7
             s0 += a0 * a0
             s1 += a1 * a1
             s2 += a2 * a2
@@ -129,6 +134,20 @@ def sum_of_squares_solved(L: np.ndarray, n: int, ks: np.ndarray, count: int, out
             s5 += a5 * a5
             s6 += a6 * a6
             s7 += a7 * a7
+            if not pair:
+                break
+            y, d = lb[j], 1.0 / lb[j + 1]
+            b0, b1, b2, b3 = (b0 - y * a0) * d, (b1 - y * a1) * d, (b2 - y * a2) * d, (b3 - y * a3) * d
+            b4, b5, b6, b7 = (b4 - y * a4) * d, (b5 - y * a5) * d, (b6 - y * a6) * d, (b7 - y * a7) * d
+            v0[jb], v1[jb], v2[jb], v3[jb], v4[jb], v5[jb], v6[jb], v7[jb] = b0, b1, b2, b3, b4, b5, b6, b7
+            s0 += b0 * b0
+            s1 += b1 * b1
+            s2 += b2 * b2
+            s3 += b3 * b3
+            s4 += b4 * b4
+            s5 += b5 * b5
+            s6 += b6 * b6
+            s7 += b7 * b7
         out[p], out[p + 1], out[p + 2], out[p + 3] = s0, s1, s2, s3
         out[p + 4], out[p + 5], out[p + 6], out[p + 7] = s4, s5, s6, s7
         p += 8

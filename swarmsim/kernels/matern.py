@@ -55,7 +55,7 @@ except ImportError:  # no numba: swarmsim.jit reports it when the kernels are lo
     _bits_as_float = None
 
 
-@inner(inline="always", fastmath=_FAST)
+@inner(fastmath=_FAST)
 def exp_neg(x: float) -> float:
     """``exp(x)`` for ``x <= 0`` (within 1 ulp; 0 below -708), written so that loops vectorise."""
     y = max(x, -708.0)
@@ -79,7 +79,7 @@ def exp_neg(x: float) -> float:
     return v if x >= -708.0 else 0.0
 
 
-@inner(inline="always", fastmath=_FAST)
+@inner(fastmath=_FAST)
 def matern_of_s(s: float, code: int) -> float:
     """Matern's correlation at ``s = sqrt(2 nu) d / l``."""
     e = exp_neg(-s)

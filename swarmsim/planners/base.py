@@ -20,6 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from swarmsim.jit import arg
+from swarmsim.kernels import choice as kchoice
 from swarmsim.scenario import PlannerConfig
 
 TIE_TOLERANCE = 1e-9
@@ -91,10 +93,7 @@ def area_rewards(
 
 def pick_among(mask: np.ndarray, u: np.ndarray) -> np.ndarray:
     """For each row, the ``floor(u * count)``-th True entry of ``mask`` (uniform among them)."""
-    counts = mask.sum(axis=1)
-    k = np.minimum((u * counts).astype(np.int64), np.maximum(counts - 1, 0))
-    rank = np.cumsum(mask, axis=1) - 1
-    return np.argmax(mask & (rank == k[:, None]), axis=1)
+    return kchoice.pick_among(arg(mask, bool), arg(u, np.float64))
 
 
 class Planner:

@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from swarmsim.planners.base import TIE_TOLERANCE, Planner, pick_among
+from swarmsim.jit import arg
+from swarmsim.kernels import choice as kchoice
+from swarmsim.planners.base import TIE_TOLERANCE, Planner
 
 
 class GreedyCommsAware(Planner):
@@ -17,7 +19,5 @@ class GreedyCommsAware(Planner):
     name = "cag"
 
     def choose(self, rewards, valid, rng):
-        masked = np.where(valid, rewards, -np.inf)
-        best = masked.max(axis=1, keepdims=True)
-        tied = valid & (masked >= best - TIE_TOLERANCE * (np.abs(best) + 1.0))
-        return pick_among(tied, rng.random(len(valid)))
+        u = rng.random(len(valid))
+        return kchoice.greatest(arg(rewards, np.float64), arg(valid, bool), u, TIE_TOLERANCE)

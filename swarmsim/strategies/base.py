@@ -10,6 +10,8 @@ from __future__ import annotations
 import numpy as np
 
 from swarmsim.decision import DecisionState
+from swarmsim.jit import arg
+from swarmsim.kernels import decision as kdecision
 
 
 class Strategy:
@@ -49,9 +51,7 @@ class Strategy:
     @staticmethod
     def update_estimate_last_period(d: DecisionState, idx: np.ndarray) -> None:
         """estimate = fraction of feature-1 samples in the E period just ended."""
-        total = d.samples_total[idx]
-        has = total > 0
-        d.estimate[idx[has]] = d.samples_one[idx[has]] / total[has]
+        kdecision.estimate_last_period(arg(idx, np.int64), d.samples_one, d.samples_total, d.estimate)
 
 
 def majority(d: DecisionState, idx: np.ndarray, tie: str, own: np.ndarray | None = None) -> np.ndarray:
@@ -60,13 +60,9 @@ def majority(d: DecisionState, idx: np.ndarray, tie: str, own: np.ndarray | None
     The own vote is the robot's belief unless ``own`` gives another (MFDM's estimate
     vote). Ties keep the robot's belief (``tie='keep'``) or choose 1 (``tie='one'``).
     """
-    belief = d.belief[idx]
-    own = belief if own is None else own
-    has = d.b_has[idx]
-    ones = (has & (d.b_belief[idx] == 1)).sum(axis=1) + (own == 1)
-    zeros = (has & (d.b_belief[idx] == 0)).sum(axis=1) + (own == 0)
-    tied = belief if tie == "keep" else np.ones(len(idx), dtype=np.int8)
-    return np.where(ones > zeros, 1, np.where(zeros > ones, 0, tied)).astype(np.int8)
+    idx = arg(idx, np.int64)
+    own = d.belief[idx] if own is None else arg(own, np.int8)
+    return kdecision.majority(idx, d.belief, own, d.b_has, d.b_belief, tie == "one")
 
 
 def pick_random_sender(d: DecisionState, idx: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -74,10 +70,5 @@ def pick_random_sender(d: DecisionState, idx: np.ndarray, rng: np.random.Generat
 
     Draws one uniform per robot in ``idx`` whether or not its B is empty.
     """
-    has = d.b_has[idx]
-    counts = has.sum(axis=1)
     u = rng.random(len(idx))
-    k = np.minimum((u * counts).astype(np.int64), np.maximum(counts - 1, 0))
-    rank = np.cumsum(has, axis=1) - 1
-    chosen = np.where(counts > 0, np.argmax(has & (rank == k[:, None]), axis=1), -1)
-    return chosen
+    return kdecision.random_sender(arg(idx, np.int64), u, d.b_has)

@@ -22,7 +22,7 @@ class DirectModulationMajority(Strategy):
 
     def end_exploration(self, d: DecisionState, idx: np.ndarray) -> np.ndarray:
         self.update_estimate_last_period(d, idx)
-        return d.rho[idx]
+        return d.rho_at(idx)
 
     def end_dissemination(self, d: DecisionState, idx: np.ndarray, rng: np.random.Generator) -> None:
         d.belief[idx] = majority(d, idx, self.scenario.dmmd.tie)

@@ -20,7 +20,7 @@ class DirectModulationVoter(Strategy):
 
     def end_exploration(self, d: DecisionState, idx: np.ndarray) -> np.ndarray:
         self.update_estimate_last_period(d, idx)
-        return d.rho[idx]
+        return d.rho_at(idx)
 
     def end_dissemination(self, d: DecisionState, idx: np.ndarray, rng: np.random.Generator) -> None:
         chosen = pick_random_sender(d, idx, rng)

@@ -30,6 +30,7 @@ from __future__ import annotations
 import numpy as np
 
 from swarmsim.decision import DecisionState
+from swarmsim.jit import arg, kernel
 from swarmsim.strategies.base import Strategy, majority
 
 NEVER = np.iinfo(np.int64).min // 2
@@ -68,7 +69,7 @@ class MultiFeature(Strategy):
         """Estimate votes (a locked robot votes its decision), or beliefs under ``mfdm.vote: belief``."""
         if self.scenario.mfdm.vote == "belief":
             return d.belief
-        return np.where(d.locked, d.belief, self.estimate_vote(d)).astype(np.int8)
+        return _votes(d.estimate, d.belief, d.locked)
 
     def end_dissemination(self, d: DecisionState, idx: np.ndarray, rng: np.random.Generator) -> None:
         free = idx[~d.locked[idx]]
@@ -77,21 +78,59 @@ class MultiFeature(Strategy):
 
     def on_beliefs(self, d: DecisionState, receivers: np.ndarray, senders: np.ndarray, t: int) -> None:
         cfg = self.scenario.mfdm
-        fresh = (t - self.last_heard[receivers, senders]) > cfg.memory
-        self.last_heard[receivers, senders] = t
-        if not fresh.any():
-            return
-        r, s = receivers[fresh], senders[fresh]
-        order = np.lexsort((s, r))
-        rate = cfg.concentration_rate
-        for k in order:
-            d.concentration[r[k]] = (1.0 - rate) * d.concentration[r[k]] + rate * d.b_belief[r[k], s[k]]
+        _concentrate(arg(receivers, np.int64), arg(senders, np.int64), int(t), int(cfg.memory),
+                     float(cfg.concentration_rate), self.last_heard, d.b_belief, d.concentration)
 
     def after_step(self, d: DecisionState, t: int) -> None:
         cfg = self.scenario.mfdm
-        c = d.concentration
-        side = np.where(c <= cfg.lock_threshold, 0, np.where(c >= 1.0 - cfg.lock_threshold, 1, -1)).astype(np.int8)
-        same = (side >= 0) & (side == self.side)
-        self.streak = np.where(same, self.streak + 1, np.where(side >= 0, 1, 0))
-        self.side = side
-        d.locked |= self.streak >= cfg.lock_steps
+        _lock_in(d.concentration, float(cfg.lock_threshold), int(cfg.lock_steps), self.side, self.streak, d.locked)
+
+
+# -- the array work, compiled -----------------------------------------------------------------
+
+
+@kernel("i1[::1](f8[::1], i1[::1], b1[::1])")
+def _votes(estimate, belief, locked):
+    """Each robot's estimate vote; a locked robot votes its locked belief."""
+    out = np.empty(len(belief), np.int8)
+    for i in range(len(belief)):
+        e = estimate[i]
+        out[i] = belief[i] if locked[i] else (1 if e > 0.5 else (0 if e < 0.5 else belief[i]))
+    return out
+
+
+@kernel("void(i8[::1], i8[::1], i8, i8, f8, i8[:, ::1], i1[:, ::1], f8[::1])")
+def _concentrate(receivers, senders, t, memory, rate, last_heard, opinion, concentration):
+    """Refresh the memory of every reception; fold the votes from senders not heard within
+    ``memory`` steps into C, in ascending (receiver, sender) order."""
+    n = concentration.shape[0]
+    keys = np.empty(len(receivers), np.int64)
+    fresh = 0
+    for k in range(len(receivers)):
+        r, s = receivers[k], senders[k]
+        if t - last_heard[r, s] > memory:  # insertion: keys[:fresh] stays sorted (few per step)
+            key, at = r * n + s, fresh
+            while at > 0 and keys[at - 1] > key:
+                keys[at] = keys[at - 1]
+                at -= 1
+            keys[at] = key
+            fresh += 1
+        last_heard[r, s] = t
+    for k in range(fresh):
+        r, s = keys[k] // n, keys[k] % n
+        concentration[r] = (1.0 - rate) * concentration[r] + rate * opinion[r, s]
+
+
+@kernel("void(f8[::1], f8, i8, i1[::1], i8[::1], b1[::1])")
+def _lock_in(concentration, threshold, lock_steps, side, streak, locked):
+    """Count the steps C has stayed on one side of the thresholds; lock at ``lock_steps``."""
+    high = 1.0 - threshold
+    for i in range(len(concentration)):
+        c = concentration[i]
+        now = 0 if c <= threshold else (1 if c >= high else -1)
+        if now >= 0 and now == side[i]:
+            streak[i] += 1
+        else:
+            streak[i] = 1 if now >= 0 else 0
+        side[i] = now
+        locked[i] = locked[i] or streak[i] >= lock_steps

@@ -1,0 +1,81 @@
+"""Kernels of the planners' choices among the candidate areas (one uniform per robot each).
+
+:func:`pick_among` is the uniform choice every planner falls back on; it gives the
+``floor(u * count)``-th candidate (the first area where there is none, which the
+simulation then ignores: such a robot stays where it is).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from swarmsim.jit import inner, kernel
+
+
+@inner
+def _pick_row(mask, u):
+    count = 0
+    for a in range(len(mask)):
+        count += mask[a]
+    k = min(int(u * count), max(count - 1, 0))
+    for a in range(len(mask)):
+        if mask[a]:
+            if k == 0:
+                return a
+            k -= 1
+    return 0
+
+
+@kernel("i8[::1](b1[:, ::1], f8[::1])")
+def pick_among(mask, u):
+    """Per row, the ``floor(u * count)``-th True entry of ``mask`` (uniform among them)."""
+    out = np.empty(mask.shape[0], np.int64)
+    for r in range(mask.shape[0]):
+        out[r] = _pick_row(mask[r], u[r])
+    return out
+
+
+@kernel("i8[::1](f8[:, ::1], b1[:, ::1], f8[::1], f8)")
+def greatest(rewards, valid, u, tolerance):
+    """Per row, a candidate of greatest reward, uniform among those within ``tolerance *
+    (|best| + 1)`` of the best."""
+    k, areas = rewards.shape
+    out = np.empty(k, np.int64)
+    tied = np.empty(areas, np.bool_)
+    for r in range(k):
+        best = -np.inf
+        for a in range(areas):
+            if valid[r, a]:
+                best = max(best, rewards[r, a])
+        floor = best - tolerance * (abs(best) + 1.0)
+        for a in range(areas):
+            tied[a] = valid[r, a] and rewards[r, a] >= floor
+        out[r] = _pick_row(tied, u[r])
+    return out
+
+
+@kernel("i8[::1](f8[:, ::1], b1[:, ::1], f8[::1])")
+def proportional(rewards, valid, u):
+    """Per row, a candidate with probability proportional to its reward (negative counts as
+    0); uniform among the candidates when every reward is 0."""
+    k, areas = rewards.shape
+    out = np.empty(k, np.int64)
+    weights = np.empty(areas)
+    for r in range(k):
+        total = 0.0
+        for a in range(areas):
+            weights[a] = max(rewards[r, a], 0.0) if valid[r, a] else 0.0
+            total += weights[a]
+        if not total > 0.0:
+            out[r] = _pick_row(valid[r], u[r])
+            continue
+        target = u[r] * total
+        chosen, cum = -1, 0.0
+        for a in range(areas):
+            if weights[a] > 0.0:
+                cum += weights[a]
+                chosen = a
+                if cum > target:
+                    break
+        out[r] = chosen  # the last positive area if rounding left u * total past the sum
+    return out

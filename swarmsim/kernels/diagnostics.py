@@ -1,0 +1,49 @@
+"""Kernel of the mechanism diagnostics: one step's counts (see :mod:`swarmsim.diagnostics`)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from swarmsim.jit import kernel
+
+
+@kernel("i8(i8, i8[::1], i8[::1])")
+def largest_component(count, pair_i, pair_j):
+    """Size of the largest connected component of the graph on ``count`` nodes with edges (i, j).
+
+    Union-find by size with path halving.
+    """
+    if count == 0:
+        return 0
+    parent = np.arange(count)
+    size = np.ones(count, np.int64)
+    largest = 1
+    for k in range(len(pair_i)):
+        a, b = pair_i[k], pair_j[k]
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        while parent[b] != b:
+            parent[b] = parent[parent[b]]
+            b = parent[b]
+        if a != b:
+            if size[a] > size[b]:
+                a, b = b, a
+            parent[a] = b
+            size[b] += size[a]
+            largest = max(largest, size[b])
+    return largest
+
+
+@kernel("Tuple((i8, i8, i8, i8, i8))(i8[::1], i8[::1], b1[::1], b1[::1])")
+def step_counts(pair_i, pair_j, on_denied, in_d):
+    """(largest component, robots in D, robots on a denied cell, of which in D, pair ends in D)."""
+    n = len(on_denied)
+    d_robots = denied = denied_d = degree_d = 0
+    for k in range(n):
+        d_robots += in_d[k]
+        denied += on_denied[k]
+        denied_d += on_denied[k] and in_d[k]
+    for k in range(len(pair_i)):
+        degree_d += in_d[pair_i[k]] + in_d[pair_j[k]]
+    return largest_component(n, pair_i, pair_j), d_robots, denied, denied_d, degree_d

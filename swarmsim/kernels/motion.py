@@ -1,0 +1,99 @@
+"""Kernels of motion: which robots plan, their new waypoints, and the steering controller.
+
+They repeat the definitions' floating-point operations in the same order (``hypot``
+for distances, the avoidance pushes added first for every pair's lower index, then for
+its upper one), so that trajectories stay bit for bit what they were.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from swarmsim.jit import kernel
+
+
+@kernel("i8[::1](f8[:, ::1], f8[:, ::1], b1[::1], i8[::1], f8, i8)")
+def need_plan(positions, waypoints, has_waypoint, since_plan, tolerance, replan_after):
+    """Robots without a waypoint, within ``tolerance`` of it, or ``replan_after`` steps past
+    their last plan (ascending)."""
+    n = positions.shape[0]
+    out = np.empty(n, np.int64)
+    k = 0
+    for i in range(n):
+        gap = math.hypot(waypoints[i, 0] - positions[i, 0], waypoints[i, 1] - positions[i, 1])
+        if not has_waypoint[i] or gap <= tolerance or since_plan[i] >= replan_after:
+            out[k] = i
+            k += 1
+    return out[:k].copy()
+
+
+@kernel("b1[:, ::1](f8[:, ::1], f8[:, ::1], f8, i8)")
+def candidate_flags(positions, centroids, size, centre):
+    """Which areas (centroid offsets ``centroids``) each robot may choose: centroid inside
+    ``[0, size]^2`` and not the area ``centre`` (-1: none excluded)."""
+    k, areas = positions.shape[0], centroids.shape[0]
+    out = np.empty((k, areas), np.bool_)
+    for r in range(k):
+        for a in range(areas):
+            cx = positions[r, 0] + centroids[a, 0]
+            cy = positions[r, 1] + centroids[a, 1]
+            out[r, a] = cx >= 0.0 and cx <= size and cy >= 0.0 and cy <= size and a != centre
+    return out
+
+
+@kernel("void(i8[::1], f8[:, ::1], f8[:, ::1], i8[::1], b1[:, ::1], f8, f8, f8[:, ::1], b1[::1], i8[::1])")
+def set_waypoints(idx, here, centroids, choice, valid, low, high, waypoints, has_waypoint, since_plan):
+    """Robot ``idx[r]`` heads for the centroid of its chosen area (stays at ``here[r]`` if it
+    has no candidate), clipped to ``[low, high]``; its plan counter restarts."""
+    for r in range(len(idx)):
+        i = idx[r]
+        stuck = True
+        for a in range(valid.shape[1]):
+            stuck = stuck and not valid[r, a]
+        for c in range(2):
+            target = here[r, c] if stuck else here[r, c] + centroids[choice[r], c]
+            waypoints[i, c] = min(max(target, low), high)
+        has_waypoint[i] = True
+        since_plan[i] = 0
+
+
+@kernel("f8[:, ::1](f8[:, ::1], f8[:, ::1], i8[::1], i8[::1], f8[::1], f8, f8)")
+def steer(positions, waypoints, pair_i, pair_j, pair_d, max_speed, avoid_distance):
+    """Velocities toward the waypoints plus repulsion within ``avoid_distance``, capped at
+    ``max_speed`` (see :func:`swarmsim.physics.steer`)."""
+    n = positions.shape[0]
+    v = np.empty((n, 2))
+    for i in range(n):
+        dx = waypoints[i, 0] - positions[i, 0]
+        dy = waypoints[i, 1] - positions[i, 1]
+        dist = math.hypot(dx, dy)
+        if dist > 1e-12:
+            s = min(dist, max_speed) / dist
+            v[i, 0], v[i, 1] = dx * s, dy * s
+        else:
+            v[i, 0] = v[i, 1] = 0.0
+    if avoid_distance > 0:
+        for side in range(2):  # first every pair's i, then every pair's j (np.add.at order)
+            for m in range(len(pair_d)):
+                d = pair_d[m]
+                if not (d < avoid_distance and d > 1e-12):
+                    continue
+                i, j = pair_i[m], pair_j[m]
+                f = max_speed * (avoid_distance - d) / avoid_distance
+                px = (positions[i, 0] - positions[j, 0]) / d * f
+                py = (positions[i, 1] - positions[j, 1]) / d * f
+                if side == 0:
+                    v[i, 0] += px
+                    v[i, 1] += py
+                else:
+                    v[j, 0] -= px
+                    v[j, 1] -= py
+    for i in range(n):
+        norm = math.hypot(v[i, 0], v[i, 1])
+        if norm > max_speed:
+            scale = max_speed / max(norm, 1e-300)
+            v[i, 0] *= scale
+            v[i, 1] *= scale
+    return v

@@ -1,0 +1,138 @@
+"""Kernels of the radio: robots within range (a cell grid), and one step's message exchange.
+
+:func:`pairs_within` gives the same pairs as ``scipy.spatial.cKDTree.query_pairs``
+(``dx * dx + dy * dy <= r * r``, the test cKDTree makes) in ascending ``(i, j)`` order,
+with the distances ``hypot(dx, dy)``; its cost grows with the number of robots, not
+their square. :func:`exchange` turns the uniforms drawn for a step and the delivery
+probabilities of the loss model into heartbeats, acknowledgements and eq.-1 obs_c.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from swarmsim.jit import inner, kernel
+
+
+@inner
+def _neighbours_above(i, positions, r2, cx, cy, nx, ny, start, members, found):
+    """The robots j > i within range of robot i, ascending, into ``found``; returns how many."""
+    xi, yi = positions[i, 0], positions[i, 1]
+    count = 0
+    for gx in range(max(cx[i] - 1, 0), min(cx[i] + 2, nx)):
+        for gy in range(max(cy[i] - 1, 0), min(cy[i] + 2, ny)):
+            c = gx * ny + gy
+            for q in range(start[c], start[c + 1]):
+                j = members[q]
+                if j <= i:
+                    continue
+                dx = xi - positions[j, 0]
+                dy = yi - positions[j, 1]
+                if dx * dx + dy * dy <= r2:  # insertion: found[:count] stays sorted
+                    at = count
+                    while at > 0 and found[at - 1] > j:
+                        found[at] = found[at - 1]
+                        at -= 1
+                    found[at] = j
+                    count += 1
+    return count
+
+
+@kernel("Tuple((i8[::1], i8[::1], f8[::1]))(f8[:, ::1], f8)")
+def pairs_within(positions, radius):
+    """Unordered pairs ``i < j`` at distance <= radius, sorted, with their distances."""
+    n = positions.shape[0]
+    if n < 2:
+        return np.empty(0, np.int64), np.empty(0, np.int64), np.empty(0)
+    x0, x1 = positions[0, 0], positions[0, 0]
+    y0, y1 = positions[0, 1], positions[0, 1]
+    for k in range(n):
+        x0, x1 = min(x0, positions[k, 0]), max(x1, positions[k, 0])
+        y0, y1 = min(y0, positions[k, 1]), max(y1, positions[k, 1])
+    cell = max(radius, 1e-9 * max(max(x1 - x0, y1 - y0), 1.0))
+    nx = int((x1 - x0) / cell) + 1
+    ny = int((y1 - y0) / cell) + 1
+    cx, cy = np.empty(n, np.int64), np.empty(n, np.int64)
+    start = np.zeros(nx * ny + 1, np.int64)
+    for k in range(n):
+        cx[k] = min(int((positions[k, 0] - x0) / cell), nx - 1)
+        cy[k] = min(int((positions[k, 1] - y0) / cell), ny - 1)
+        start[cx[k] * ny + cy[k] + 1] += 1
+    for c in range(nx * ny):
+        start[c + 1] += start[c]
+    members = np.empty(n, np.int64)
+    fill = start.copy()
+    for k in range(n):  # ascending robot index within each cell
+        c = cx[k] * ny + cy[k]
+        members[fill[c]] = k
+        fill[c] += 1
+    r2 = radius * radius
+    found = np.empty(n, np.int64)
+    m = 0
+    for i in range(n):  # first count, then fill: no buffer to grow
+        m += _neighbours_above(i, positions, r2, cx, cy, nx, ny, start, members, found)
+    pi, pj, pd = np.empty(m, np.int64), np.empty(m, np.int64), np.empty(m)
+    m = 0
+    for i in range(n):
+        for q in range(_neighbours_above(i, positions, r2, cx, cy, nx, ny, start, members, found)):
+            j = found[q]
+            pi[m], pj[m] = i, j
+            pd[m] = math.hypot(positions[i, 0] - positions[j, 0], positions[i, 1] - positions[j, 1])
+            m += 1
+    return pi, pj, pd
+
+
+@kernel("Tuple((f8[::1], f8[::1]))(i8[::1], i8[::1], f8[::1])")
+def endpoint_quality(pair_i, pair_j, quality):
+    """q_c of the sender and of the receiver of every ordered pair (``i -> j``, then ``j -> i``)."""
+    m = len(pair_i)
+    q_sender, q_receiver = np.empty(2 * m), np.empty(2 * m)
+    for k in range(m):
+        qi, qj = quality[pair_i[k]], quality[pair_j[k]]
+        q_sender[k], q_receiver[k] = qi, qj
+        q_sender[m + k], q_receiver[m + k] = qj, qi
+    return q_sender, q_receiver
+
+
+@kernel("Tuple((i8[::1], i8[::1], b1[::1], b1[::1], i8[::1], i8[::1], f8[::1], i8[::1], i8[::1], i8))"
+        "(i8[::1], i8[::1], i8, f8[:, ::1], f8[::1], f8[::1], b1)")
+def exchange(pair_i, pair_j, n, draws, p_heartbeat, p_ack, skip_empty):
+    """One step of heartbeats and acknowledgements over the unordered pairs ``(pair_i, pair_j)``.
+
+    Ordered pair ``k < m`` is ``pair_i[k] -> pair_j[k]`` and ``m + k`` the reverse; its
+    heartbeat arrives if ``draws[0, k] < p_heartbeat[k]`` and its acknowledgement if that
+    and ``draws[1, k] < p_ack[k]``. Returns (sender, receiver, heartbeat, ack,
+    acks_received, heard, obs_c, the senders and receivers of the heartbeats that
+    arrived, the number of acks that arrived); obs_c is acks / |acks U heartbeats|, 0
+    where that union is empty, or NaN there if ``skip_empty``.
+    """
+    m = len(pair_i)
+    sender, receiver = np.empty(2 * m, np.int64), np.empty(2 * m, np.int64)
+    heartbeat, ack = np.empty(2 * m, np.bool_), np.empty(2 * m, np.bool_)
+    got_s, got_r = np.empty(2 * m, np.int64), np.empty(2 * m, np.int64)
+    acks, heard = np.zeros(n, np.int64), np.zeros(n, np.int64)
+    got = n_acks = 0
+    for k in range(2 * m):
+        s, r = (pair_i[k], pair_j[k]) if k < m else (pair_j[k - m], pair_i[k - m])
+        sender[k], receiver[k] = s, r
+        hb = draws[0, k] < p_heartbeat[k]
+        heartbeat[k] = hb
+        ack[k] = hb and draws[1, k] < p_ack[k]
+        n_acks += ack[k]
+        if hb:
+            got_s[got], got_r[got] = s, r
+            got += 1
+    # For robot a of pair k = (a, b): it hears b's heartbeat at m + k and gets b's ack of its
+    # own heartbeat at k; for robot b the two halves swap.
+    for k in range(m):
+        a, b = pair_i[k], pair_j[k]
+        acks[a] += ack[k]
+        acks[b] += ack[m + k]
+        heard[a] += heartbeat[m + k] or ack[k]
+        heard[b] += heartbeat[k] or ack[m + k]
+    obs_c = np.empty(n)
+    for i in range(n):
+        obs_c[i] = np.nan if skip_empty and heard[i] == 0 else acks[i] / max(heard[i], 1)
+    return sender, receiver, heartbeat, ack, acks, heard, obs_c, got_s[:got].copy(), got_r[:got].copy(), n_acks

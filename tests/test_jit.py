@@ -1,0 +1,134 @@
+"""The compiled engine's set-up (swarmsim/jit.py): cache location, the compile notice, failures.
+
+The subprocess tests compile every kernel from scratch into a temporary cache (about
+20 s each on the development machine); nothing here asserts a timing.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from swarmsim import jit
+from swarmsim.errors import EngineUnavailable
+
+REPO = Path(__file__).resolve().parents[1]
+RUN = [sys.executable, "-m", "swarmsim", "run", str(REPO / "scenarios" / "continuous.yaml"),
+       "--set", "run.max_steps=3", "--no-progress"]
+
+
+def _env(**extra) -> dict:
+    env = {k: v for k, v in os.environ.items() if k not in (jit.CACHE_ENV, "XDG_CACHE_HOME")}
+    env.update(extra)
+    return env
+
+
+def _cache_files(root: Path) -> list[Path]:
+    return [p for p in root.rglob("*") if p.suffix in (".nbi", ".nbc")]
+
+
+def test_cache_dir_is_per_user(monkeypatch, tmp_path):
+    monkeypatch.delenv(jit.CACHE_ENV, raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert jit.cache_dir() == tmp_path / "xdg" / "swarmsim" / "numba"
+    monkeypatch.delenv("XDG_CACHE_HOME")
+    assert jit.cache_dir() == Path.home() / ".cache" / "swarmsim" / "numba"
+    monkeypatch.setenv(jit.CACHE_ENV, str(tmp_path / "mine"))
+    assert jit.cache_dir() == tmp_path / "mine"
+
+
+def test_the_versions_line_names_platform_and_packages():
+    line = jit.versions()
+    for word in ("platform", "Python", "numba", "llvmlite", "numpy"):
+        assert word in line
+    message = str(jit.unavailable("something\nbroke"))
+    assert "\n" not in message and "something broke" in message and "platform" in message
+
+
+def test_first_run_compiles_once_into_the_user_cache_then_loads_it(tmp_path):
+    cache = tmp_path / "cache"
+    first = subprocess.run(RUN, capture_output=True, text=True, env=_env(**{jit.CACHE_ENV: str(cache)}),
+                           cwd=tmp_path, timeout=300)
+    assert first.returncode == 0, first.stderr
+    assert first.stderr.count(jit.COMPILING_MESSAGE) == 1
+    assert _cache_files(cache), "nothing was cached"
+    second = subprocess.run(RUN, capture_output=True, text=True, env=_env(**{jit.CACHE_ENV: str(cache)}),
+                            cwd=tmp_path, timeout=300)
+    assert second.returncode == 0, second.stderr
+    assert jit.COMPILING_MESSAGE not in second.stderr
+    assert second.stdout.split("hash")[-1] == first.stdout.split("hash")[-1]  # the same run
+    # Never beside the sources (the repository or site-packages).
+    assert not _cache_files(REPO / "swarmsim")
+
+
+def test_an_unwritable_cache_still_runs_compiling_in_memory(tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a directory\n")  # no directory can be made below a file, even as root
+    proc = subprocess.run(RUN, capture_output=True, text=True, env=_env(**{jit.CACHE_ENV: str(blocker / "cache")}),
+                          cwd=tmp_path, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert jit.COMPILING_MESSAGE in proc.stderr and "not writable" in proc.stderr
+    assert not _cache_files(REPO / "swarmsim")
+
+
+def test_without_numba_the_command_line_says_so_in_one_line(tmp_path):
+    fake = tmp_path / "fake" / "numba"
+    fake.mkdir(parents=True)
+    (fake / "__init__.py").write_text('raise ImportError("numba is not installed (simulated)")\n')
+    env = _env(PYTHONPATH=os.pathsep.join([str(fake.parent), str(REPO)]))
+    proc = subprocess.run(RUN, capture_output=True, text=True, env=env, cwd=tmp_path, timeout=300)
+    assert proc.returncode == 1
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert "compiled engine is unavailable" in lines[0] and "numba cannot be imported" in lines[0]
+    assert "platform" in lines[0] and "Python" in lines[0] and "numpy" in lines[0]
+
+
+def test_a_kernel_that_does_not_compile_is_reported_in_one_line(tmp_path):
+    script = textwrap.dedent("""
+        import sys
+        from swarmsim import jit
+        from swarmsim.cli import main
+
+        @jit.kernel("i8(i8)")
+        def broken(x):
+            return x + "text"  # no such operation: numba refuses to type it
+
+        sys.exit(main(sys.argv[1:]))
+    """)
+    path = tmp_path / "broken.py"
+    path.write_text(script)
+    proc = subprocess.run([sys.executable, str(path), *RUN[3:]], capture_output=True, text=True,
+                          env=_env(**{jit.CACHE_ENV: str(tmp_path / "cache")}), cwd=tmp_path, timeout=300)
+    assert proc.returncode == 1
+    lines = [line for line in proc.stderr.strip().splitlines() if jit.COMPILING_MESSAGE not in line]
+    assert len(lines) == 1, proc.stderr
+    assert "broken" in lines[0] and "failed to compile" in lines[0] and "platform" in lines[0]
+
+
+def test_load_raises_engine_unavailable_for_a_kernel_that_does_not_compile(monkeypatch):
+    monkeypatch.setattr(jit, "_KERNELS", list(jit._KERNELS))
+    monkeypatch.setattr(jit, "_state", dict(jit._state))
+    jit.load()
+
+    @jit.kernel("i8(i8)")
+    def broken(x):
+        return x + "text"
+
+    with pytest.raises(EngineUnavailable, match="broken.*failed to compile"):
+        jit.load()
+
+
+def test_kernels_refuse_other_argument_types():
+    import numpy as np
+
+    from swarmsim.kernels import world
+
+    jit.load()
+    with pytest.raises(TypeError):
+        world.cells_of(np.zeros((3, 2), dtype=np.float32), 8)  # no silent recompilation
