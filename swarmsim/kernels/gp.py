@@ -82,15 +82,15 @@ def sync(robots, store_pos, store_value, count, version, slot_version, fitted, s
 
 
 @inner(fastmath={"reassoc", "contract"})
-def predict_robot(qx, qy, count, px, py, L, alpha, n, scale, variance, code, with_std, ks, mean, var):
-    """Mean (and, if ``with_std``, variance) of one robot's GP at the ``count`` points ``qx, qy``.
-
-    ``ks`` is scratch of at least ``count x capacity``.
+def predict_robot(qx, qy, count, px, py, L, alpha, n, scale, variance, code, with_mean, with_std, ks, mean, var):
+    """Mean (if ``with_mean``) and variance (if ``with_std``) of one robot's GP at the ``count``
+    points ``qx, qy``. ``ks`` is scratch of at least ``count x capacity``.
     """
     for p in range(count):
         kp = ks[p]
         matern.row(qx[p], qy[p], px, py, n, scale, variance, code, kp)
-        mean[p] = factor.dot(kp, alpha, n)
+        if with_mean:
+            mean[p] = factor.dot(kp, alpha, n)
     if with_std:
         factor.sum_of_squares_solved(L, n, ks, count, var)
         for p in range(count):
@@ -122,7 +122,7 @@ def predict(robots, points, store_pos, store_value, count, version, slot_version
             qx[p], qy[p] = points[r, p, 0], points[r, p, 1]
         if fitted[i] == version[i]:
             predict_robot(qx, qy, count_p, px[i], py[i], L[i], alpha[i], size[i], scale, variance, code,
-                          with_std, ks, mean[r], var)
+                          True, with_std, ks, mean[r], var)
         else:
             cpx[:], cpy[:], cy[:], cL[:, :] = px[i], py[i], y[i], L[i]
             cslot[:], cpos[:], cseen[:] = slot_of[i], position[i], seen[i]
@@ -130,7 +130,7 @@ def predict(robots, points, store_pos, store_value, count, version, slot_version
                            calpha, cslot, cpos, size[i], scale, variance, noise, code, scratch, kv)
             if n < 0:
                 return -1 - i
-            predict_robot(qx, qy, count_p, cpx, cpy, cL, calpha, n, scale, variance, code, with_std, ks,
+            predict_robot(qx, qy, count_p, cpx, cpy, cL, calpha, n, scale, variance, code, True, with_std, ks,
                           mean[r], var)
         if with_std:
             for p in range(count_p):

@@ -3,8 +3,8 @@
 ``exp`` is computed here, not by libm: a call to libm's scalar ``exp`` keeps a loop from
 being vectorised (5 ns per value against about 1 ns here). :func:`exp_neg` reduces the
 argument by powers of two (Cody-Waite, ``x = k ln 2 + r`` with ``|r| <= ln 2 / 2``) and
-evaluates the degree-13 Taylor polynomial of ``exp(r)``, whose truncation error is below
-``4e-18``; it is within one unit in the last place of the correctly rounded value (tests
+evaluates a degree-11 near-minimax polynomial of ``exp(r)`` (error below ``1.7e-17``);
+the result is within one unit in the last place of the correctly rounded value (tests
 check it against numpy). Arguments below -708 give 0.
 
 ``nu`` is passed as a code: 0 for 1/2, 1 for 3/2, 2 for 5/2 (:func:`nu_code`).
@@ -21,8 +21,12 @@ from swarmsim.jit import inner, kernel
 _LOG2E = 1.4426950408889634
 _LN2_HI = 6.93147180369123816490e-01  # ln 2 split so that k * _LN2_HI is exact for |k| < 2^20
 _LN2_LO = 1.90821492927058770002e-10
-_C = [1.0 / math.factorial(k) for k in range(14)]
-_C2, _C3, _C4, _C5, _C6, _C7, _C8, _C9, _C10, _C11, _C12, _C13 = _C[2:]
+# exp(r) on |r| <= ln 2 / 2: the degree-11 polynomial interpolating exp at the Chebyshev nodes
+# (near-minimax; its error, computed in 60-digit arithmetic, is below 1.7e-17 relative).
+_P = (1.0, 1.0, 0.5000000000000019, 0.1666666666666668, 0.0416666666664881, 0.008333333333319601,
+      0.0013888888952314775, 0.00019841269890047113, 2.4801485482328494e-05, 2.755724091857897e-06,
+      2.763263963904103e-07, 2.5110037605963777e-08)
+_P0, _P1, _P2, _P3, _P4, _P5, _P6, _P7, _P8, _P9, _P10, _P11 = _P
 _FAST = {"contract"}  # fused multiply-adds; no reassociation, no assumptions about NaN or inf
 
 
@@ -61,20 +65,18 @@ def exp_neg(x: float) -> float:
     y = max(x, -708.0)
     k = math.floor(y * _LOG2E + 0.5)
     r = (y - k * _LN2_HI) - k * _LN2_LO
-    p = _C13
-    p = p * r + _C12
-    p = p * r + _C11
-    p = p * r + _C10
-    p = p * r + _C9
-    p = p * r + _C8
-    p = p * r + _C7
-    p = p * r + _C6
-    p = p * r + _C5
-    p = p * r + _C4
-    p = p * r + _C3
-    p = p * r + _C2
-    p = p * r + 1.0
-    p = p * r + 1.0
+    p = _P11
+    p = p * r + _P10
+    p = p * r + _P9
+    p = p * r + _P8
+    p = p * r + _P7
+    p = p * r + _P6
+    p = p * r + _P5
+    p = p * r + _P4
+    p = p * r + _P3
+    p = p * r + _P2
+    p = p * r + _P1
+    p = p * r + _P0
     v = p * _bits_as_float((np.int64(k) + 1023) << 52)
     return v if x >= -708.0 else 0.0
 

@@ -68,7 +68,7 @@ def window_rewards(idx, positions, exploring, centroids, lattice, size, centre, 
         if points == 0:
             continue
         gp.predict_robot(qx, qy, points, px[i], py[i], L[i], alpha[i], gp_size[i], scale, variance, code,
-                         exploring[r], ks, mean, var)
+                         not exploring[r], exploring[r], ks, mean, var)  # E needs sd only, D the mean
         for p in range(points):
             if exploring[r]:
                 sd = math.sqrt(max(var[p], 0.0)) / sd_max
