@@ -90,15 +90,15 @@ def remove(L: np.ndarray, n: int, p: int, x: np.ndarray) -> None:
                 x0, x1, x2, x3 = c * x0 - sk * l0, c * x1 - sk * l1, c * x2 - sk * l2, c * x3 - sk * l3
             x[i], x[i + 1], x[i + 2], x[i + 3] = x0, x1, x2, x3
             i += 4
-        for i in range(i, m):
-            row = L[i]
-            xi = x[i]
+        for rest in range(i, m):
+            row = L[rest]
+            xi = x[rest]
             for k in range(k0, k1):
                 b = k - k0
                 lik = (row[k] + sin[b] * xi) * inv_c[b]
                 row[k] = lik
                 xi = cos[b] * xi - sin[b] * lik
-            x[i] = xi
+            x[rest] = xi
 
 
 @inner(fastmath=_DOT)
