@@ -42,6 +42,20 @@ def _nearest_to_slot(pos: np.ndarray, n: int, j: int) -> tuple[int, float]:
 
 
 @inner
+def _farther_than(pos: np.ndarray, n: int, x: float, y: float, limit: float, out: np.ndarray) -> bool:
+    """Whether ``(x, y)`` is farther than ``limit`` from each of the first n points; then
+    ``out[:n]`` holds the distances (the scan stops at the first point within ``limit``)."""
+    for k in range(n):
+        dx = pos[k, 0] - x
+        dy = pos[k, 1] - y
+        d = math.sqrt(dx * dx + dy * dy)
+        if not d > limit:
+            return False
+        out[k] = d
+    return True
+
+
+@inner
 def _write(i, slot, x, y, v, t, pos, value, time, version, slot_version):
     pos[i, slot, 0] = x
     pos[i, slot, 1] = y
@@ -74,8 +88,8 @@ def add(idx, points, values, t, u, pos, value, time, count, version, slot_versio
         x, y, v = points[m, 0], points[m, 1], values[m]
         n = count[i]
         nn = nn_dist[i]
-        distances(pos[i], n, x, y, dist)
         if n < capacity:  # append
+            distances(pos[i], n, x, y, dist)
             nearest = np.inf
             for k in range(n):
                 nearest = min(nearest, dist[k])
@@ -86,14 +100,11 @@ def add(idx, points, values, t, u, pos, value, time, count, version, slot_versio
             continue
         draw = u[drawn]
         drawn += 1
-        nearest = np.inf
-        for k in range(n):
-            nearest = min(nearest, dist[k])
         a = 0  # the first slot of the closest pair
         for k in range(1, n):
             if nn[k] < nn[a]:
                 a = k
-        if not nearest > nn[a]:
+        if not _farther_than(pos[i], n, x, y, nn[a], dist):
             continue
         slot = a
         if not draw < 0.5:
