@@ -155,10 +155,11 @@ class BatchedGP(GPBackend):
         self.size = np.zeros(count, dtype=np.int64)
         self._params = (scale_of(cfg.nu, cfg.length_scale), float(cfg.variance), float(cfg.noise), nu_code(cfg.nu))
 
+    _FACTOR = ("fitted_version", "seen", "px", "py", "y", "L", "alpha", "slot_of", "position", "size")
+
     def _state(self, store: ObservationStore) -> tuple:
-        return (store.pos, store.value, store.count, store.version, store.slot_version, self.fitted_version,
-                self.seen, self.px, self.py, self.y, self.L, self.alpha, self.slot_of, self.position, self.size,
-                *self._params)
+        return (store.pos, store.value, store.count, store.version, store.slot_version,
+                *(getattr(self, name) for name in self._FACTOR), *self._params)
 
     @staticmethod
     def _check(result: int) -> int:
@@ -172,26 +173,53 @@ class BatchedGP(GPBackend):
         self.fits += self._check(kgp.sync(arg(idx, np.int64), *self._state(store)))
 
     def window_rewards(self, store, idx, positions, exploring, layout, size, include_centre, explore_reward):
+        idx, exploring = arg(idx, np.int64), arg(exploring, bool)
         k, areas = len(idx), len(layout.centroids)
-        rewards = np.empty((k, areas))
+        self.sync(store, idx)  # the step's own predictions: in step with the stores for good
+        points = np.empty((k, layout.points.shape[0] * layout.points.shape[1], 2))
+        counts, area_of = np.empty(k, dtype=np.int64), np.empty(points.shape[:2], dtype=np.int64)
         valid = np.empty((k, areas), dtype=bool)
         centre = -1 if include_centre else layout.centre
+        kplanning.lattice(arg(positions, np.float64), layout.centroids, layout.points, float(size), centre, points,
+                          counts, area_of, valid)
+        mean, std = np.empty(points.shape[:2]), np.empty(points.shape[:2])
+        kgp.predict(idx, points, counts, ~exploring, exploring, self.px, self.py, self.L, self.alpha, self.size,
+                    self._params[0], self._params[1], self._params[3], mean, std)  # E needs the std, D the mean
+        rewards = np.empty((k, areas))
         explore = kplanning.CERTAINTY if explore_reward == "certainty" else kplanning.UNCERTAINTY
-        self.fits += self._check(kplanning.window_rewards(
-            arg(idx, np.int64), arg(positions, np.float64),
-            arg(exploring, bool), layout.centroids, layout.points, float(size), centre,
-            explore, *self._state(store), rewards, valid))
+        kplanning.area_sums(mean, std, counts, area_of, exploring, explore, float(self.cfg.variance), rewards)
         return rewards, valid
 
     def _predict(self, store, idx, points, with_std: bool, update: bool):
         idx = arg(idx, np.int64)
         points = arg(points, np.float64)
+        gp, rows = self, idx
         if update:
             self.sync(store, idx)
-        mean = np.empty(points.shape[:2])
-        std = np.empty(points.shape[:2]) if with_std else _NO_STD
-        self._check(kgp.predict(idx, points, *self._state(store), with_std, mean, std))
+        elif (self.fitted_version[idx] != store.version[idx]).any():
+            gp, rows = self._synced_copy(store, idx), np.arange(len(idx), dtype=np.int64)
+        k, count = points.shape[:2]
+        mean = np.empty((k, count))
+        std = np.empty((k, count)) if with_std else _NO_STD
+        flags = np.ones(k, dtype=bool)
+        kgp.predict(rows, points, np.full(k, count, dtype=np.int64), flags, flags if with_std else ~flags,
+                    gp.px, gp.py, gp.L, gp.alpha, gp.size, self._params[0], self._params[1], self._params[3],
+                    mean, std)
         return mean, std if with_std else None
+
+    def _synced_copy(self, store: ObservationStore, idx: np.ndarray) -> BatchedGP:
+        """The GPs of robots ``idx`` (row r: robot idx[r]), copied and synced: a read of a
+        map never changes the GP state (a sync's last bits depend on when it happens)."""
+        copy = object.__new__(BatchedGP)
+        copy.cfg, copy.count, copy.fits, copy._params = self.cfg, len(idx), 0, self._params
+        for name in self._FACTOR:
+            setattr(copy, name, getattr(self, name)[idx])
+        view = object.__new__(ObservationStore)
+        view.capacity = store.capacity
+        for name in ("pos", "value", "time", "count", "version", "slot_version", "nn_dist"):
+            setattr(view, name, getattr(store, name)[idx])
+        copy.sync(view, np.arange(len(idx), dtype=np.int64))
+        return copy
 
 
 _NO_STD = np.empty((0, 0))

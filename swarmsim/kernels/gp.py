@@ -6,8 +6,8 @@ factor ``L``; ``slot_of[p]`` is the store slot at factor position ``p`` and
 version when it joined). Syncing a robot whose store changed takes every slot written
 since out of the factor and appends its new point at the end; then ``alpha = K^-1 y``.
 Mean and variance do not depend on the order of the points, but their last bits depend
-on the history of syncs, so only the step syncs for good (``update``); a read of a map
-syncs a copy.
+on the history of syncs, so only the step syncs for good; a read of a map syncs a copy
+(:class:`swarmsim.commsmap.BatchedGP`).
 
 The mean at a point is ``k*^T alpha``; the variance ``variance - |L^-1 k*|^2`` (the
 noise is not part of the predictive variance, as in scikit-learn).
@@ -97,42 +97,20 @@ def predict_robot(qx, qy, count, px, py, L, alpha, n, scale, variance, code, wit
             var[p] = variance - var[p]
 
 
-@kernel("i8(i8[::1], f8[:, :, ::1], f8[:, :, ::1], f8[:, ::1], i8[::1], i8[::1], i8[:, ::1], i8[::1], "
-        "i8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, :, ::1], f8[:, ::1], i8[:, ::1], i8[:, ::1], "
-        "i8[::1], f8, f8, f8, i8, b1, f8[:, ::1], f8[:, ::1])")
-def predict(robots, points, store_pos, store_value, count, version, slot_version, fitted, seen, px, py, y, L,
-            alpha, slot_of, position, size, scale, variance, noise, code, with_std, mean, std):
-    """Mean and std of ``robots[r]`` at ``points[r]`` into ``mean[r]`` and ``std[r]``.
-
-    A robot whose store changed since its last sync is synced on a copy, which is
-    discarded: reading never changes the GP state. Returns 0, or ``-1 - i`` as
-    :func:`sync` does.
-    """
-    count_p = points.shape[1]
-    cap = px.shape[1]
-    ks = np.empty((count_p, cap))
-    qx, qy, var = np.empty(count_p), np.empty(count_p), np.empty(count_p)
-    scratch, kv = np.empty(cap), np.empty(cap)
-    cpx, cpy, cy, calpha = np.empty(cap), np.empty(cap), np.empty(cap), np.empty(cap)
-    cL = np.empty((cap, cap))
-    cslot, cpos, cseen = np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap, np.int64)
+@kernel("void(i8[::1], f8[:, :, ::1], i8[::1], b1[::1], b1[::1], f8[:, ::1], f8[:, ::1], f8[:, :, ::1], "
+        "f8[:, ::1], i8[::1], f8, f8, i8, f8[:, ::1], f8[:, ::1])")
+def predict(robots, points, counts, want_mean, want_std, px, py, L, alpha, size, scale, variance, code, mean, std):
+    """GP of robot ``robots[r]`` (synced) at its first ``counts[r]`` points ``points[r]``: the
+    mean into ``mean[r]`` if ``want_mean[r]``, the std into ``std[r]`` if ``want_std[r]``."""
+    most = points.shape[1]
+    ks = np.empty((most, px.shape[1]))
+    qx, qy, var = np.empty(most), np.empty(most), np.empty(most)
     for r in range(len(robots)):
-        i = robots[r]
-        for p in range(count_p):
+        i, count = robots[r], counts[r]
+        for p in range(count):
             qx[p], qy[p] = points[r, p, 0], points[r, p, 1]
-        if fitted[i] == version[i]:
-            predict_robot(qx, qy, count_p, px[i], py[i], L[i], alpha[i], size[i], scale, variance, code,
-                          True, with_std, ks, mean[r], var)
-        else:
-            cpx[:], cpy[:], cy[:], cL[:, :] = px[i], py[i], y[i], L[i]
-            cslot[:], cpos[:], cseen[:] = slot_of[i], position[i], seen[i]
-            n = sync_robot(store_pos[i], store_value[i], count[i], slot_version[i], cseen, cpx, cpy, cy, cL,
-                           calpha, cslot, cpos, size[i], scale, variance, noise, code, scratch, kv)
-            if n < 0:
-                return -1 - i
-            predict_robot(qx, qy, count_p, cpx, cpy, cL, calpha, n, scale, variance, code, True, with_std, ks,
-                          mean[r], var)
-        if with_std:
-            for p in range(count_p):
+        predict_robot(qx, qy, count, px[i], py[i], L[i], alpha[i], size[i], scale, variance, code,
+                      want_mean[r], want_std[r], ks, mean[r], var)
+        if want_std[r]:
+            for p in range(count):
                 std[r, p] = math.sqrt(max(var[p], 0.0))
-    return 0
