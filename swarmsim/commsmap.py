@@ -50,6 +50,7 @@ class ObservationStore:
         self.version = np.zeros(count, dtype=np.int64)
         self.slot_version = np.zeros((count, capacity), dtype=np.int64)
         self.nn_dist = np.full((count, capacity), np.inf)
+        self.closest = np.zeros(count, dtype=np.int64)  # first slot of the smallest nn_dist
 
     def add(self, idx: np.ndarray, points: np.ndarray, values: np.ndarray, t: int, rng: np.random.Generator) -> None:
         """Offer one observation to each robot in ``idx`` (distinct robots; Algorithm 4).
@@ -63,7 +64,7 @@ class ObservationStore:
         u = rng.random(full) if full else _NO_DRAWS
         kstore.add(idx, arg(points, np.float64), arg(values, np.float64),
                    int(t), u, self.pos, self.value, self.time, self.count, self.version, self.slot_version,
-                   self.nn_dist)
+                   self.nn_dist, self.closest)
 
     def observations(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Copies of robot i's stored positions, values and times."""
@@ -216,7 +217,7 @@ class BatchedGP(GPBackend):
             setattr(copy, name, getattr(self, name)[idx])
         view = object.__new__(ObservationStore)
         view.capacity = store.capacity
-        for name in ("pos", "value", "time", "count", "version", "slot_version", "nn_dist"):
+        for name in ("pos", "value", "time", "count", "version", "slot_version", "nn_dist", "closest"):
             setattr(view, name, getattr(store, name)[idx])
         copy.sync(view, np.arange(len(idx), dtype=np.int64))
         return copy

@@ -368,4 +368,6 @@ def test_cached_nearest_neighbours_stay_exact_under_replacement():
         idx = np.flatnonzero(gen.random(robots) < 0.8)
         store.add(idx, tracks[t, idx], gen.random(len(idx)), t, rng)
         assert np.array_equal(store.nn_dist, brute_nearest(store))
+        has = store.count > 0  # the closest pair's first slot is kept with them
+        assert np.array_equal(store.closest[has], np.argmin(store.nn_dist[has], axis=1))
     assert (store.count == cap).all()

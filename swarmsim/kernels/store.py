@@ -75,11 +75,23 @@ def count_full(idx, count, capacity):
     return full
 
 
+@inner
+def _first_min(values: np.ndarray, n: int) -> int:
+    """The first index of the smallest of ``values[:n]``."""
+    a = 0
+    for k in range(1, n):
+        if values[k] < values[a]:
+            a = k
+    return a
+
+
 @kernel("void(i8[::1], f8[:, ::1], f8[::1], i8, f8[::1], f8[:, :, ::1], f8[:, ::1], i8[:, ::1], "
-        "i8[::1], i8[::1], i8[:, ::1], f8[:, ::1])")
-def add(idx, points, values, t, u, pos, value, time, count, version, slot_version, nn_dist):
+        "i8[::1], i8[::1], i8[:, ::1], f8[:, ::1], i8[::1])")
+def add(idx, points, values, t, u, pos, value, time, count, version, slot_version, nn_dist, closest):
     """Offer ``points[m]`` (value ``values[m]``) to robot ``idx[m]``; ``u`` has one uniform per
-    robot at capacity, in the order of ``idx``. Robots in ``idx`` are distinct."""
+    robot at capacity, in the order of ``idx``. Robots in ``idx`` are distinct. ``closest[i]``
+    is the first slot of robot i's smallest nearest-neighbour distance (the closest pair),
+    kept up to date with ``nn_dist``."""
     capacity = pos.shape[1]
     dist = np.empty(capacity)
     drawn = 0
@@ -97,13 +109,11 @@ def add(idx, points, values, t, u, pos, value, time, count, version, slot_versio
             _write(i, n, x, y, v, t, pos, value, time, version, slot_version)
             nn[n] = nearest
             count[i] = n + 1
+            closest[i] = _first_min(nn, n + 1)
             continue
         draw = u[drawn]
         drawn += 1
-        a = 0  # the first slot of the closest pair
-        for k in range(1, n):
-            if nn[k] < nn[a]:
-                a = k
+        a = closest[i]  # the first slot of the closest pair
         if not _farther_than(pos[i], n, x, y, nn[a], dist):
             continue
         slot = a
@@ -125,3 +135,4 @@ def add(idx, points, values, t, u, pos, value, time, count, version, slot_versio
         for k in range(n):
             if lost[k]:
                 nn[k] = _nearest_to_slot(pos[i], n, k)[1]
+        closest[i] = _first_min(nn, n)
