@@ -42,7 +42,7 @@ def main() -> None:
     lowest = {"fisher": (math.inf, None), "mw": (math.inf, None)}
     for cell in cells:
         def in_cell(engine, cell=cell):
-            return lambda r: r["engine"] == engine and tuple(r[k] for k in keys) == cell
+            return lambda row: row["engine"] == engine and tuple(row[k] for k in keys) == cell
 
         mine = [r for r in new if tuple(r[k] for k in keys) == cell]
         same = sum(hashes.get((cell, r["replicate"])) == r["trajectory_hash"] for r in mine)

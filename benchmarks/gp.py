@@ -41,18 +41,24 @@ class TimedBackend:
         self.seconds = 0.0
         self.calls = 0
 
-    def _timed(self, name, *args):
+    def _timed(self, name, *args, **kwargs):
         start = time.perf_counter()
-        out = getattr(self.inner, name)(*args)
+        out = getattr(self.inner, name)(*args, **kwargs)
         self.seconds += time.perf_counter() - start
         self.calls += 1
         return out
 
-    def predict(self, *args):
-        return self._timed("predict", *args)
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
 
-    def predict_mean(self, *args):
-        return self._timed("predict_mean", *args)
+    def predict(self, *args, **kwargs):
+        return self._timed("predict", *args, **kwargs)
+
+    def predict_mean(self, *args, **kwargs):
+        return self._timed("predict_mean", *args, **kwargs)
+
+    def window_rewards(self, *args):
+        return self._timed("window_rewards", *args)
 
 
 def scenario_for(count: int):
@@ -99,7 +105,7 @@ def full_round(count: int, warmup: int, rounds: int, seed: int = 0) -> dict:
         backend = cls(sim.scenario.gp, count, sim.scenario.gp.capacity)
         start = time.perf_counter()
         for _ in range(rounds):
-            backend.fitted_version[:] = -1  # every store "changed": refit everyone
+            backend.forget(everyone)  # every robot fits afresh
             preds[name] = backend.predict(sim.store, everyone, points)
         out[name] = (time.perf_counter() - start) / rounds
     out["ratio"] = out["sklearn"] / out["batched"]
@@ -125,9 +131,7 @@ def one_robot(repeats: int = 200, seed: int = 0) -> dict:
             start = time.perf_counter()
             for _ in range(repeats):
                 if refit:
-                    backend.fitted_version[:] = -1
-                    if name == "batched":
-                        backend.k_slot_version[:] = -1  # the whole kernel matrix too: a fresh fit
+                    backend.forget(robot)  # a fresh fit
                 getattr(backend, call)(store, robot, points)
             out[(case, name)] = (time.perf_counter() - start) / repeats
     return out

@@ -113,6 +113,10 @@ class GPBackend:
         """Mean, and std if ``with_std`` (else None): what each backend implements."""
         raise NotImplementedError
 
+    def forget(self, idx: np.ndarray) -> None:
+        """Drop what the backend holds for robots ``idx``: their next prediction fits afresh."""
+        self.fitted_version[idx] = -1
+
     def window_rewards(self, store: ObservationStore, idx: np.ndarray, positions: np.ndarray,
                        exploring: np.ndarray, layout: WindowLayout, size: float, include_centre: bool,
                        explore_reward: str) -> tuple[np.ndarray, np.ndarray]:
@@ -168,6 +172,13 @@ class BatchedGP(GPBackend):
         if result < 0:
             raise np.linalg.LinAlgError(f"GP kernel matrix of robot {-1 - result} is not positive definite")
         return result
+
+    def forget(self, idx: np.ndarray) -> None:
+        super().forget(idx)
+        self.size[idx] = 0
+        self.position[idx] = -1
+        self.seen[idx] = 0
+        self.L[idx] = 0.0
 
     def sync(self, store: ObservationStore, idx: np.ndarray) -> None:
         """Bring the GPs of robots ``idx`` in step with their stores, for good."""

@@ -9,8 +9,10 @@ than run it:
   are allowed), except the determinism checker's one function whose job is to
   disturb that global state;
 - the core modules (world, physics, radio, decision, strategies, commsmap,
-  planners, simulation, outcomes) import nothing from viser, yaml, argparse, the
-  CLI or other I/O layers, and do no file or console I/O.
+  planners, simulation, outcomes, diagnostics and the compiled kernels) import
+  nothing from viser, yaml, argparse, the CLI or other I/O layers, and do no file
+  or console I/O (``swarmsim/jit.py``, the compiler's configuration with its cache
+  directory and its notice on stderr, is not core).
 """
 
 from __future__ import annotations
@@ -24,7 +26,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PRODUCT = sorted(p for folder in ("swarmsim", "viewer") for p in (ROOT / folder).rglob("*.py"))
-CORE_NAMES = ("world", "physics", "radio", "decision", "strategies", "commsmap", "planners", "simulation", "outcomes")
+CORE_NAMES = ("world", "physics", "radio", "decision", "strategies", "commsmap", "planners", "simulation", "outcomes",
+              "diagnostics", "kernels")
 CORE = sorted(
     p for name in CORE_NAMES
     for p in ([ROOT / "swarmsim" / f"{name}.py"] if (ROOT / "swarmsim" / f"{name}.py").exists()

@@ -239,3 +239,15 @@ def test_a_short_ca_run_is_the_same_with_either_planning_path(make_scenario):
         sim.run()
         results.append(sim.trajectory_hash)
     assert results[0] == results[1]
+
+
+def test_a_forgotten_gp_fits_afresh_to_the_same_predictions():
+    store = walk_store(2, 30, 120, seed=14)
+    gp = BatchedGP(GpConfig(), 2, 30)
+    points = np.random.default_rng(15).uniform(0, 64, (2, 20, 2))
+    first = gp.predict(store, np.arange(2), points)
+    gp.forget(np.array([1]))
+    assert gp.size[1] == 0 and gp.fitted_version[1] == -1
+    again = gp.predict(store, np.arange(2), points)
+    assert np.array_equal(first[0][0], again[0][0])  # robot 0 untouched
+    assert np.abs(first[0][1] - again[0][1]).max() < 1e-10 and np.abs(first[1][1] - again[1][1]).max() < 1e-10
