@@ -18,6 +18,9 @@ updates and planning are not in it.
 A second column prices the same floating-point work at the machine's peak DGEMM rate
 (1000 x 1000, one thread): the bound of a hand-written kernel that ran at peak.
 
+All times are the process's CPU time (``time.process_time``): on a machine shared with
+other work that is what an idle core would take, and side-by-side ratios hold.
+
     python benchmarks/floor.py --warmup 0 --steps 9000     # the issue-7 run, whole
     python benchmarks/floor.py --robots 1000 --no-oracle --warmup 500 --steps 100
 """
@@ -71,9 +74,9 @@ class CountingBackend:
             used = np.arange(store.capacity)[None, :] < store.count[stale][:, None]
             self.changed_slots.extend(((store.slot_version[stale] != self.inner.seen[stale]) & used).sum(axis=1))
         e_stale = np.isin(idx[exploring], stale).sum()
-        start = time.perf_counter()
+        start = time.process_time()
         out = self.inner.window_rewards(store, idx, positions, exploring, layout, size, include_centre, explore_reward)
-        self.seconds += time.perf_counter() - start
+        self.seconds += time.process_time() - start
         self.e_fits += int(e_stale)
         for i in idx[exploring]:
             version = int(self.inner.fitted_version[i])
@@ -101,10 +104,10 @@ def best_time(fn, repeats: int = 300, rounds: int = 7) -> float:
     fn()
     best = math.inf
     for _ in range(rounds):
-        start = time.perf_counter()
+        start = time.process_time()
         for _ in range(repeats):
             fn()
-        best = min(best, (time.perf_counter() - start) / repeats)
+        best = min(best, (time.process_time() - start) / repeats)
     return best
 
 
@@ -128,10 +131,10 @@ def replay(robots: int, warmup: int, steps: int, seed: int, oracle: bool) -> dic
             out["start"] = sim.positions.copy()
             out["velocities"] = record_velocities(sim.arena)
         fits0 = counter.inner.fits
-        start = time.perf_counter()
+        start = time.process_time()
         for _ in range(steps):
             sim.step()
-        out[f"{backend}_step"] = (time.perf_counter() - start) / steps
+        out[f"{backend}_step"] = (time.process_time() - start) / steps
         out[f"{backend}_gp"] = counter.seconds / steps
         if backend == "batched":
             out.update(sim=sim, e=len(counter.e_points) / steps, d=len(counter.d_points) / steps,
@@ -196,12 +199,12 @@ def physics(sim: Simulation, start: np.ndarray, velocities: list[np.ndarray]) ->
     def replay_all():
         arena = Arena(sc.arena.size, start, sc.robot.radius, substeps)
         space = arena.space._space
-        begin = time.perf_counter()
+        begin = time.process_time()
         for v in velocities:
             arena.set_velocities(v)
             for _ in range(substeps):
                 lib.cpSpaceStep(space, dt)
-        return (time.perf_counter() - begin) / len(velocities)
+        return (time.process_time() - begin) / len(velocities)
 
     return min(replay_all() for _ in range(3))
 

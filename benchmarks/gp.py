@@ -42,9 +42,9 @@ class TimedBackend:
         self.calls = 0
 
     def _timed(self, name, *args, **kwargs):
-        start = time.perf_counter()
+        start = time.process_time()
         out = getattr(self.inner, name)(*args, **kwargs)
-        self.seconds += time.perf_counter() - start
+        self.seconds += time.process_time() - start
         self.calls += 1
         return out
 
@@ -79,10 +79,10 @@ def planning_step(count: int, warmup: int, steps: int, seed: int = 0) -> dict:
         for _ in range(warmup):
             sim.step()
         sim.gp = TimedBackend(sim.gp)
-        start = time.perf_counter()
+        start = time.process_time()
         for _ in range(steps):
             sim.step()
-        out[f"{name}_step"] = (time.perf_counter() - start) / steps
+        out[f"{name}_step"] = (time.process_time() - start) / steps
         out[name] = sim.gp.seconds / steps
         hashes[name] = sim.trajectory_hash
     out["ratio"] = out["sklearn"] / out["batched"]
@@ -103,11 +103,11 @@ def full_round(count: int, warmup: int, rounds: int, seed: int = 0) -> dict:
     preds = {}
     for name, cls in (("batched", BatchedGP), ("sklearn", SklearnGP)):
         backend = cls(sim.scenario.gp, count, sim.scenario.gp.capacity)
-        start = time.perf_counter()
+        start = time.process_time()
         for _ in range(rounds):
             backend.forget(everyone)  # every robot fits afresh
             preds[name] = backend.predict(sim.store, everyone, points)
-        out[name] = (time.perf_counter() - start) / rounds
+        out[name] = (time.process_time() - start) / rounds
     out["ratio"] = out["sklearn"] / out["batched"]
     out["max_diff"] = max(float(np.abs(preds["batched"][i] - preds["sklearn"][i]).max()) for i in (0, 1))
     return out
@@ -128,12 +128,12 @@ def one_robot(repeats: int = 200, seed: int = 0) -> dict:
                                   ("E", False, "predict"), ("D", False, "predict_mean")):
             backend = cls(sc.gp, 1, sc.gp.capacity)
             getattr(backend, call)(store, robot, points)
-            start = time.perf_counter()
+            start = time.process_time()
             for _ in range(repeats):
                 if refit:
                     backend.forget(robot)  # a fresh fit
                 getattr(backend, call)(store, robot, points)
-            out[(case, name)] = (time.perf_counter() - start) / repeats
+            out[(case, name)] = (time.process_time() - start) / repeats
     return out
 
 

@@ -36,6 +36,13 @@ except Exception as exc:  # ImportError, or numba refusing this numpy / Python a
     _IMPORT_ERROR: Exception | None = exc
 else:
     _IMPORT_ERROR = None
+    # numba loads scipy's BLAS when its first kernel compiles or loads (for its np.linalg
+    # support). Loading it at import instead means that a BLAS thread limit set later (the
+    # runner's and the benchmarks' threadpoolctl limits) covers it too.
+    try:
+        import scipy.linalg.cython_blas  # noqa: F401
+    except ImportError:
+        pass
 
 CACHE_ENV = "SWARMSIM_CACHE_DIR"
 COMPILING_MESSAGE = "swarmsim: compiling kernels, once"
