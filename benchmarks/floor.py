@@ -18,6 +18,9 @@ updates and planning are not in it.
 A second column prices the same floating-point work at the machine's peak DGEMM rate
 (1000 x 1000, one thread): the bound of a hand-written kernel that ran at peak.
 
+All times are the process's CPU time (``time.process_time``): on a machine shared with
+other work that is what an idle core would take, and side-by-side ratios hold.
+
     python benchmarks/floor.py --warmup 0 --steps 9000     # the issue-7 run, whole
     python benchmarks/floor.py --robots 1000 --no-oracle --warmup 500 --steps 100
 """
@@ -38,10 +41,12 @@ from threadpoolctl import threadpool_limits
 from swarmsim import Simulation, load_scenario
 from swarmsim.commsmap import matern
 from swarmsim.physics import Arena
+from swarmsim.planners.base import candidates
 
 
 class CountingBackend:
-    """Wraps a GP backend and records, per call, how many robots predict what and how many refit."""
+    """Wraps a GP backend and records, per planning call, how many robots predict what and how
+    many refit (and how many store slots each refit changed)."""
 
     def __init__(self, inner):
         self.inner = inner
@@ -54,30 +59,31 @@ class CountingBackend:
         self.changed_slots: list[int] = []  # per refit: store slots written since the last fit
         self._inverse_of: dict[int, int] = {}
 
-    def _call(self, name, store, idx, points):
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+    def window_rewards(self, store, idx, positions, exploring, layout, size, include_centre, explore_reward):
         idx = np.asarray(idx)
+        cand = candidates(positions, layout, size, include_centre)
+        points = (cand.point_valid & cand.valid[:, :, None]).sum(axis=(1, 2))
         self.store_sizes.extend(int(c) for c in store.count[idx])
-        (self.e_points if name == "predict" else self.d_points).extend([points.shape[1]] * len(idx))
+        self.e_points.extend(int(p) for p in points[exploring])
+        self.d_points.extend(int(p) for p in points[~exploring])
         stale = np.unique(idx[self.inner.fitted_version[idx] != store.version[idx]])
-        if hasattr(self.inner, "k_slot_version"):  # the batched backend tracks what it last saw
-            self.changed_slots.extend((store.slot_version[stale] != self.inner.k_slot_version[stale]).sum(axis=1))
-        fits, start = self.inner.fits, time.perf_counter()
-        out = getattr(self.inner, name)(store, idx, points)
-        self.seconds += time.perf_counter() - start
-        if name == "predict":
-            self.e_fits += self.inner.fits - fits
-            for i in idx:
-                version = int(self.inner.fitted_version[i])
-                if self._inverse_of.get(int(i)) != version:
-                    self._inverse_of[int(i)] = version
-                    self.inverses += 1
+        if hasattr(self.inner, "seen"):  # the batched backend records the slot versions it holds
+            used = np.arange(store.capacity)[None, :] < store.count[stale][:, None]
+            self.changed_slots.extend(((store.slot_version[stale] != self.inner.seen[stale]) & used).sum(axis=1))
+        e_stale = np.isin(idx[exploring], stale).sum()
+        start = time.process_time()
+        out = self.inner.window_rewards(store, idx, positions, exploring, layout, size, include_centre, explore_reward)
+        self.seconds += time.process_time() - start
+        self.e_fits += int(e_stale)
+        for i in idx[exploring]:
+            version = int(self.inner.fitted_version[i])
+            if self._inverse_of.get(int(i)) != version:
+                self._inverse_of[int(i)] = version
+                self.inverses += 1
         return out
-
-    def predict(self, store, idx, points):
-        return self._call("predict", store, idx, points)
-
-    def predict_mean(self, store, idx, points):
-        return self._call("predict_mean", store, idx, points)
 
 
 def record_velocities(arena: Arena) -> list[np.ndarray]:
@@ -98,10 +104,10 @@ def best_time(fn, repeats: int = 300, rounds: int = 7) -> float:
     fn()
     best = math.inf
     for _ in range(rounds):
-        start = time.perf_counter()
+        start = time.process_time()
         for _ in range(repeats):
             fn()
-        best = min(best, (time.perf_counter() - start) / repeats)
+        best = min(best, (time.process_time() - start) / repeats)
     return best
 
 
@@ -125,10 +131,10 @@ def replay(robots: int, warmup: int, steps: int, seed: int, oracle: bool) -> dic
             out["start"] = sim.positions.copy()
             out["velocities"] = record_velocities(sim.arena)
         fits0 = counter.inner.fits
-        start = time.perf_counter()
+        start = time.process_time()
         for _ in range(steps):
             sim.step()
-        out[f"{backend}_step"] = (time.perf_counter() - start) / steps
+        out[f"{backend}_step"] = (time.process_time() - start) / steps
         out[f"{backend}_gp"] = counter.seconds / steps
         if backend == "batched":
             out.update(sim=sim, e=len(counter.e_points) / steps, d=len(counter.d_points) / steps,
@@ -193,12 +199,12 @@ def physics(sim: Simulation, start: np.ndarray, velocities: list[np.ndarray]) ->
     def replay_all():
         arena = Arena(sc.arena.size, start, sc.robot.radius, substeps)
         space = arena.space._space
-        begin = time.perf_counter()
+        begin = time.process_time()
         for v in velocities:
             arena.set_velocities(v)
             for _ in range(substeps):
                 lib.cpSpaceStep(space, dt)
-        return (time.perf_counter() - begin) / len(velocities)
+        return (time.process_time() - begin) / len(velocities)
 
     return min(replay_all() for _ in range(3))
 
