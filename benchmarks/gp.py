@@ -41,18 +41,24 @@ class TimedBackend:
         self.seconds = 0.0
         self.calls = 0
 
-    def _timed(self, name, *args):
-        start = time.perf_counter()
-        out = getattr(self.inner, name)(*args)
-        self.seconds += time.perf_counter() - start
+    def _timed(self, name, *args, **kwargs):
+        start = time.process_time()
+        out = getattr(self.inner, name)(*args, **kwargs)
+        self.seconds += time.process_time() - start
         self.calls += 1
         return out
 
-    def predict(self, *args):
-        return self._timed("predict", *args)
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
 
-    def predict_mean(self, *args):
-        return self._timed("predict_mean", *args)
+    def predict(self, *args, **kwargs):
+        return self._timed("predict", *args, **kwargs)
+
+    def predict_mean(self, *args, **kwargs):
+        return self._timed("predict_mean", *args, **kwargs)
+
+    def window_rewards(self, *args):
+        return self._timed("window_rewards", *args)
 
 
 def scenario_for(count: int):
@@ -73,10 +79,10 @@ def planning_step(count: int, warmup: int, steps: int, seed: int = 0) -> dict:
         for _ in range(warmup):
             sim.step()
         sim.gp = TimedBackend(sim.gp)
-        start = time.perf_counter()
+        start = time.process_time()
         for _ in range(steps):
             sim.step()
-        out[f"{name}_step"] = (time.perf_counter() - start) / steps
+        out[f"{name}_step"] = (time.process_time() - start) / steps
         out[name] = sim.gp.seconds / steps
         hashes[name] = sim.trajectory_hash
     out["ratio"] = out["sklearn"] / out["batched"]
@@ -97,11 +103,11 @@ def full_round(count: int, warmup: int, rounds: int, seed: int = 0) -> dict:
     preds = {}
     for name, cls in (("batched", BatchedGP), ("sklearn", SklearnGP)):
         backend = cls(sim.scenario.gp, count, sim.scenario.gp.capacity)
-        start = time.perf_counter()
+        start = time.process_time()
         for _ in range(rounds):
-            backend.fitted_version[:] = -1  # every store "changed": refit everyone
+            backend.forget(everyone)  # every robot fits afresh
             preds[name] = backend.predict(sim.store, everyone, points)
-        out[name] = (time.perf_counter() - start) / rounds
+        out[name] = (time.process_time() - start) / rounds
     out["ratio"] = out["sklearn"] / out["batched"]
     out["max_diff"] = max(float(np.abs(preds["batched"][i] - preds["sklearn"][i]).max()) for i in (0, 1))
     return out
@@ -122,14 +128,12 @@ def one_robot(repeats: int = 200, seed: int = 0) -> dict:
                                   ("E", False, "predict"), ("D", False, "predict_mean")):
             backend = cls(sc.gp, 1, sc.gp.capacity)
             getattr(backend, call)(store, robot, points)
-            start = time.perf_counter()
+            start = time.process_time()
             for _ in range(repeats):
                 if refit:
-                    backend.fitted_version[:] = -1
-                    if name == "batched":
-                        backend.k_slot_version[:] = -1  # the whole kernel matrix too: a fresh fit
+                    backend.forget(robot)  # a fresh fit
                 getattr(backend, call)(store, robot, points)
-            out[(case, name)] = (time.perf_counter() - start) / repeats
+            out[(case, name)] = (time.process_time() - start) / repeats
     return out
 
 
