@@ -41,9 +41,10 @@ class ObservationStore:
     nearest other stored point (inf if none). Distances are ``sqrt(dx^2 + dy^2)``.
     """
 
-    def __init__(self, count: int, capacity: int):
+    def __init__(self, count: int, capacity: int, max_age: int | None = None):
         jit.load()
         self.capacity = int(capacity)
+        self.max_age = max_age  # gp.max_age: a full store replaces its oldest expired observation first
         self.pos = np.zeros((count, capacity, 2))
         self.value = np.zeros((count, capacity))
         self.time = np.zeros((count, capacity), dtype=np.int64)
@@ -66,7 +67,7 @@ class ObservationStore:
         u = rng.random(full) if full else _NO_DRAWS
         kstore.add(idx, arg(points, np.float64), arg(values, np.float64),
                    int(t), u, self.pos, self.value, self.time, self.count, self.version, self.slot_version,
-                   self.nn_dist, self.closest)
+                   self.nn_dist, self.closest, -1 if self.max_age is None else int(self.max_age))
 
     def observations(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Copies of robot i's stored positions, values and times."""
@@ -154,6 +155,7 @@ class BatchedGP(GPBackend):
         self.L = np.zeros((count, capacity, capacity))
         self.px = np.zeros((count, capacity))
         self.py = np.zeros((count, capacity))
+        self.pt = np.zeros((count, capacity))  # observation times, in factor order
         self.y = np.zeros((count, capacity))
         self.alpha = np.zeros((count, capacity))
         self.slot_of = np.zeros((count, capacity), dtype=np.int64)
@@ -161,12 +163,27 @@ class BatchedGP(GPBackend):
         self.seen = np.zeros((count, capacity), dtype=np.int64)  # slot versions in the factor
         self.size = np.zeros(count, dtype=np.int64)
         self._params = (scale_of(cfg.nu, cfg.length_scale), float(cfg.variance), float(cfg.noise), nu_code(cfg.nu))
+        self._max_age = -1 if cfg.max_age is None else int(cfg.max_age)
+        self._rate = 0.0 if cfg.time_scale is None else 1.0 / cfg.time_scale  # of the temporal factor
 
-    _FACTOR = ("fitted_version", "seen", "px", "py", "y", "L", "alpha", "slot_of", "position", "size")
+    _FACTOR = ("fitted_version", "seen", "px", "py", "pt", "y", "L", "alpha", "slot_of", "position", "size")
 
     def _state(self, store: ObservationStore) -> tuple:
-        return (store.pos, store.value, store.count, store.version, store.slot_version,
-                *(getattr(self, name) for name in self._FACTOR), *self._params)
+        return (store.pos, store.value, store.time, store.count, store.version, store.slot_version,
+                *(getattr(self, name) for name in self._FACTOR), *self._params, int(store.now), self._max_age,
+                self._rate)
+
+    def _stale(self, store: ObservationStore, idx: np.ndarray) -> np.ndarray:
+        """Which robots' factors are behind their stores (a write, or an observation expired since)."""
+        stale = self.fitted_version[idx] != store.version[idx]
+        if self._max_age >= 0:
+            held = np.arange(store.capacity) < self.size[idx][:, None]
+            stale |= (held & (store.now - self.pt[idx] > self._max_age)).any(axis=1)
+        return stale
+
+    def _predict_kernel(self, gp, rows, points, counts, want_mean, want_std, now, mean, std) -> None:
+        kgp.predict(rows, points, counts, want_mean, want_std, gp.px, gp.py, gp.pt, gp.L, gp.alpha, gp.size,
+                    self._params[0], self._params[1], self._params[3], float(now), self._rate, mean, std)
 
     @staticmethod
     def _check(result: int) -> int:
@@ -197,8 +214,8 @@ class BatchedGP(GPBackend):
         kplanning.lattice(arg(positions, np.float64), layout.centroids, layout.points, float(size), centre, points,
                           counts, area_of, valid)
         mean, std = np.empty(points.shape[:2]), np.empty(points.shape[:2])
-        kgp.predict(idx, points, counts, ~exploring, exploring, self.px, self.py, self.L, self.alpha, self.size,
-                    self._params[0], self._params[1], self._params[3], mean, std)  # E needs the std, D the mean
+        # E needs the std, D the mean
+        self._predict_kernel(self, idx, points, counts, ~exploring, exploring, store.now, mean, std)
         rewards = np.empty((k, areas))
         explore = kplanning.CERTAINTY if explore_reward == "certainty" else kplanning.UNCERTAINTY
         kplanning.area_sums(mean, std, counts, area_of, exploring, explore, float(self.cfg.variance), rewards)
@@ -210,15 +227,14 @@ class BatchedGP(GPBackend):
         gp, rows = self, idx
         if update:
             self.sync(store, idx)
-        elif (self.fitted_version[idx] != store.version[idx]).any():
+        elif self._stale(store, idx).any():
             gp, rows = self._synced_copy(store, idx), np.arange(len(idx), dtype=np.int64)
         k, count = points.shape[:2]
         mean = np.empty((k, count))
         std = np.empty((k, count)) if with_std else _NO_STD
         flags = np.ones(k, dtype=bool)
-        kgp.predict(rows, points, np.full(k, count, dtype=np.int64), flags, flags if with_std else ~flags,
-                    gp.px, gp.py, gp.L, gp.alpha, gp.size, self._params[0], self._params[1], self._params[3],
-                    mean, std)
+        self._predict_kernel(gp, rows, points, np.full(k, count, dtype=np.int64), flags,
+                             flags if with_std else ~flags, store.now, mean, std)
         return mean, std if with_std else None
 
     def _synced_copy(self, store: ObservationStore, idx: np.ndarray) -> BatchedGP:
@@ -226,10 +242,11 @@ class BatchedGP(GPBackend):
         map never changes the GP state (a sync's last bits depend on when it happens)."""
         copy = object.__new__(BatchedGP)
         copy.cfg, copy.count, copy.fits, copy._params = self.cfg, len(idx), 0, self._params
+        copy._max_age, copy._rate = self._max_age, self._rate
         for name in self._FACTOR:
             setattr(copy, name, getattr(self, name)[idx])
         view = object.__new__(ObservationStore)
-        view.capacity = store.capacity
+        view.capacity, view.now, view.max_age = store.capacity, store.now, store.max_age
         for name in ("pos", "value", "time", "count", "version", "slot_version", "nn_dist", "closest"):
             setattr(view, name, getattr(store, name)[idx])
         copy.sync(view, np.arange(len(idx), dtype=np.int64))

@@ -132,7 +132,7 @@ class Simulation:
         self.strategy = STRATEGIES[sc.decision.strategy](sc)
         self.strategy.setup(self.decisions)
         self.loop = DecisionLoop(self.strategy, sc.decision.explore_steps, sc.decision.disseminate_steps)
-        self.store = ObservationStore(n, sc.gp.capacity)
+        self.store = ObservationStore(n, sc.gp.capacity, sc.gp.max_age)
         self.gp = make_backend(sc.gp, n)
         self.planner = PLANNERS[sc.planner.movement]()
         self.layout = WindowLayout.from_config(sc.planner)

@@ -141,3 +141,107 @@ def test_expired_observations_are_left_out_of_the_oracle_fit(make_scenario, rng)
         want_mean, want_std = fresh.predict(queries[0], return_std=True)
         assert np.array_equal(mean[0], want_mean) and np.array_equal(std[0], want_std)
     assert gp.fits == 2  # once per distinct set of kept observations
+
+
+# -- the store: eviction order -----------------------------------------------------------------
+
+
+def test_a_full_store_replaces_its_oldest_expired_observation_first(rng):
+    store = ObservationStore(1, 4, max_age=4)
+    corners = np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 10.0], [10.0, 10.0]])
+    for t, p in enumerate(corners):
+        store.add(np.array([0]), p[None], np.array([float(t)]), t, rng)
+    # At t = 4 nothing is older than 4 steps and the new point sits on slot 3's: Algorithm 4 keeps the store.
+    store.add(np.array([0]), np.array([[10.0, 10.01]]), np.array([9.0]), 4, rng)
+    assert list(store.time[0]) == [0, 1, 2, 3]
+    # From t = 5 on the oldest expired observation goes first, however close the new point is.
+    replaced = []
+    for t in (5, 6, 7):
+        before = store.time[0].copy()
+        store.add(np.array([0]), np.array([[10.0, 10.01]]), np.array([9.0]), t, rng)
+        replaced.append(int(np.flatnonzero(store.time[0] != before)[0]))
+    assert replaced == [0, 1, 2] and list(store.time[0]) == [5, 6, 7, 3]
+    # The nearest-neighbour bookkeeping stays exact.
+    pos = store.pos[0]
+    brute = np.sqrt(((pos[:, None] - pos[None]) ** 2).sum(-1)) + np.diag(np.full(4, np.inf))
+    assert np.array_equal(store.nn_dist[0], brute.min(axis=1))
+
+
+def test_eviction_still_draws_one_uniform_per_full_robot(rng):
+    a, b = np.random.default_rng(1), np.random.default_rng(1)
+    store = ObservationStore(1, 2, max_age=0)
+    store.add(np.array([0]), np.array([[0.0, 0.0]]), np.array([1.0]), 0, a)
+    store.add(np.array([0]), np.array([[5.0, 0.0]]), np.array([1.0]), 1, a)
+    store.add(np.array([0]), np.array([[9.0, 0.0]]), np.array([1.0]), 2, a)  # full: evicts t = 0
+    b.random(1)
+    assert a.bit_generator.state == b.bit_generator.state and list(store.time[0]) == [2, 1]
+
+
+def test_without_expired_observations_the_store_is_algorithm_4(rng):
+    walk = np.cumsum(rng.normal(0, 0.7, (300, 5, 2)), axis=0)
+    stores = [ObservationStore(5, 20, max_age=age) for age in (None, 10**6)]
+    for store, seed in zip(stores, (7, 7), strict=True):
+        gen = np.random.default_rng(seed)
+        for t in range(300):
+            store.add(np.arange(5), walk[t], np.full(5, 0.5), t, gen)
+    for name in ("pos", "time", "nn_dist"):
+        assert np.array_equal(getattr(stores[0], name), getattr(stores[1], name))
+
+
+# -- the batched backend against the oracle ----------------------------------------------------
+
+
+@pytest.mark.parametrize("keys", [{"max_age": 25}, {"time_scale": 30.0}, {"max_age": 25, "time_scale": 30.0},
+                                  {"max_age": 25, "time_scale": 30.0, "nu": 2.5}])
+def test_batched_forgetting_agrees_with_the_oracle(make_scenario, rng, keys):
+    from swarmsim.commsmap import BatchedGP
+
+    cfg = _gp(make_scenario, capacity=30, **keys)
+    robots = 4
+    store = ObservationStore(robots, 30, max_age=cfg.max_age)
+    batched, oracle = BatchedGP(cfg, robots, 30), SklearnGP(cfg, robots, 30)
+    walk = np.cumsum(rng.normal(0, 0.8, (120, robots, 2)), axis=0) + 20
+    queries = rng.random((robots, 40, 2)) * 40
+    idx = np.arange(robots)
+    for t in range(120):
+        store.now = t
+        store.add(idx, walk[t], rng.random(robots), t, rng)
+        if t % 15 == 14:
+            for update in (False, True):
+                m, s = batched.predict(store, idx, queries, update=update)
+                want_m, want_s = oracle.predict(store, idx, queries)
+                assert np.allclose(m, want_m, rtol=0, atol=1e-8) and np.allclose(s, want_s, rtol=0, atol=1e-8)
+    for later in (130, 150, 400):  # time alone: observations expire and decay with no new write
+        store.now = later
+        m, s = batched.predict(store, idx, queries)
+        want_m, want_s = oracle.predict(store, idx, queries)
+        assert np.allclose(m, want_m, rtol=0, atol=1e-8) and np.allclose(s, want_s, rtol=0, atol=1e-8)
+    if cfg.max_age is not None:
+        assert np.all(m == 0.0) and np.allclose(s, np.sqrt(cfg.variance))  # t = 400: everything expired
+
+
+@pytest.mark.parametrize("keys", [{"gp.max_age": 60}, {"gp.time_scale": 40.0}])
+def test_backends_give_the_same_run_with_forgetting(make_scenario, keys):
+    from swarmsim import Simulation
+
+    runs = {}
+    for backend in ("batched", "sklearn"):
+        sc = make_scenario({"arena.size": 32, "swarm.count": 12, "planner.movement": "caco", "gp.capacity": 40,
+                            "gp.backend": backend, "run.max_steps": 250, "dynamics.kind": "drift",
+                            "dynamics.velocity": [0.2, 0.1], **keys})
+        sim = Simulation(sc, seed=3)
+        sim.run()
+        runs[backend] = sim
+    assert runs["batched"].trajectory_hash == runs["sklearn"].trajectory_hash
+    assert runs["batched"].result().map_error == pytest.approx(runs["sklearn"].result().map_error, abs=1e-9)
+
+
+def test_forgetting_off_is_the_paper_model(make_scenario):
+    from swarmsim import Simulation
+
+    base = {"arena.size": 24, "swarm.count": 8, "planner.movement": "cag", "run.stop_at_consensus": False}
+    a = Simulation(make_scenario(base), seed=4)
+    b = Simulation(make_scenario({**base, "gp.max_age": 10**8}), seed=4)  # never expires in this run
+    a.run(max_steps=200)
+    b.run(max_steps=200)
+    assert a.trajectory_hash == b.trajectory_hash

@@ -11,6 +11,13 @@ on the history of syncs, so only the step syncs for good; a read of a map syncs 
 
 The mean at a point is ``k*^T alpha``; the variance ``variance - |L^-1 k*|^2`` (the
 noise is not part of the predictive variance, as in scikit-learn).
+
+Forgetting (docs/model.md, "Maps that forget"): ``pt`` holds the factor's observation
+times. With ``max_age >= 0`` an observation expired at ``now`` leaves the factor and no
+expired slot joins it, so a robot is synced when its store changed *or* an observation
+in its factor expired. With ``rate = 1 / time_scale > 0`` every kernel entry is multiplied
+by ``exp(-|t - t'| * rate)``: between stored points at their own times, and from a
+predicted point at ``now``. ``max_age = -1`` and ``rate = 0`` are the paper's GP.
 """
 
 from __future__ import annotations
@@ -24,29 +31,49 @@ from swarmsim.kernels import factor, matern
 
 
 @inner
-def sync_robot(store_pos, store_value, count, slot_version, seen, px, py, y, L, alpha, slot_of, position, n,
-               scale, variance, noise, code, scratch, kv) -> int:
-    """Bring one robot's factor (``n`` points) in step with its store (``count`` slots).
+def _expired(t: float, now: int, max_age: int) -> bool:
+    """Whether an observation made at ``t`` is older than ``max_age`` (negative: never)."""
+    return max_age >= 0 and now - t > max_age
+
+
+@inner
+def _has_expired(pt, n, now, max_age) -> bool:
+    """Whether a factor of ``n`` points made at ``pt`` holds an expired one."""
+    if max_age < 0:
+        return False
+    for p in range(n):
+        if now - pt[p] > max_age:
+            return True
+    return False
+
+
+@inner
+def sync_robot(store_pos, store_value, store_time, count, slot_version, seen, px, py, pt, y, L, alpha, slot_of,
+               position, n, scale, variance, noise, code, now, max_age, rate, scratch, kv) -> int:
+    """Bring one robot's factor (``n`` points) in step with its store (``count`` slots): the
+    slots written since it last saw them, and the observations expired at ``now``, leave;
+    the kept slots not in it join.
 
     Returns the new factor size, or -1 if the kernel matrix is not positive definite.
     """
     for p in range(n - 1, -1, -1):  # leaving, the last position first
         s = slot_of[p]
-        if slot_version[s] != seen[s]:
+        if slot_version[s] != seen[s] or _expired(pt[p], now, max_age):
             factor.remove(L, n, p, scratch)
             for q in range(p, n - 1):
-                px[q], py[q], y[q], slot_of[q] = px[q + 1], py[q + 1], y[q + 1], slot_of[q + 1]
+                px[q], py[q], pt[q], y[q], slot_of[q] = px[q + 1], py[q + 1], pt[q + 1], y[q + 1], slot_of[q + 1]
                 position[slot_of[q]] = q
             position[s] = -1
             n -= 1
     for s in range(count):  # joining, in slot order, at the end
-        if position[s] >= 0:
+        if position[s] >= 0 or _expired(store_time[s], now, max_age):
             continue
-        x0, y0 = store_pos[s, 0], store_pos[s, 1]
+        x0, y0, t0 = store_pos[s, 0], store_pos[s, 1], float(store_time[s])
         matern.row(x0, y0, px, py, n, scale, variance, code, kv)
+        matern.decay(t0, pt, n, rate, kv)
         if not factor.append(L, n, kv, variance + noise):
             return -1
-        px[n], py[n], y[n], slot_of[n] = x0, y0, store_value[s], s
+        px[n], py[n], pt[n], y[n], slot_of[n] = x0, y0, t0, store_value[s], s
         position[s] = n
         seen[s] = slot_version[s]
         n += 1
@@ -54,12 +81,13 @@ def sync_robot(store_pos, store_value, count, slot_version, seen, px, py, y, L, 
     return n
 
 
-@kernel("i8(i8[::1], f8[:, :, ::1], f8[:, ::1], i8[::1], i8[::1], i8[:, ::1], i8[::1], i8[:, ::1], "
-        "f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, :, ::1], f8[:, ::1], i8[:, ::1], i8[:, ::1], i8[::1], "
-        "f8, f8, f8, i8)")
-def sync(robots, store_pos, store_value, count, version, slot_version, fitted, seen, px, py, y, L, alpha,
-         slot_of, position, size, scale, variance, noise, code):
-    """Sync, for good, every robot of ``robots`` whose store version differs from its fitted one.
+@kernel("i8(i8[::1], f8[:, :, ::1], f8[:, ::1], i8[:, ::1], i8[::1], i8[::1], i8[:, ::1], i8[::1], i8[:, ::1], "
+        "f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, :, ::1], f8[:, ::1], i8[:, ::1], i8[:, ::1], "
+        "i8[::1], f8, f8, f8, i8, i8, i8, f8)")
+def sync(robots, store_pos, store_value, store_time, count, version, slot_version, fitted, seen, px, py, pt, y, L,
+         alpha, slot_of, position, size, scale, variance, noise, code, now, max_age, rate):
+    """Sync, for good, every robot of ``robots`` whose store version differs from its fitted one
+    or whose factor holds an observation expired at ``now``.
 
     Returns the number of robots synced, or ``-1 - i`` if robot i's kernel matrix is not
     positive definite.
@@ -68,11 +96,11 @@ def sync(robots, store_pos, store_value, count, version, slot_version, fitted, s
     scratch, kv = np.empty(cap), np.empty(cap)
     synced = 0
     for i in robots:
-        if fitted[i] == version[i]:
+        if fitted[i] == version[i] and not _has_expired(pt[i], size[i], now, max_age):
             continue
-        n = sync_robot(store_pos[i], store_value[i], count[i], slot_version[i], seen[i], px[i], py[i], y[i],
-                       L[i], alpha[i], slot_of[i], position[i], size[i], scale, variance, noise, code,
-                       scratch, kv)
+        n = sync_robot(store_pos[i], store_value[i], store_time[i], count[i], slot_version[i], seen[i], px[i],
+                       py[i], pt[i], y[i], L[i], alpha[i], slot_of[i], position[i], size[i], scale, variance,
+                       noise, code, now, max_age, rate, scratch, kv)
         if n < 0:
             return -1 - i
         size[i] = n
@@ -82,13 +110,15 @@ def sync(robots, store_pos, store_value, count, version, slot_version, fitted, s
 
 
 @inner(fastmath={"reassoc", "contract"})
-def predict_robot(qx, qy, count, px, py, L, alpha, n, scale, variance, code, with_mean, with_std, ks, mean, var):
+def predict_robot(qx, qy, count, px, py, pt, L, alpha, n, scale, variance, code, now, rate, with_mean, with_std, ks,
+                  mean, var):
     """Mean (if ``with_mean``) and variance (if ``with_std``) of one robot's GP at the ``count``
-    points ``qx, qy``. ``ks`` is scratch of at least ``count x capacity``.
+    points ``qx, qy`` at time ``now``. ``ks`` is scratch of at least ``count x capacity``.
     """
     for p in range(count):
         kp = ks[p]
         matern.row(qx[p], qy[p], px, py, n, scale, variance, code, kp)
+        matern.decay(now, pt, n, rate, kp)
         if with_mean:
             mean[p] = factor.dot(kp, alpha, n)
     if with_std:
@@ -97,11 +127,12 @@ def predict_robot(qx, qy, count, px, py, L, alpha, n, scale, variance, code, wit
             var[p] = variance - var[p]
 
 
-@kernel("void(i8[::1], f8[:, :, ::1], i8[::1], b1[::1], b1[::1], f8[:, ::1], f8[:, ::1], f8[:, :, ::1], "
-        "f8[:, ::1], i8[::1], f8, f8, i8, f8[:, ::1], f8[:, ::1])")
-def predict(robots, points, counts, want_mean, want_std, px, py, L, alpha, size, scale, variance, code, mean, std):
-    """GP of robot ``robots[r]`` (synced) at its first ``counts[r]`` points ``points[r]``: the
-    mean into ``mean[r]`` if ``want_mean[r]``, the std into ``std[r]`` if ``want_std[r]``."""
+@kernel("void(i8[::1], f8[:, :, ::1], i8[::1], b1[::1], b1[::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], "
+        "f8[:, :, ::1], f8[:, ::1], i8[::1], f8, f8, i8, f8, f8, f8[:, ::1], f8[:, ::1])")
+def predict(robots, points, counts, want_mean, want_std, px, py, pt, L, alpha, size, scale, variance, code, now,
+            rate, mean, std):
+    """GP of robot ``robots[r]`` (synced) at its first ``counts[r]`` points ``points[r]`` at time
+    ``now``: the mean into ``mean[r]`` if ``want_mean[r]``, the std into ``std[r]`` if ``want_std[r]``."""
     most = points.shape[1]
     ks = np.empty((most, px.shape[1]))
     qx, qy, var = np.empty(most), np.empty(most), np.empty(most)
@@ -109,8 +140,8 @@ def predict(robots, points, counts, want_mean, want_std, px, py, L, alpha, size,
         i, count = robots[r], counts[r]
         for p in range(count):
             qx[p], qy[p] = points[r, p, 0], points[r, p, 1]
-        predict_robot(qx, qy, count, px[i], py[i], L[i], alpha[i], size[i], scale, variance, code,
-                      want_mean[r], want_std[r], ks, mean[r], var)
+        predict_robot(qx, qy, count, px[i], py[i], pt[i], L[i], alpha[i], size[i], scale, variance, code, now,
+                      rate, want_mean[r], want_std[r], ks, mean[r], var)
         if want_std[r]:
             for p in range(count):
                 std[r, p] = math.sqrt(max(var[p], 0.0))

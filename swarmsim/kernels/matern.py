@@ -116,6 +116,16 @@ def row(x: float, y: float, px: np.ndarray, py: np.ndarray, n: int, scale: float
             out[j] = variance * exp_neg(-s)
 
 
+@inner(fastmath=_FAST)
+def decay(t: float, pt: np.ndarray, n: int, rate: float, out: np.ndarray) -> None:
+    """``out[j] *= exp(-|t - pt[j]| * rate)`` for ``j < n``: the temporal factor of the kernel
+    (``rate = 1 / gp.time_scale``; 0, no time scale, leaves ``out`` as it is)."""
+    if rate == 0.0:
+        return
+    for j in range(n):
+        out[j] *= exp_neg(-abs(t - pt[j]) * rate)
+
+
 @kernel("void(f8[::1], f8, f8, i8, f8[::1])")
 def of_distances(dist, scale, variance, code, out):
     """``out = variance * Matern(dist)`` elementwise."""

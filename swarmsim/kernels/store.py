@@ -86,12 +86,14 @@ def _first_min(values: np.ndarray, n: int) -> int:
 
 
 @kernel("void(i8[::1], f8[:, ::1], f8[::1], i8, f8[::1], f8[:, :, ::1], f8[:, ::1], i8[:, ::1], "
-        "i8[::1], i8[::1], i8[:, ::1], f8[:, ::1], i8[::1])")
-def add(idx, points, values, t, u, pos, value, time, count, version, slot_version, nn_dist, closest):
+        "i8[::1], i8[::1], i8[:, ::1], f8[:, ::1], i8[::1], i8)")
+def add(idx, points, values, t, u, pos, value, time, count, version, slot_version, nn_dist, closest, max_age):
     """Offer ``points[m]`` (value ``values[m]``) to robot ``idx[m]``; ``u`` has one uniform per
     robot at capacity, in the order of ``idx``. Robots in ``idx`` are distinct. ``closest[i]``
     is the first slot of robot i's smallest nearest-neighbour distance (the closest pair),
-    kept up to date with ``nn_dist``."""
+    kept up to date with ``nn_dist``. With ``max_age >= 0`` a full store replaces its oldest
+    observation first if that is older than ``max_age`` steps (the first slot among equally
+    old ones); Algorithm 4 decides otherwise."""
     capacity = pos.shape[1]
     dist = np.empty(capacity)
     drawn = 0
@@ -113,12 +115,19 @@ def add(idx, points, values, t, u, pos, value, time, count, version, slot_versio
             continue
         draw = u[drawn]
         drawn += 1
-        a = closest[i]  # the first slot of the closest pair
-        if not _farther_than(pos[i], n, x, y, nn[a], dist):
-            continue
-        slot = a
-        if not draw < 0.5:
-            slot = _nearest_to_slot(pos[i], n, a)[0]
+        slot = -1
+        if max_age >= 0:
+            oldest = _first_min(time[i], n)
+            if t - time[i, oldest] > max_age:
+                slot = oldest
+                distances(pos[i], n, x, y, dist)
+        if slot < 0:
+            a = closest[i]  # the first slot of the closest pair
+            if not _farther_than(pos[i], n, x, y, nn[a], dist):
+                continue
+            slot = a
+            if not draw < 0.5:
+                slot = _nearest_to_slot(pos[i], n, a)[0]
         # Slots whose nearest point was the replaced one (their distance to it equals nn).
         lost = np.zeros(n, dtype=np.bool_)
         old = np.empty(n)
