@@ -110,19 +110,19 @@ def shrink_region(mask: np.ndarray, remove: int, rng: np.random.Generator) -> No
     for k, (dx, dy) in enumerate(_RING):
         code |= _shifted(mask, dx, dy).astype(np.intp) << k
     inner = _touching(mask, ~mask)
+    candidates = inner & _REMOVABLE[code]
     for _ in range(min(remove, int(mask.sum()))):
-        candidates = inner & _REMOVABLE[code]
-        if not candidates.any():
-            candidates = inner if inner.any() else mask
-        flat = np.flatnonzero(candidates)
+        pool = candidates if candidates.any() else (inner if inner.any() else mask)
+        flat = np.flatnonzero(pool)
         x, y = divmod(int(flat[int(rng.integers(len(flat)))]), size)
-        mask[x, y] = inner[x, y] = False
+        mask[x, y] = inner[x, y] = candidates[x, y] = False
         for k, (dx, dy) in enumerate(_RING):
             nx, ny = x + dx, y + dy
-            if 0 <= nx < size and 0 <= ny < size:
+            if 0 <= nx < size and 0 <= ny < size and mask[nx, ny]:
                 code[nx, ny] &= ~(1 << ((k + 4) % 8))  # the freed cell sits opposite in their ring
-                if k % 2 == 0 and mask[nx, ny]:
+                if k % 2 == 0:
                     inner[nx, ny] = True
+                candidates[nx, ny] = inner[nx, ny] and _REMOVABLE[code[nx, ny]]
 
 
 def remove_patches(mask: np.ndarray, remove: int, patch: int, shape: str, rng: np.random.Generator) -> None:
