@@ -243,6 +243,38 @@ RETIRED_KEYS = {"mfdm.own_vote": "mfdm.vote"}
 
 _KEYED_MESSAGE = re.compile(r"^([a-z_]+\.[a-z_]+): (.*)$", re.S)
 
+#: pydantic's type errors, as what the key expects.
+_EXPECTED = {
+    "int_type": "an integer", "int_parsing": "an integer", "int_from_float": "an integer",
+    "float_type": "a number", "float_parsing": "a number", "bool_type": "true or false",
+    "bool_parsing": "true or false", "string_type": "text", "finite_number": "a finite number",
+    "model_type": "a mapping of keys", "dict_type": "a mapping of keys",
+}
+
+
+def _shown(value: Any) -> str:
+    """A rejected value as it was written (YAML spelling), shortened to one short phrase."""
+    if value is None:
+        return "nothing"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, Mapping):
+        return "a mapping"
+    text = " ".join(repr(value).split())
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _reason(err: Mapping[str, Any]) -> str:
+    """One error's reason, echoing the rejected value: ``expected an integer, got 'lots'``."""
+    kind, msg = err["type"], err["msg"]
+    if kind in _EXPECTED:
+        return f"expected {_EXPECTED[kind]}, got {_shown(err.get('input'))}"
+    if msg.startswith("Input should be "):
+        rest = msg.removeprefix("Input should be ")
+        lead = "expected" if kind == "literal_error" else "must be"
+        return f"{lead} {rest}, got {_shown(err.get('input'))}"
+    return msg.removeprefix("Value error, ")
+
 
 def _format_errors(error: ValidationError) -> str:
     parts = []
@@ -258,7 +290,7 @@ def _format_errors(error: ValidationError) -> str:
                 hint = f" (replaced by '{RETIRED_KEYS[key]}')"
             parts.append(f"{key}: unknown key{hint}")
         else:
-            msg = err["msg"].removeprefix("Value error, ")
+            msg = _reason(err)
             named = _KEYED_MESSAGE.match(msg) if not loc else None
             if named:  # a check across sections names its own key
                 key, msg = named.group(1), named.group(2)
@@ -372,6 +404,13 @@ def merge_overrides(data: Any, overrides: Iterable[str]) -> dict[str, Any]:
     return merged
 
 
+def _is_sweep_file(data: Any) -> bool:
+    """Whether a mapping read as a scenario is a sweep file instead (``swarmsim.sweep``'s keys only)."""
+    from swarmsim.sweep import SWEEP_KEYS
+
+    return isinstance(data, Mapping) and "scenario" in data and all(key in SWEEP_KEYS for key in data)
+
+
 def load_scenario(path: str | Path | None = None, overrides: Iterable[str] = ()) -> Scenario:
     """Load and validate a scenario file, with ``--set`` style overrides applied on top.
 
@@ -383,6 +422,8 @@ def load_scenario(path: str | Path | None = None, overrides: Iterable[str] = ())
     data = read_yaml(path) if path is not None else {}
     if data is not None and not isinstance(data, Mapping):
         raise ScenarioError(f"{source}: a scenario must be a mapping of sections, got {type(data).__name__}")
+    if _is_sweep_file(data):
+        raise ScenarioError(f"{source}: this is a sweep file, not a scenario: use swarmsim sweep {source} --out DIR")
     if overrides:
         merged = merge_overrides(data, overrides)
         source = f"{source} (with --set)"

@@ -151,25 +151,25 @@ def test_unknown_top_level_section_is_an_error(tmp_path):
 @pytest.mark.parametrize(
     ("text", "key", "reason"),
     [
-        ("arena:\n  size: big\n", "arena.size", "valid integer"),
-        ("arena:\n  size: 2.5\n", "arena.size", "valid integer"),
+        ("arena:\n  size: big\n", "arena.size", "expected an integer, got 'big'"),
+        ("arena:\n  size: 2.5\n", "arena.size", "expected an integer, got 2.5"),
         # strict types: a quoted number or a word is not silently converted
-        ("radio:\n  range: \"5\"\n", "radio.range", "valid number"),
-        ("run:\n  stop_at_consensus: \"yes\"\n", "run.stop_at_consensus", "valid boolean"),
-        ("swarm:\n  count: -3\n", "swarm.count", "greater than or equal to 1"),
+        ("radio:\n  range: \"5\"\n", "radio.range", "expected a number, got '5'"),
+        ("run:\n  stop_at_consensus: \"yes\"\n", "run.stop_at_consensus", "expected true or false, got 'yes'"),
+        ("swarm:\n  count: -3\n", "swarm.count", "must be greater than or equal to 1, got -3"),
         ("swarm:\n  count: 0\n", "swarm.count", "greater than or equal to 1"),
         ("comms:\n  denied_ratio: 1.5\n", "comms.denied_ratio", "less than or equal to 1"),
         ("comms:\n  denied_ratio: -0.1\n", "comms.denied_ratio", "greater than or equal to 0"),
         ("features:\n  fill_ratio: 1.01\n", "features.fill_ratio", "less than or equal to 1"),
         ("features:\n  fill_ratio: -0.5\n", "features.fill_ratio", "greater than or equal to 0"),
         ("features:\n  fill_ratio: .nan\n", "features.fill_ratio", "finite"),
-        ("comms:\n  layout: spiral\n", "comms.layout", "'continuous', 'distributed' or 'uniform'"),
+        ("comms:\n  layout: spiral\n", "comms.layout", "expected 'continuous', 'distributed' or 'uniform', got 'spiral'"),
         ("radio:\n  range: 0\n", "radio.range", "greater than 0"),
         ("radio:\n  loss_model: receiver\n", "radio.loss_model", "'sender' or 'both'"),
         ("planner:\n  areas: 8\n", "planner.areas", "square number"),
         ("gp:\n  nu: 2.0\n", "gp.nu", "1.5"),
-        ("run:\n  max_steps: [1, 2]\n", "run.max_steps", "valid integer"),
-        ("arena: 5\n", "arena", "valid dictionary"),
+        ("run:\n  max_steps: [1, 2]\n", "run.max_steps", "expected an integer, got [1, 2]"),
+        ("arena: 5\n", "arena", "expected a mapping of keys, got 5"),
         ("arena:\n", "arena", "empty section"),
     ],
 )
@@ -314,7 +314,9 @@ def test_overrides_are_validated_like_the_file(tmp_path):
     assert message.startswith(f"{path} (with --set): decision.stratgy: unknown key")
     assert "did you mean 'decision.strategy'?" in message
     assert "swarm.count" in load_error(path, ["swarm.count=-1"])
-    assert "arena.size: Input should be a valid integer" in load_error(path, ["arena.size="])
+    assert "arena.size: expected an integer, got nothing" in load_error(path, ["arena.size="])
+    assert "swarm.count: expected an integer, got 'lots'" in load_error(path, ["swarm.count=lots"])
+    assert "swarm.count: expected an integer, got true" in load_error(path, ["swarm.count=true"])
     assert "comms" in load_error(path, ["comms.layout=uniform", "comms.denied_ratio=0.3"])
 
 
