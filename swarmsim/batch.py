@@ -603,7 +603,7 @@ def run_plan(plan: Plan, out_dir: str | Path, workers: int | None = None, backen
     if backend not in ("local", "ray"):
         raise UsageError(f"--backend {backend!r}: choose local or ray")
     if workers is not None and workers < 1:
-        raise UsageError(f"--workers {workers}: must be at least 1")
+        raise UsageError(f"argument --workers: expected a positive integer, got {workers}")
     if backend == "ray":
         from swarmsim.ray_backend import import_ray
 
@@ -697,7 +697,7 @@ def run_batch(scenario_path: str | Path, overrides: Sequence[str] = (), replicat
     anything is written. Returns the exit status (see :func:`run_plan`).
     """
     if replicates < 1:
-        raise UsageError(f"--replicates {replicates}: must be at least 1")
+        raise UsageError(f"argument --replicates: expected a positive integer, got {replicates}")
     plan = batch_plan(scenario_path, overrides, replicates, root_seed)
     return run_plan(plan, out_dir, workers=workers, backend=backend, ray_address=ray_address,
                     progress=progress, retry_errors=retry_errors)

@@ -35,9 +35,12 @@ def _nonneg_int(text: str) -> int:
 
 
 def _pos_int(text: str) -> int:
-    value = _nonneg_int(text)
-    if value == 0:
-        raise argparse.ArgumentTypeError("expected a positive integer, got 0")
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
     return value
 
 
@@ -147,9 +150,7 @@ def cmd_run(args) -> int:
     bar = None
     on_step = None
     if sys.stderr.isatty() and not args.no_progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=scenario.run.max_steps, unit="step", file=sys.stderr, leave=False)
+        bar = progress_bar(scenario.run.max_steps, sys.stderr)
         last = [0]
 
         def on_step(t):
@@ -174,6 +175,18 @@ def cmd_run(args) -> int:
         print(f"{row['outcome']}: consensus belief {row['consensus_belief']} {when}; "
               f"estimate error {row['estimate_error']:.3f}; {row['wall_s']:.2f} s; hash {row['trajectory_hash'][:16]}")
     return EXIT_OK
+
+
+def progress_bar(max_steps: int, stream):
+    """``swarmsim run``'s progress bar: steps done, elapsed time and steps/s.
+
+    No percentage and no ETA: a run usually stops at consensus long before
+    ``run.max_steps``, so both would be false.
+    """
+    from tqdm import tqdm
+
+    return tqdm(total=max_steps, file=stream, leave=False, unit=" steps",
+                bar_format="{n_fmt} steps (at most {total_fmt}) [{elapsed}, {rate_fmt}]")
 
 
 def _jsonable(row: dict) -> dict:

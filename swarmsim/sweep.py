@@ -198,7 +198,7 @@ def sweep_plan(sweep: Sweep, replicates: int | None = None, overrides: list[str]
 
     n = sweep.replicates if replicates is None else replicates
     if n < 1:
-        raise UsageError(f"--replicates {n}: must be at least 1")
+        raise UsageError(f"argument --replicates: expected a positive integer, got {n}")
     command_line = dict(sorted(_command_line_sets(sweep, list(overrides)).items()))  # order-free
     fixed_values = {**sweep.fixed, **command_line}
     fixed = [override_text(k, v) for k, v in fixed_values.items()]

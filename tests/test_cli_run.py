@@ -134,3 +134,39 @@ def test_trace_into_a_missing_folder_is_bad_input(tmp_path, cli):
     assert proc.returncode == 2
     assert len(proc.stderr.splitlines()) == 1 and "Traceback" not in proc.stderr
     assert "does not exist" in proc.stderr
+
+
+def test_a_sweep_file_given_as_a_scenario_says_use_sweep(capsys):
+    sweep = str(REPO / "scenarios" / "paper" / "fig2.yaml")
+    for command in ("run", "serve", "check"):
+        assert main([command, sweep]) == 2
+        err = capsys.readouterr().err
+        assert err.splitlines() == [f"error: {sweep}: this is a sweep file, not a scenario: "
+                                    f"use swarmsim sweep {sweep} --out DIR"]
+
+
+@pytest.mark.parametrize("command", ["batch", "sweep"])
+@pytest.mark.parametrize("value", ["0", "-2", "two"])
+def test_replicates_below_one_get_one_message(capsys, tmp_path, command, value):
+    target = SCENARIO if command == "batch" else str(REPO / "scenarios" / "paper" / "fig2.yaml")
+    shown = value if value != "two" else "'two'"
+    assert main([command, target, "--replicates", value, "--out", str(tmp_path / "out")]) == 2
+    assert capsys.readouterr().err == (f"error: swarmsim {command}: argument --replicates: "
+                                       f"expected a positive integer, got {shown}\n")
+    assert not (tmp_path / "out").exists()
+
+
+def test_progress_bar_shows_elapsed_and_rate_but_no_eta(monkeypatch):
+    """A run usually stops at consensus long before run.max_steps: a percentage or an ETA would be false."""
+    import io
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    err = Terminal()
+    monkeypatch.setattr("sys.stderr", err)
+    assert main(["run", SCENARIO, "--set", "run.max_steps=250", "--set", "planner.movement=rb"]) == 0
+    shown = [line for line in err.getvalue().replace("\r", "\n").splitlines() if line.strip()]
+    assert shown and all("steps (at most 250) [" in line and "steps/s]" in line for line in shown), shown
+    assert not any("<" in line or "%" in line for line in shown), shown
