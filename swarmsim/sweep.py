@@ -187,6 +187,11 @@ def _command_line_sets(sweep: Sweep, overrides: list[str]) -> dict[str, Any]:
     return out
 
 
+def scenario_digest(resolved: Mapping[str, Any]) -> str:
+    """The ``scenario_sha256`` a sweep manifest records for a cell's resolved scenario (``Scenario.to_dict()``)."""
+    return hashlib.sha256(json.dumps(resolved, sort_keys=True).encode()).hexdigest()
+
+
 def sweep_plan(sweep: Sweep, replicates: int | None = None, overrides: list[str] | tuple = ()) -> Plan:
     """Validate every cell of ``sweep`` (bad value: :class:`ScenarioError`) and describe it as a Plan.
 
@@ -230,9 +235,8 @@ def sweep_plan(sweep: Sweep, replicates: int | None = None, overrides: list[str]
         if has_variants:
             cols = {"variant": label, **cols}
         cells.append(Cell(index, resolved, tuple(cell_overrides), cols, name or ""))
-        digest = hashlib.sha256(json.dumps(resolved, sort_keys=True).encode()).hexdigest()
         described.append({"cell": index, "label": name or "", "overrides": cell_overrides, "columns": cols,
-                          "scenario_sha256": digest})
+                          "scenario_sha256": scenario_digest(resolved)})
     from swarmsim import __version__
 
     manifest = {
@@ -267,4 +271,4 @@ def run_sweep(sweep_file: str | Path, out_dir: str | Path, workers: int | None =
                     progress=progress, retry_errors=retry_errors)
 
 
-__all__ = ["Sweep", "load_sweep", "override_text", "run_sweep", "sweep_cells", "sweep_plan"]
+__all__ = ["Sweep", "load_sweep", "override_text", "run_sweep", "scenario_digest", "sweep_cells", "sweep_plan"]
