@@ -71,7 +71,7 @@ def watched(scenario, seed: int, seconds: float, clients: int, browser: bool, ga
     from viewer.server import ViewerApp
 
     port = free_port()
-    app = ViewerApp(scenario, seed, port=port, full_speed=True, playing=False)
+    app = ViewerApp(scenario, seed, port=port, full_speed=True, playing=False, wait_for_browser=False)
     probes, page, pw, chromium = [], None, None, None
     try:
         if browser:
@@ -79,7 +79,7 @@ def watched(scenario, seed: int, seconds: float, clients: int, browser: bool, ga
 
             pw = sync_playwright().start()
             chromium = pw.chromium.launch(executable_path="/usr/bin/chromium", args=CHROMIUM_ARGS)
-            page = chromium.new_page(viewport={"width": 1400, "height": 820})
+            page = chromium.new_page(viewport={"width": 1280, "height": 720})
             page.goto(app.url)
             page.wait_for_selector("canvas", state="attached", timeout=60_000)
             time.sleep(3.0)
@@ -87,35 +87,36 @@ def watched(scenario, seed: int, seconds: float, clients: int, browser: bool, ga
         start_at = time.time() + 6.0
         probes = [subprocess.Popen([sys.executable, __file__, "--probe-child", str(port), str(start_at), str(seconds)],
                                    stdout=subprocess.PIPE, text=True) for _ in range(clients)]
-        loop = app.loop
+        session, stats = app.session, app.session.stats
         frame_times: list[float] = []
-        scene_render = app.scene.render
+        display = session.renderer
+        display_render = display.render
 
         def timed_render(frame):
             frame_times.append(time.perf_counter())
-            return scene_render(frame)
+            return display_render(frame)
 
-        app.scene.render = timed_render
+        display.render = timed_render
         if not gallery:
-            loop.submit("gallery", False)
-        loop.submit("play")
+            session.submit("gallery", False)
+        session.submit("play")
         time.sleep(max(0.0, start_at - time.time()))  # warm up: first tiles, first frames
-        s0, st0, rt0 = loop.steps, loop.step_time, loop.render_time
-        g0, l0 = loop._gallery_throttle.spent_total, loop._layer_throttle.spent_total
+        s0, st0, rt0 = stats.steps, stats.step_time, stats.render_time
+        g0 = session.textures.spent_total
         start = time.perf_counter()
         time.sleep(seconds)
         dt = time.perf_counter() - start
         seen = [json.loads(p.communicate(timeout=60)[0]) for p in probes]
         result = {
-            "steps_per_s": (loop.steps - s0) / dt,
+            "steps_per_s": (stats.steps - s0) / dt,
             "frames_per_s": _rate([t for t in frame_times if start <= t <= start + dt]),
             "client_windows_per_s": [c["windows_per_s"] for c in seen],
             "client_kbytes_per_s": [c["kbytes_per_s"] for c in seen],
-            "share_stepping": (loop.step_time - st0) / dt,
-            "share_rendering": (loop.render_time - rt0) / dt,
-            "share_gp_textures": (loop._gallery_throttle.spent_total - g0 + loop._layer_throttle.spent_total - l0) / dt,
-            "render_errors": loop.render_errors,
-            "t_end": loop.sim.t,
+            "share_stepping": (stats.step_time - st0) / dt,
+            "share_rendering": (stats.render_time - rt0) / dt,
+            "share_gp_textures": (session.textures.spent_total - g0) / dt,
+            "render_errors": stats.render_errors,
+            "t_end": session.sim.t,
         }
         if page is not None:
             result["browser_fps"] = page.evaluate(

@@ -105,8 +105,24 @@ def build_parser() -> argparse.ArgumentParser:
                    help="instead: one figure against a numeric swept key (e.g. comms.patch_size): time to "
                         "consensus, outcomes and mechanism diagnostics per strategy and movement")
 
-    p = sub.add_parser("serve", help="the live viewer in the browser")
-    scenario_args(p)
+    p = sub.add_parser("serve", help="the live viewer in the browser",
+                       description="Serve the live viewer of one run; the run starts when the first browser "
+                                   "connects. Either a SCENARIO (with --set, --seed, --replicate) or "
+                                   "--from DIR --row K.")
+    p.add_argument("scenario", nargs="?", default=None, help="scenario YAML file (or use --from)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a dotted scenario key, e.g. decision.strategy=dmmd (repeatable)")
+    p.add_argument("--seed", type=_nonneg_int, default=None, help="seed of the run (default: run.seed of the scenario)")
+    p.add_argument("--replicate", type=_nonneg_int, default=None, metavar="I",
+                   help="watch replicate I of a batch seeded with --seed, as swarmsim run --replicate")
+    p.add_argument("--from", dest="from_dir", type=Path, default=None, metavar="DIR",
+                   help="a batch or sweep results folder (results.csv and manifest.json): watch one of its rows")
+    p.add_argument("--row", type=_nonneg_int, default=None, metavar="K",
+                   help="with --from: the K-th data row of DIR/results.csv, counted from 0 (as the replicate and "
+                        "cell columns); the viewer runs that replicate's scenario and seed, so it ends with the "
+                        "row's trajectory_hash")
+    p.add_argument("--loop", action="store_true",
+                   help="when a run finishes, show its outcome for a few seconds, then run the next seed (demos)")
     p.add_argument("--host", default="127.0.0.1",
                    help="address to bind (default 127.0.0.1, this machine only; any other prints a warning)")
     p.add_argument("--port", type=_port, default=8080, help="port to bind (default 8080; a busy port is an error)")
@@ -233,11 +249,29 @@ def cmd_plot(args) -> int:
 
 
 def cmd_serve(args) -> int:
+    from viewer.runspec import from_results, from_scenario
     from viewer.server import serve
 
-    scenario = _load(args)
-    return serve(scenario, host=args.host, port=args.port, seed=args.seed, share=args.share,
-                 scenario_path=args.scenario, overrides=args.overrides)
+    if args.from_dir is not None:
+        given = [name for name, value in (("SCENARIO", args.scenario), ("--set", args.overrides or None),
+                                          ("--seed", args.seed), ("--replicate", args.replicate)) if value is not None]
+        if given:
+            raise UsageError(f"--from takes the scenario and seed from the results row; drop {', '.join(given)}")
+        if args.row is None:
+            raise UsageError("--from DIR needs --row K (the K-th data row of DIR/results.csv, from 0)")
+        spec = from_results(args.from_dir, args.row)
+    else:
+        if args.scenario is None:
+            raise UsageError("swarmsim serve: give a SCENARIO file, or --from DIR --row K")
+        if args.row is not None:
+            raise UsageError("--row needs --from DIR")
+        scenario = _load(args)
+        if scenario.comms.map_file:
+            from swarmsim.batch import check_map_file
+
+            check_map_file(scenario)
+        spec = from_scenario(scenario, args.scenario, args.overrides, args.seed, args.replicate)
+    return serve(spec, host=args.host, port=args.port, share=args.share, loop=args.loop, exit_process=True)
 
 
 def cmd_check(args) -> int:

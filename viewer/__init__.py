@@ -1,13 +1,10 @@
-"""The swarmsim live viewer (``swarmsim serve``), built on viser.
+"""The swarmsim live viewer (``swarmsim serve``), built on viser. See ``docs/viewer.md``.
 
-Modules:
-
-- :mod:`viewer.textures` -- numpy maps to RGB images (no viser);
-- :mod:`viewer.runner` -- the simulation thread: commands in, frames out (no viser);
-- :mod:`viewer.scene` -- the viser scene and GUI that draw the frames;
-- :mod:`viewer.server` -- :func:`~viewer.server.serve` and :class:`~viewer.server.ViewerApp`;
-- :mod:`viewer.probe` -- a headless viser websocket client for tests and benchmarks.
-
-viser is imported lazily, by :mod:`viewer.server` and :mod:`viewer.scene` only, so
-importing this package (or the core) never needs it. See ``docs/viewer.md``.
+No viser (and no I/O) in :mod:`viewer.session` (the simulation thread: commands in,
+frames out), :mod:`viewer.runspec` (what is run: scenario, seed, results rows),
+:mod:`viewer.edits`, :mod:`viewer.commands`, :mod:`viewer.texturework`,
+:mod:`viewer.frame`, :mod:`viewer.textures`, :mod:`viewer.legend` and
+:mod:`viewer.camera`. viser is imported lazily, by :mod:`viewer.server`,
+:mod:`viewer.scene`, :mod:`viewer.panel` and :mod:`viewer.probe` only, so importing
+this package (or the core) never needs it.
 """

@@ -2,13 +2,15 @@
 
 :class:`Probe` connects like a browser would (same subprotocol, a camera message so
 that viser registers it as a client), decodes every window the server sends, and
-keeps the latest state of the GUI elements by label: markdown text, input values,
-element ids. It can send GUI updates and button clicks, including malformed ones,
-and can drop its TCP connection abruptly to mimic a browser that dies mid-frame.
+keeps the latest state of the GUI elements by label: markdown and HTML text, input
+values, element ids, visibility. It can send GUI updates and button clicks (also of
+button groups), including malformed ones, and camera poses, and can drop its TCP
+connection abruptly to mimic a browser that dies mid-frame.
 """
 
 from __future__ import annotations
 
+import html
 import re
 import socket
 import struct
@@ -42,7 +44,8 @@ class Probe:
         self.uuid_by_label: dict[str, str] = {}
         self.kind_by_uuid: dict[str, str] = {}
         self.values: dict[str, Any] = {}  # uuid -> latest value
-        self.markdown: dict[str, str] = {}  # uuid -> latest markdown
+        self.texts: dict[str, str] = {}  # uuid -> latest markdown or HTML content
+        self.visible: dict[str, bool] = {}  # uuid -> visible
         self.closed = threading.Event()
         self._lock = threading.Lock()
         self._ws = connect(f"ws://{host}:{port}", subprotocols=[f"viser-v{viser.__version__}"],
@@ -81,14 +84,19 @@ class Probe:
             self.kind_by_uuid[m["uuid"]] = kind
             if "value" in m:
                 self.values[m["uuid"]] = m["value"]
-            if "_markdown" in props:
-                self.markdown[m["uuid"]] = props["_markdown"]
+            self._props(m["uuid"], props)
         elif kind == "GuiUpdateMessage":
             updates = m.get("updates", {})
             if "value" in updates:
                 self.values[m["uuid"]] = updates["value"]
-            if "_markdown" in updates:
-                self.markdown[m["uuid"]] = updates["_markdown"]
+            self._props(m["uuid"], updates)
+
+    def _props(self, uuid: str, props: dict) -> None:
+        for name in ("_markdown", "content"):
+            if name in props:
+                self.texts[uuid] = props[name]
+        if "visible" in props:
+            self.visible[uuid] = bool(props["visible"])
 
     # -- reading ---------------------------------------------------------------------------------
 
@@ -97,19 +105,19 @@ class Probe:
         with self._lock:
             return self.values.get(self.uuid_by_label[label])
 
-    def find_markdown(self, pattern: str) -> re.Match | None:
-        """The first markdown element matching ``pattern`` (a regex), searched as plain text."""
+    def find_text(self, pattern: str, visible_only: bool = True) -> re.Match | None:
+        """The first markdown or HTML element matching ``pattern`` (a regex), searched as plain text."""
         with self._lock:
-            texts = list(self.markdown.values())
+            texts = [t for u, t in self.texts.items() if self.visible.get(u, True) or not visible_only]
         for text in texts:
-            match = re.search(pattern, text.replace("**", ""))
+            match = re.search(pattern, html.unescape(re.sub(r"<[^>]+>", " ", text)).replace("**", ""))
             if match:
                 return match
         return None
 
     def timestep(self) -> int | None:
         """The viewer's timestep readout, as this client last saw it."""
-        match = self.find_markdown(r"timestep (\d+) of")
+        match = self.find_text(r"timestep +(\d+) +of")
         return int(match.group(1)) if match else None
 
     def wait_for(self, predicate, timeout: float = 20.0, interval: float = 0.05) -> bool:
@@ -149,9 +157,25 @@ class Probe:
 
         self.send(_messages.GuiUpdateMessage(self.uuid_by_label[label], {"value": value}))
 
-    def click(self, label: str) -> None:
-        """Press the button labelled ``label``."""
-        self.set_value(label, True)
+    def click(self, label: str, option: str | None = None) -> None:
+        """Press the button labelled ``label``, or button ``option`` of the button group ``label``."""
+        self.set_value(label, True if option is None else option)
+
+    def send_camera(self, position, look_at, up=(0.0, 1.0, 0.0), aspect: float = 4 / 3) -> None:
+        """Report a camera pose to the server, as a browser does after the user moves the view."""
+        import numpy as np
+        from viser import _messages, transforms
+
+        position, look_at, up = (np.asarray(v, dtype=float) for v in (position, look_at, up))
+        z = (look_at - position) / np.linalg.norm(look_at - position)  # viser's camera looks along +z,
+        y = -(up - (up @ z) * z)  # with +y down the screen (OpenCV)
+        y /= np.linalg.norm(y)
+        wxyz = transforms.SO3.from_matrix(np.stack([np.cross(y, z), y, z], axis=1)).wxyz
+        height = 600
+        self.send(_messages.ViewerCameraMessage(
+            wxyz=tuple(map(float, wxyz)), position=tuple(map(float, position)), fov=1.0, near=0.01, far=1000.0,
+            image_height=height, image_width=int(height * aspect), look_at=tuple(map(float, look_at)),
+            up_direction=tuple(map(float, up))))
 
     # -- closing ---------------------------------------------------------------------------------
 

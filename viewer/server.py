@@ -8,7 +8,9 @@ viser's share button and unregisters its share-URL handlers unless ``share``, pr
 the URL, and serves until Ctrl-C (or SIGTERM), which shuts everything down cleanly.
 
 :class:`ViewerApp` is the same viewer as an object, for tests and benchmarks: the
-viser server, the :class:`~viewer.runner.RunLoop` and its thread, and the scene.
+viser server, the :class:`~viewer.session.Session` and its thread, the scene and the
+panel. The run does not advance until the first browser connects (viser's
+``on_client_connect``); each browser's camera is kept top-down (:mod:`viewer.camera`).
 """
 
 from __future__ import annotations
@@ -18,16 +20,18 @@ import errno
 import io
 import ipaddress
 import logging
+import os
 import signal
 import socket
 import sys
 import threading
 import time
-from collections.abc import Sequence
+import warnings
 
 from swarmsim import Scenario
 from swarmsim.errors import UsageError
-from viewer.runner import RunLoop
+from viewer.runspec import RunSpec, from_scenario, print_warnings
+from viewer.session import Session
 
 LOOPBACK_NAMES = {"localhost", "localhost.localdomain", "ip6-localhost"}
 
@@ -153,6 +157,16 @@ def _quiet_stdout(verbose: bool):
         yield
 
 
+def _ignore_late_camera_messages() -> None:
+    """Silence viser's warning about camera messages queued for a browser that just left.
+
+    The flat camera (:mod:`viewer.camera`) answers camera updates from viser's thread
+    pool; an answer that arrives after its browser disconnected is harmless and dropped.
+    """
+    warnings.filterwarnings("ignore", message=r"Queued a SetCamera\w+Message on a closed connection",
+                            category=UserWarning)
+
+
 def _single_threaded_blas():
     """Limit BLAS (and OpenMP) to one thread while the viewer runs, as ``swarmsim run`` does.
 
@@ -170,22 +184,53 @@ def _single_threaded_blas():
     return threadpool_limits(limits=1)
 
 
-class ViewerApp:
-    """A running viewer: viser server + run loop thread + scene. Call :meth:`close` to stop.
+class Display:
+    """The session's renderer: the scene and the panel, one ``server.atomic()`` group per frame."""
 
-    Extra keyword arguments go to :class:`~viewer.runner.RunLoop` (``fps``,
-    ``steps_per_frame``, ``full_speed``, ``playing``, ...).
+    def __init__(self, server, scene, panel):
+        self.server, self.scene, self.panel = server, scene, panel
+
+    def render(self, frame) -> dict:
+        """Push one frame to every connected browser; returns costs (s) the session charges to budgets."""
+        with self.server.atomic():
+            tiles = self.scene.draw(frame)
+            self.panel.draw(frame)
+        return {"tiles": tiles}
+
+
+def _send_orbit_off(server) -> None:
+    """Queue :data:`viewer.camera.ORBIT_OFF_JS` for every browser, now and later (viser replays it)."""
+    from viser import _messages
+
+    from viewer.camera import ORBIT_OFF_JS
+
+    server._websock_server.queue_message(_messages.RunJavascriptMessage(source=ORBIT_OFF_JS))
+
+
+class ViewerApp:
+    """A running viewer: viser server + session thread + scene and panel. Call :meth:`close` to stop.
+
+    ``spec`` is a :class:`~viewer.runspec.RunSpec`, or a scenario (then ``seed`` and
+    ``scenario_source`` make the spec). The run waits for the first browser unless
+    ``wait_for_browser=False``. Extra keyword arguments go to
+    :class:`~viewer.session.Session` (``fps``, ``steps_per_frame``, ``full_speed``,
+    ``playing``, ``loop``, ...).
     """
 
-    def __init__(self, scenario: Scenario, seed: int | None = None, *, host: str = "127.0.0.1", port: int = 8080,
-                 share: bool = False, scenario_source: str = "<scenario>", verbose: bool = False, **loop_options):
+    def __init__(self, spec: RunSpec | Scenario, seed: int | None = None, *, host: str = "127.0.0.1",
+                 port: int = 8080, share: bool = False, scenario_source: str | None = None, verbose: bool = False,
+                 wait_for_browser: bool = True, **session_options):
         check_port_free(host, port)
+        _ignore_late_camera_messages()
+        if not isinstance(spec, RunSpec):
+            spec = from_scenario(spec, scenario_source, seed=seed)
+        self.spec = spec
         self._verbose = verbose
         self._blas = _single_threaded_blas()
         self.server = None
         try:
-            self.loop = RunLoop(scenario, seed, scenario_source=scenario_source,
-                                log=lambda message: print(message, file=sys.stderr, flush=True), **loop_options)
+            self.session = Session(spec, wait_for_browser=wait_for_browser,
+                                   log=lambda message: print(message, file=sys.stderr, flush=True), **session_options)
             import viser  # lazily: only the viewer needs it
 
             with _quiet_stdout(verbose):  # viser's banner: serve() prints its own URL line
@@ -193,18 +238,30 @@ class ViewerApp:
             self.host, self.port = host, int(self.server.get_port())
             if self.port != port:
                 raise UsageError(f"port {port} on {host} is already in use; choose another with --port")
-            _quiet_client_errors(self.server, self.loop.log)
+            _quiet_client_errors(self.server, self.session.log)
             self.server.gui.configure_theme(control_width="medium", show_logo=False,
                                             show_share_button=bool(share), dark_mode=False)
             self.server.gui.main_panel.dock_right()  # controls beside the scene, not over it
             self.share_disabled = False if share else _disable_share(self.server)
             self.server.gui.set_panel_label("swarmsim")
+            from viewer import camera
+            from viewer.panel import Panel
             from viewer.scene import ViewerScene
 
-            self.scene = ViewerScene(self.server, self.loop)
-            self.loop.renderer = self.scene
+            sc, session = spec.scenario, self.session
+            self.scene = ViewerScene(self.server, sc.arena.size, sc.swarm.count, sc.radio.range, sc.robot.radius,
+                                     session.textures.gallery_count, lambda i: session.submit("select", i))
+            self.panel = Panel(self.server, session.submit, self.scene, spec)
+            session.renderer = Display(self.server, self.scene, self.panel)
+            _send_orbit_off(self.server)
+
+            @self.server.on_client_connect
+            async def _(client) -> None:  # async: runs before viser hands the client's first camera to callbacks
+                camera.lock(client, self.scene.full_view)
+                session.submit("browser")
+
             self._stop = threading.Event()
-            self.thread = threading.Thread(target=self.loop.run, args=(self._stop,), name="swarmsim-run", daemon=True)
+            self.thread = threading.Thread(target=session.run, args=(self._stop,), name="swarmsim-run", daemon=True)
             self.thread.start()
         except BaseException:
             if self.server is not None:
@@ -225,12 +282,12 @@ class ViewerApp:
             self.thread.join(0.25)
 
     def close(self) -> None:
-        """Stop the run loop thread and the server (idempotent)."""
+        """Stop the session thread and the server (idempotent)."""
         if self._closed:
             return
         self._closed = True
         self._stop.set()
-        self.loop.submit("pause")  # wake the loop if it waits for commands
+        self.session.submit("pause")  # wake the session if it waits for commands
         self.thread.join(5.0)
         with _quiet_stdout(self._verbose):
             self.server.stop()
@@ -244,21 +301,26 @@ class ViewerApp:
         self.close()
 
 
-def serve(scenario: Scenario, host: str = "127.0.0.1", port: int = 8080, seed: int | None = None,
-          share: bool = False, scenario_path: str | None = None, overrides: Sequence[str] = ()) -> int:
-    """Serve the viewer until interrupted; the exit code of ``swarmsim serve``."""
+def serve(spec: RunSpec, host: str = "127.0.0.1", port: int = 8080, share: bool = False, loop: bool = False,
+          exit_process: bool = False) -> int:
+    """Serve the viewer of ``spec`` until interrupted; the exit code of ``swarmsim serve``.
+
+    With ``exit_process`` (the command line), the process ends right after the viewer has
+    stopped, without the interpreter's finalization: there, at a rate of a few percent,
+    a C extension's thread aborted the process (SIGABRT, "terminate called without an
+    active exception") after everything of the viewer had already been shut down.
+    """
     check_port_free(host, port)  # before anything is printed: a bad host or busy port is one line
     if not is_loopback(host):
         print(f"warning: serving on {host}: anyone who can reach this address can watch and control the run",
               file=sys.stderr, flush=True)
-    source = str(scenario_path) if scenario_path else "<scenario>"
-    if overrides:
-        source += " --set " + " --set ".join(overrides)
-    app = ViewerApp(scenario, seed, host=host, port=port, share=share, scenario_source=source)
+    print_warnings(spec)
+    app = ViewerApp(spec, host=host, port=port, share=share, loop=loop)
     if share:
         print("share button enabled: a share URL makes the viewer public through share.viser.studio",
               file=sys.stderr, flush=True)
     print(f"swarmsim viewer: {app.url}  (Ctrl-C to stop)", flush=True)
+    print(f"the run ({spec.source}, {spec.seed.label}) starts when a browser connects", file=sys.stderr, flush=True)
     previous = None
     if threading.current_thread() is threading.main_thread():
         def on_term(signum, frame):
@@ -275,6 +337,9 @@ def serve(scenario: Scenario, host: str = "127.0.0.1", port: int = 8080, seed: i
             signal.signal(signal.SIGTERM, previous)
         _join_daemon_threads(timeout=5.0)
     print("viewer stopped", file=sys.stderr, flush=True)
+    if exit_process:
+        sys.stdout.flush()
+        os._exit(0)
     return 0
 
 

@@ -6,14 +6,15 @@ from viewer_helpers import SCENARIO, free_port
 
 @pytest.fixture(scope="module")
 def scenario():
+    """The README's scenario, run without stopping at consensus (so a watched run never ends early)."""
     from swarmsim import load_scenario
 
-    return load_scenario(SCENARIO)
+    return load_scenario(SCENARIO, ["run.stop_at_consensus=false"])
 
 
 @pytest.fixture
 def app(scenario):
-    """A viewer on a free loopback port, playing at 2 steps per frame."""
+    """A viewer on a free loopback port at 2 steps per frame; it plays once a probe connects."""
     from viewer.server import ViewerApp
 
     viewer = ViewerApp(scenario, seed=11, port=free_port(), steps_per_frame=2, scenario_source=str(SCENARIO))

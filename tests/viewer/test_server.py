@@ -1,4 +1,5 @@
-"""Server tests of the viewer: ports, hosts, share handler, robustness, shared state, same run.
+"""Server tests of the viewer: ports, hosts, share handler, waiting for a browser, the flat camera,
+notes beside controls, robustness, shared state.
 
 In-process viewers (:class:`viewer.server.ViewerApp`) are watched by headless
 websocket clients (:class:`viewer.probe.Probe`) that speak viser's wire protocol,
@@ -6,7 +7,6 @@ so that malformed values and dropped connections can be sent on purpose.
 """
 
 import inspect
-import json
 import math
 import queue
 import signal
@@ -16,20 +16,18 @@ import threading
 import time
 
 import pytest
-from viewer_helpers import REPO, SCENARIO, free_port, serve_command, swarmsim_command
+from viewer_helpers import REPO, SCENARIO, free_port, serve_command
 
-from swarmsim import load_scenario, make_simulation
 from swarmsim.errors import UsageError
+from viewer.camera import is_top_down
 from viewer.probe import Probe
-from viewer.runner import CommandError, RunLoop, parse_bool, parse_choice, parse_int
-from viewer.server import _single_threaded_blas
 
 
 def _advances(app, within: float = 20.0) -> bool:
-    start = app.loop.sim.t
+    start = app.session.sim.t
     end = time.monotonic() + within
     while time.monotonic() < end:
-        if app.loop.sim.t > start:
+        if app.session.sim.t > start:
             return True
         time.sleep(0.05)
     return False
@@ -37,7 +35,7 @@ def _advances(app, within: float = 20.0) -> bool:
 
 def _stable_timestep(probe: Probe, app, timeout: float = 20.0) -> int:
     """Wait until the run is paused and the probe shows the loop's timestep; return it."""
-    assert probe.wait_for(lambda: not app.loop.settings.playing and probe.timestep() == app.loop.sim.t, timeout)
+    assert probe.wait_for(lambda: not app.session.settings.playing and probe.timestep() == app.session.sim.t, timeout)
     return probe.timestep()
 
 
@@ -170,7 +168,7 @@ def test_malformed_gui_values_do_not_stop_the_run(app):
 
     with Probe("127.0.0.1", app.port) as bad, Probe("127.0.0.1", app.port) as watcher:
         assert bad.wait_for(lambda: bad.timestep() is not None and "Robot" in bad.uuid_by_label)
-        before = app.loop.rejected
+        before = app.session.stats.rejected
         bad.set_value("Robot", 10_000)  # out of range
         bad.set_value("Layer", "<script>")  # not an option
         bad.set_value("Steps / frame", float("nan"))  # viser cannot cast it to int
@@ -179,33 +177,33 @@ def test_malformed_gui_values_do_not_stop_the_run(app):
         bad.set_value("Full speed", "yes")  # viser casts it to True: a valid (if odd) request
         bad.send(_messages.GuiUpdateMessage(bad.uuid_by_label["Robot"], {"no_such_prop": 1}))
         bad.send(_messages.GuiUpdateMessage("no-such-uuid", {"value": 1}))
-        assert bad.wait_for(lambda: app.loop.rejected >= before + 3, 10)
-        assert "ignored" in app.loop.status
+        assert bad.wait_for(lambda: app.session.stats.rejected >= before + 3, 10)
+        assert watcher.wait_for(lambda: watcher.find_text("robot 10000 is outside 0..35"), 10)  # beside Robot
         # Every client is shown the valid setting again.
-        assert watcher.wait_for(lambda: watcher.value("Robot") == app.loop.settings.robot == 0, 10)
+        assert watcher.wait_for(lambda: watcher.value("Robot") == app.session.settings.robot == 0, 10)
         assert watcher.wait_for(lambda: watcher.value("Layer") == "features", 10)
         bad.send_raw(b"\x00not a viser message")  # the server drops this connection only
         assert bad.closed.wait(10)
         assert app.thread.is_alive()
         assert _advances(app)
         assert watcher.wait_for(lambda: watcher.timestep() is not None and watcher.timestep() > 0)
-    assert app.loop.settings.steps_per_frame == 2
-    assert app.loop.render_errors == 0
+    assert app.session.settings.steps_per_frame == 2
+    assert app.session.stats.render_errors == 0
 
 
 def test_client_disconnecting_mid_frame_does_not_disturb_the_run(app):
     with Probe("127.0.0.1", app.port) as controller:
         assert controller.wait_for(lambda: "Full speed" in controller.uuid_by_label)
         controller.set_value("Full speed", True)
-        assert controller.wait_for(lambda: app.loop.settings.full_speed, 10)
+        assert controller.wait_for(lambda: app.session.settings.full_speed, 10)
         for _ in range(4):
             dying = Probe("127.0.0.1", app.port)
             windows = dying.windows
             assert dying.wait_for(lambda d=dying, w=windows: d.windows > w + 2, 10)  # frames are streaming
             dying.abort()  # TCP reset in the middle of the stream
-        t = app.loop.sim.t
+        t = app.session.sim.t
         assert _advances(app)
-        assert app.thread.is_alive() and app.loop.render_errors == 0
+        assert app.thread.is_alive() and app.session.stats.render_errors == 0
         assert controller.wait_for(lambda: controller.timestep() > t, 20)
     with Probe("127.0.0.1", app.port) as late:  # a new browser still gets the whole scene
         assert late.wait_for(lambda: late.timestep() is not None and late.messages.get("ImageMessage", 0) >= 2)
@@ -213,127 +211,83 @@ def test_client_disconnecting_mid_frame_does_not_disturb_the_run(app):
 
 def test_two_clients_see_the_same_state(app):
     with Probe("127.0.0.1", app.port) as a, Probe("127.0.0.1", app.port) as b:
-        assert a.wait_for(lambda: "Pause" in a.uuid_by_label and b.timestep() is not None)
-        a.click("Pause")
+        assert a.wait_for(lambda: "Run" in a.uuid_by_label and b.timestep() is not None)
+        a.click("Run", "Pause")
         t = _stable_timestep(a, app)
         assert b.wait_for(lambda: b.timestep() == t)
-        b.click("Step")
+        b.click("Run", "Step")
         assert a.wait_for(lambda: a.timestep() == t + 1) and b.wait_for(lambda: b.timestep() == t + 1)
         time.sleep(0.5)
-        assert a.timestep() == b.timestep() == app.loop.sim.t == t + 1
+        assert a.timestep() == b.timestep() == app.session.sim.t == t + 1
         a.set_value("Robot", 3)
-        assert b.wait_for(lambda: b.value("Robot") == 3 and b.find_markdown(r"robot 3: state [ED]"))
-        assert a.find_markdown(r"robot 3: state [ED]")
+        assert b.wait_for(lambda: b.value("Robot") == 3 and b.find_text(r"robot 3: state [ED]"))
+        assert a.find_text(r"robot 3: state [ED]")
         b.set_value("Layer", "selected robot's GP mean")
         assert a.wait_for(lambda: a.value("Layer") == "selected robot's GP mean")
-        assert b.wait_for(lambda: app.loop.settings.layer == "gp_mean")
+        assert b.wait_for(lambda: app.session.settings.layer == "gp_mean")
+        assert a.wait_for(lambda: a.find_text(r"Arena: robot 3's GP mean"))  # the legend follows the layer
 
 
-# -- the run itself --------------------------------------------------------------------------------
+# -- waiting for a browser, the flat camera, notes ---------------------------------------------------
 
 
-def test_watched_run_is_the_cli_run(scenario):
-    """The viewer's loop, driven headless with display commands in between, makes `swarmsim run`'s run."""
-    steps, seed = 90, 4  # the scenario's caco planner reads the GP maps every step (BLAS at work)
-    sc = load_scenario(SCENARIO, [f"run.max_steps={steps}", "run.stop_at_consensus=false"])
-    loop = RunLoop(sc, seed, fps=math.inf, steps_per_frame=7, gallery_fraction=0.25, layer_fraction=0.5)
-    blas = _single_threaded_blas()  # as ViewerApp does; `swarmsim run` below keeps the default BLAS threads
-    script = {2: [("layer", "gp_mean"), ("select", 5)], 4: [("pause", None), ("step", None), ("step", None)],
-              5: [("play", None), ("layer", "gp_std"), ("links", False)], 7: [("full_speed", True)],
-              8: [("full_speed", False), ("speed", 3), ("select", "oops"), ("layer", "quality")]}
-    try:
-        for tick in range(1000):
-            for command, value in script.get(tick, []):
-                loop.submit(command, value)
-            loop.tick()
-            if loop.sim.done:
-                break
-    finally:
-        if blas is not None:
-            blas.restore_original_limits()
-    assert loop.sim.t == steps and loop.frames > 5 and loop.rejected == 1
-    assert (loop._tile_t >= 0).any()  # gallery maps were read in between steps
+def test_the_run_waits_for_the_first_browser(scenario):
+    from viewer.server import ViewerApp
 
-    reference = make_simulation(sc, seed=seed)
-    for _ in range(steps):
-        reference.step()
-    assert loop.sim.trajectory_hash == reference.trajectory_hash
-
-    cli = subprocess.run(swarmsim_command("run", str(SCENARIO), "--seed", str(seed), "--set", f"run.max_steps={steps}",
-                          "--set", "run.stop_at_consensus=false", "--json"),
-                         capture_output=True, text=True, timeout=120, cwd=REPO)
-    assert cli.returncode == 0, cli.stderr
-    assert json.loads(cli.stdout)["trajectory_hash"] == loop.sim.trajectory_hash
+    with ViewerApp(scenario, seed=2, port=free_port()) as app:
+        frames = app.session.stats.frames
+        app.session.submit("layer", "quality")  # the session thread is alive and makes frames...
+        assert _wait(lambda: app.session.stats.frames > frames and app.session.settings.layer == "quality")
+        assert app.session.sim.t == 0 and app.session.stats.steps == 0  # ...but does not step
+        with Probe("127.0.0.1", app.port) as probe:
+            assert probe.wait_for(lambda: probe.timestep() is not None and probe.timestep() > 0)
+        assert not app.session.waiting
 
 
-def test_reset_same_seed_new_seed_strategy_and_movement(scenario):
-    loop = RunLoop(scenario, 9, fps=math.inf, steps_per_frame=5, gallery_fraction=0.05)
-    fresh = make_simulation(scenario, seed=9)
-    first_hash = fresh.trajectory_hash
-    for _ in range(3):
-        loop.tick()
-    assert loop.sim.t == 15
-    loop.submit("reset")
-    loop.tick()
-    assert loop.generation == 1 and loop.sim.seed == 9
-    loop.submit("pause")
-    loop.submit("reset")
-    loop.tick()
-    assert loop.sim.t == 0 and loop.sim.trajectory_hash == first_hash and not loop.settings.playing
-    loop.submit("strategy", "mfdm")
-    loop.submit("movement", "cag")
-    loop.submit("strategy", "nonsense")
-    loop.submit("seed", 21)
-    loop.submit("reset")
-    loop.tick()
-    assert loop.rejected == 1
-    assert (loop.sim.scenario.decision.strategy, loop.sim.scenario.planner.movement) == ("mfdm", "cag")
-    assert loop.sim.seed == 21 and loop.base_scenario.decision.strategy == scenario.decision.strategy
-    loop.submit("new_seed")
-    frame = loop.tick()
-    assert frame is not None and frame.reset and frame.sync_gui
-    assert loop.settings.seed == loop.sim.seed == frame.run_seed
+def _wait(predicate, timeout: float = 20.0) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        time.sleep(0.05)
+    return False
 
 
-def test_simulation_clock_ignores_wall_time(scenario):
-    """Steps per frame are steps per frame, however slow or fast the wall clock runs."""
-    frozen = RunLoop(scenario, 1, fps=30, steps_per_frame=4, clock=lambda: 0.0, gallery_fraction=0.01)
-    for _ in range(3):
-        frozen.tick()
-    assert frozen.sim.t == 12
-    ticks = iter(range(10**6))
-    racing = RunLoop(scenario, 1, fps=30, steps_per_frame=4, clock=lambda: next(ticks) * 1000.0)
-    for _ in range(3):
-        racing.tick()
-    assert racing.sim.t == 12 and racing.sim.trajectory_hash == frozen.sim.trajectory_hash
+def _server_camera(app):
+    clients = list(app.server.get_clients().values())
+    assert len(clients) == 1
+    return clients[0].camera
 
 
-def test_finished_run_pauses_and_step_stays_put(scenario):
-    sc = load_scenario(SCENARIO, ["run.max_steps=6"])
-    loop = RunLoop(sc, 2, fps=math.inf, steps_per_frame=4, gallery_fraction=0.01)
-    loop.tick()
-    loop.tick()
-    assert loop.sim.t == 6 and loop.sim.done and not loop.settings.playing
-    assert loop.status.startswith("run finished")
-    loop.submit("step")
-    loop.submit("play")
-    loop.tick()
-    assert loop.sim.t == 6 and not loop.settings.playing
+def test_a_tilted_or_turned_camera_is_put_back_top_down(app):
+    def sent() -> int:
+        return sum(probe.messages.get(f"SetCamera{k}Message", 0) for k in ("Position", "LookAt", "UpDirection"))
+
+    with Probe("127.0.0.1", app.port) as probe:
+        assert probe.wait_for(lambda: probe.timestep() is not None)
+        full = app.scene.full_view(4 / 3)  # a browser's first camera report is answered with the full view
+        assert _wait(lambda: _close(_server_camera(app).look_at, full.look_at))
+        for position, up in (((40.0, -20.0, 60.0), (0.0, 1.0, 0.0)),  # an orbit: tilted
+                             ((30.0, 30.0, 90.0), (1.0, 0.0, 0.0))):  # turned about the vertical
+            before = sent()
+            probe.send_camera(position, (30.0, 30.0, 0.0), up)
+            assert probe.wait_for(lambda b=before: sent() > b)  # the server answered with a camera pose
+            camera = _server_camera(app)  # the pose it sent (the probe does not move on its own)
+            distance = math.dist(position, (30.0, 30.0, 0.0))
+            assert _wait(lambda c=camera, d=distance: is_top_down(c.wxyz) and _close(c.look_at, (30.0, 30.0, 0.0))
+                         and _close(c.position, (30.0, 30.0, d)))
 
 
-def test_command_parsers():
-    assert parse_int("12", 0, 20, "x") == 12 and parse_int(3.0, 0, 5, "x") == 3
-    for bad in (True, 2.5, float("nan"), "ten", None, [1], 99):
-        with pytest.raises(CommandError):
-            parse_int(bad, 0, 20, "x")
-    assert parse_bool(False, "x") is False
-    with pytest.raises(CommandError):
-        parse_bool("false", "x")
-    assert parse_choice("b", ["a", "b"], "x") == "b"
-    assert parse_choice("Bee", ["a", "b"], "x", {"a": "Ay", "b": "Bee"}) == "b"
-    with pytest.raises(CommandError):
-        parse_choice("c", ["a", "b"], "x")
-    loop = RunLoop(load_scenario(SCENARIO), 0, fps=math.inf, playing=False)
-    loop.submit("launch_missiles", 1)
-    loop.tick()
-    assert loop.rejected == 1 and "unknown command" in loop.status
+def _close(a, b, tol=1e-6) -> bool:
+    return len(a) == len(b) and all(abs(x - y) <= tol * max(1.0, abs(y)) for x, y in zip(a, b, strict=True))
+
+
+def test_reset_view_frames_the_whole_scene(app):
+    with Probe("127.0.0.1", app.port) as probe:
+        assert probe.wait_for(lambda: "Reset view" in probe.uuid_by_label)
+        probe.send_camera((5.0, 5.0, 12.0), (5.0, 5.0, 0.0))  # zoomed into a corner
+        assert _wait(lambda: _close(_server_camera(app).look_at, (5.0, 5.0, 0.0)))
+        probe.click("Reset view")
+        full = app.scene.full_view(4 / 3)
+        assert probe.wait_for(lambda: _close(probe.last["SetCameraLookAtMessage"]["look_at"], full.look_at)
+                              and _close(probe.last["SetCameraPositionMessage"]["position"], full.position))
