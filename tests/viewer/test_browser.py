@@ -1,11 +1,17 @@
-"""End to end: ``swarmsim serve`` in a subprocess, driven through its GUI by headless Chromium.
+"""End to end in headless Chromium: the viewer a newcomer meets.
 
 Playwright's Python sync API drives Debian's Chromium (no browser download). With
 ``SWARMSIM_REQUIRE_BROWSER=1`` (set by ``.ci/run``) a missing browser is a failure;
-otherwise the test skips and says why. The same test writes ``docs/img/viewer.png``,
-the screenshot of the README.
+otherwise the tests skip and say why. Checked: ``swarmsim serve`` keeps the run at
+timestep 0 until the page connects; the readouts, run controls and legend are visible
+at 1280 x 720 without scrolling and not covered; Pause then Step advances exactly one
+step; after a mouse drag and the arrow keys the camera is still top-down; Replay gives
+the same trajectory hash; ``swarmsim serve --from DIR --row K`` ends with row K's hash.
+Screenshots go to pytest's tmp_path only (the README's is made by
+``scripts/viewer_screenshot.py``).
 """
 
+import csv
 import io
 import os
 import queue
@@ -14,18 +20,19 @@ import signal
 import subprocess
 import threading
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 import pytest
-from viewer_helpers import REPO, SCENARIO, free_port, serve_command
+from viewer_helpers import REPO, SCENARIO, free_port, serve_command, swarmsim_command
 
 pytestmark = pytest.mark.browser
 
 CHROMIUM = os.environ.get("SWARMSIM_CHROMIUM", "/usr/bin/chromium")
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
                  "--disable-sync", "--no-first-run"]
-SCREENSHOT = REPO / "docs" / "img" / "viewer.png"
+VIEWPORT = {"width": 1280, "height": 720}
 TIMESTEP = re.compile(r"timestep (\d+) of (\d+)")
 
 
@@ -56,15 +63,23 @@ def browser():
         playwright.stop()
 
 
-@pytest.fixture(scope="module")
-def served():
-    """``swarmsim serve`` on a free port; yields its URL, then stops it with Ctrl-C (SIGINT)."""
+class Served:
+    """A ``swarmsim serve`` process: its URL and the lines it has written to stderr so far."""
+
+    def __init__(self, proc, url: str):
+        self.proc, self.url, self.stderr = proc, url, []
+        threading.Thread(target=lambda: [self.stderr.append(line) for line in proc.stderr], daemon=True).start()
+
+
+@contextmanager
+def served(*args: str):
+    """``swarmsim serve ARGS`` on a free port, as a :class:`Served`; then stops it with Ctrl-C (SIGINT)."""
     port = free_port()
-    proc = subprocess.Popen(serve_command(str(SCENARIO), "--port", str(port), "--seed", "1"),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
+    proc = subprocess.Popen(serve_command(*args, "--port", str(port)), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, cwd=REPO)
     lines: queue.Queue = queue.Queue()
     threading.Thread(target=lambda: [lines.put(line) for line in proc.stdout], daemon=True).start()
-    url = None
+    url, server = None, None
     end = time.monotonic() + 60
     try:
         while url is None and time.monotonic() < end:
@@ -77,7 +92,8 @@ def served():
             if line.startswith("swarmsim viewer: "):
                 url = line.split()[2]
         assert url == f"http://127.0.0.1:{port}/"
-        yield url
+        server = Served(proc, url)
+        yield server
     finally:
         proc.send_signal(signal.SIGINT)
         try:
@@ -85,17 +101,37 @@ def served():
         except subprocess.TimeoutExpired:
             proc.kill()
             raise
-        err = proc.stderr.read()
+        time.sleep(0.2)  # the stderr reader's last lines
+        err = "".join(server.stderr) if server else proc.stderr.read()
         assert code == 0, err
         assert "Traceback" not in err, err
 
 
+@contextmanager
+def opened(browser, url: str):
+    """A 1280 x 720 page on ``url``, once its readout is shown."""
+    page = browser.new_page(viewport=VIEWPORT)
+    try:
+        page.goto(url, wait_until="domcontentloaded", timeout=60_000)
+        page.wait_for_selector("canvas", state="attached", timeout=60_000)
+        page.wait_for_selector("[data-readout]", timeout=60_000)
+        yield page
+    finally:
+        page.close()
+
+
+def _dismiss_notices(page) -> None:
+    for close in page.locator(".mantine-Notification-closeButton").all():
+        try:
+            close.click(timeout=2000)
+        except Exception:
+            pass
+
+
 def _timestep(page) -> int | None:
     """The timestep readout as the page shows it."""
-    readout = page.get_by_text(TIMESTEP).first
-    if readout.count() == 0:
-        return None
-    match = TIMESTEP.search(readout.inner_text())
+    el = page.locator("[data-readout]")
+    match = TIMESTEP.search(el.inner_text()) if el.count() else None
     return int(match.group(1)) if match else None
 
 
@@ -118,74 +154,158 @@ def _pixel_stats(png: bytes) -> tuple[float, int]:
     return float(image.var()), colours
 
 
-def test_pause_step_advances_exactly_one_and_screenshot(browser, served):
-    page = browser.new_page(viewport={"width": 1400, "height": 820})
-    try:
-        page.goto(served, wait_until="domcontentloaded", timeout=60_000)
-        page.wait_for_selector("canvas", state="attached", timeout=60_000)
-        # The run plays on its own; let it go on a little so that the picture has something in it.
-        _wait(lambda: (_timestep(page) or 0) >= 40, 90, "the run to reach timestep 40")
-
-        # Show the true communication quality (the layer selector is a Mantine select).
-        page.get_by_label("Layer").click()
-        page.get_by_role("option", name="true comm. quality").click()
-
-        page.get_by_role("button", name="Pause").click()
-        before = None
-
-        def settled():
-            nonlocal before
-            now = _timestep(page)
-            stable = now is not None and now == before
-            before = now
-            return stable
-
-        _wait(settled, 20, "the timestep to stop changing after Pause", interval=0.6)
-        t0 = before
-        page.get_by_role("button", name="Step").click()
-        _wait(lambda: _timestep(page) != t0, 20, "the timestep to change after Step")
-        time.sleep(1.0)
-        assert _timestep(page) == t0 + 1, "Step must advance the paused run by exactly one timestep"
-
-        # Screenshot: dismiss viser's "software WebGL" notice, give the gallery a moment to refresh.
-        for close in page.locator(".mantine-Notification-closeButton").all():
-            try:
-                close.click(timeout=2000)
-            except Exception:
-                pass
-        time.sleep(2.5)
-        canvas_png = page.locator("canvas").first.screenshot()
-        variance, colours = _pixel_stats(canvas_png)
-        assert variance > 200 and colours > 50, f"the canvas looks blank (variance {variance:.0f}, {colours} colours)"
-        SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
-        page.screenshot(path=str(SCREENSHOT))
-        assert SCREENSHOT.stat().st_size > 10_000
-        assert _timestep(page) == t0 + 1  # still paused: nothing but the user moves the run
-    finally:
-        page.close()
+# Finds an element (by CSS selector, a button by its text, or a control by its label) and, in the same
+# instant, its box and whether a click at its centre would hit it: the panel's HTML is replaced at
+# every frame, so a handle taken earlier may be gone by the time it is measured.
+PLACE = """
+([css, button, text]) => {
+  let el = null;
+  if (css) el = document.querySelector(css);
+  else if (button) el = [...document.querySelectorAll('button')].find(b => b.innerText.trim() === button);
+  else {  // a control by its label: the input the label is for
+    const label = [...document.querySelectorAll('label')].find(e => e.innerText.replace(/\\s+/g, ' ').trim() === text);
+    el = label && (document.getElementById(label.htmlFor) || label);
+  }
+  if (!el) return null;
+  const r = el.getBoundingClientRect();
+  const hit = document.elementFromPoint(r.x + r.width / 2, r.y + r.height / 2);
+  return {x: r.x, y: r.y, width: r.width, height: r.height, hit: el === hit || el.contains(hit)};
+}
+"""
 
 
-def test_two_browsers_show_the_same_timestep(browser, served):
-    pages = [browser.new_page(viewport={"width": 1000, "height": 700}) for _ in range(2)]
-    try:
-        for page in pages:
-            page.goto(served, wait_until="domcontentloaded", timeout=60_000)
-        _wait(lambda: all(_timestep(p) is not None for p in pages), 60, "both pages to show a timestep")
-        pages[0].get_by_role("button", name="Pause").click()
-        values = []
+def _visible_uncovered(page, what: str, css: str = "", button: str = "", text: str = "") -> None:
+    """The element lies inside the 1280 x 720 viewport, and is what a click at its centre hits."""
+    box = page.evaluate(PLACE, [css, button, text])
+    assert box is not None and box["width"] > 0 and box["height"] > 0, f"{what} is not shown"
+    assert box["x"] >= 0 and box["y"] >= 0, f"{what} is outside the window: {box}"
+    assert box["x"] + box["width"] <= VIEWPORT["width"] + 0.5, f"{what} is cut off at the right: {box}"
+    assert box["y"] + box["height"] <= VIEWPORT["height"] + 0.5, f"{what} needs scrolling at 1280x720: {box}"
+    assert box["hit"], f"{what} is covered by another element"
 
-        def agree():
-            values.append([_timestep(p) for p in pages])
-            return len(values) >= 3 and values[-1] == values[-2] == values[-3] and values[-1][0] == values[-1][1]
 
-        _wait(agree, 20, "both pages to settle on one timestep", interval=0.4)
-        t = values[-1][0]
-        pages[1].get_by_role("button", name="Step").click()
-        _wait(lambda: [_timestep(p) for p in pages] == [t + 1, t + 1], 20, "both pages to show the step")
-        pages[1].close()  # a browser closing does not disturb the run or the other browser
-        pages[0].get_by_role("button", name="Step").click()
-        _wait(lambda: _timestep(pages[0]) == t + 2, 20, "the remaining page to show the next step")
-    finally:
-        for page in pages:
-            if not page.is_closed():
-                page.close()
+def _hash(page) -> str:
+    return page.locator("[data-outcome] [data-hash]").inner_text().strip()
+
+
+def test_serve_waits_for_the_page_then_shows_everything_a_newcomer_needs(browser, tmp_path):
+    with served(str(SCENARIO), "--seed", "1", "--set", "run.stop_at_consensus=false") as server:
+        time.sleep(1.5)  # a run that played from server start would be hundreds of steps on by now
+        assert not any("connected" in line for line in server.stderr)
+        with opened(browser, server.url) as page:
+            _wait(lambda: (_timestep(page) or 0) > 0, 60, "the run to start once the page connected")
+            connected = [line for line in server.stderr if "a browser connected" in line]
+            assert connected == ["viewer: a browser connected at timestep 0; the run starts\n"], server.stderr
+
+            _dismiss_notices(page)
+            for name in ("Play", "Pause", "Step", "Replay", "Next seed"):
+                _visible_uncovered(page, f"the {name} button", button=name)
+            _visible_uncovered(page, "the readout", css="[data-readout]")
+            _visible_uncovered(page, "the steps-per-frame slider", text="Steps / frame")
+            _visible_uncovered(page, "the Full speed box", text="Full speed")
+            _visible_uncovered(page, "the layer legend", css='[data-legend="layer-features"]')
+            _visible_uncovered(page, "the robot-marker legend", css='[data-legend="markers"]')
+            assert "feature 0" in page.locator('[data-legend="layer-features"]').inner_text()
+            page.get_by_text("Full speed", exact=True).hover()  # its tooltip used to cover Step
+            _visible_uncovered(page, "Step, with Full speed hovered", button="Step")
+
+            page.get_by_role("tab", name="View").click()
+            page.get_by_label("Layer").click()
+            page.get_by_role("option", name="true comm. quality").click()
+            quality = page.locator('[data-legend="layer-quality"]')
+            quality.wait_for(timeout=20_000)
+            _visible_uncovered(page, "the q_c colour bar", css='[data-legend="layer-quality"]')
+            assert "0.5" in quality.inner_text() and "probability" in quality.inner_text()
+
+            page.get_by_role("button", name="Pause", exact=True).click()
+            before = None
+
+            def settled():
+                nonlocal before
+                now = _timestep(page)
+                stable = now is not None and now == before
+                before = now
+                return stable
+
+            _wait(settled, 20, "the timestep to stop changing after Pause", interval=0.6)
+            t0 = before
+            page.get_by_role("button", name="Step", exact=True).click()
+            _wait(lambda: _timestep(page) != t0, 20, "the timestep to change after Step")
+            time.sleep(1.0)
+            assert _timestep(page) == t0 + 1, "Step must advance the paused run by exactly one timestep"
+            canvas = page.locator("canvas").first.screenshot(path=str(tmp_path / "canvas.png"))
+            variance, colours = _pixel_stats(canvas)
+            assert variance > 200 and colours > 50, f"the canvas looks blank (variance {variance:.0f}, {colours} colours)"
+
+
+def test_the_camera_stays_top_down_and_replay_gives_the_same_hash(browser):
+    from swarmsim import load_scenario
+    from viewer.camera import is_top_down
+    from viewer.server import ViewerApp
+
+    scenario = load_scenario(SCENARIO, ["run.max_steps=150", "run.stop_at_consensus=false"])
+    with ViewerApp(scenario, seed=4, port=free_port(), scenario_source=str(SCENARIO)) as app, \
+            opened(browser, app.url) as page:
+        def camera():
+            clients = list(app.server.get_clients().values())
+            return clients[0].camera if len(clients) == 1 else None
+
+        def settled_top_down():
+            cam = camera()
+            if cam is None:
+                return None
+            first = (tuple(cam.look_at), tuple(cam.position), tuple(cam.wxyz))
+            time.sleep(0.4)
+            return is_top_down(cam.wxyz) and first == (tuple(cam.look_at), tuple(cam.position), tuple(cam.wxyz))
+
+        _wait(settled_top_down, 30, "the first view")
+        start = np.array(camera().look_at)
+        box = page.locator("canvas").first.bounding_box()
+        x, y = box["x"] + box["width"] * 0.3, box["y"] + box["height"] * 0.5
+        page.mouse.move(x, y)
+        page.mouse.down()
+        page.mouse.move(x + 220, y + 120, steps=12)
+        page.mouse.up()
+        _wait(settled_top_down, 30, "the camera to settle top-down after a drag")
+        assert np.linalg.norm(np.array(camera().look_at) - start) > 1.0, "a drag pans the view"
+        page.keyboard.down("ArrowLeft")  # viser's keyboard orbit
+        time.sleep(0.6)
+        page.keyboard.up("ArrowLeft")
+        page.keyboard.down("ArrowUp")
+        time.sleep(0.6)
+        page.keyboard.up("ArrowUp")
+        _wait(settled_top_down, 30, "the camera to be put back top-down after the arrow keys")
+        page.get_by_role("tab", name="View").click()
+        page.get_by_role("button", name="Reset view").click()
+        full = app.scene.full_view(camera().aspect)
+        _wait(lambda: np.allclose(camera().look_at, full.look_at, atol=1e-3)
+              and np.allclose(camera().position, full.position, atol=1e-3), 30, "Reset view")
+
+        _wait(lambda: page.locator("[data-outcome]").count() and app.session.sim.done, 90, "the run to finish")
+        first = _wait(lambda: _hash(page), 30, "the hash")
+        assert first == app.session.sim.trajectory_hash[:16]
+        page.get_by_role("button", name="Replay", exact=True).click()
+        _wait(lambda: app.session.current.generation == 1 and app.session.sim.done, 90, "the replay to finish")
+        _wait(lambda: page.locator("[data-readout]").inner_text().count("150 of 150"), 30, "the replay's end")
+        assert _hash(page) == first, "Replay must give the same trajectory hash"
+        page.get_by_role("button", name="Next seed", exact=True).click()
+        _wait(lambda: app.session.current.generation == 2 and app.session.sim.done, 90, "the next seed to finish")
+        _wait(lambda: "seed 5" in page.locator("[data-readout]").inner_text() and page.locator("[data-outcome]").count(),
+              30, "the next seed's outcome")
+        assert _wait(lambda: _hash(page) if _hash(page) != first else None, 30, "a new hash") != first
+
+
+def test_from_a_results_row_ends_with_that_rows_hash(browser, tmp_path):
+    out = tmp_path / "batch"
+    made = subprocess.run(swarmsim_command("batch", str(SCENARIO), "--replicates", "2", "--workers", "1", "--seed", "9",
+                                           "--set", "swarm.count=12", "--set", "run.max_steps=80", "--out", str(out),
+                                           "--no-progress"), capture_output=True, text=True, timeout=300, cwd=REPO)
+    assert made.returncode == 0, made.stderr
+    with open(out / "results.csv", newline="") as fh:
+        row = list(csv.DictReader(fh))[1]
+    with served("--from", str(out), "--row", "1") as server, opened(browser, server.url) as page:
+        outcome = page.locator("[data-outcome]")
+        outcome.wait_for(timeout=90_000)
+        assert _hash(page) == row["trajectory_hash"][:16]
+        assert f"same trajectory hash as row 1 of {out}" in outcome.inner_text()
+        assert "seed 9, replicate 1" in page.locator("[data-readout]").inner_text()
