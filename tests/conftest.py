@@ -1,6 +1,9 @@
-"""Shared helpers for the engine-core tests.
+"""Shared helpers for the engine-core tests, and the suite's check that it writes nothing into the clone.
 
-Fixtures only; nothing here is autouse, so other test modules are unaffected.
+Fixtures here are not autouse. Two hooks: :func:`pytest_configure` records the git
+working tree's state before any test runs, and :func:`pytest_collection_modifyitems`
+moves ``tests/test_worktree.py::test_suite_leaves_the_working_tree_unchanged`` to the
+end of the run, where it compares the tree with that record.
 """
 
 from __future__ import annotations
@@ -18,6 +21,21 @@ from swarmsim.decision import DecisionState
 from swarmsim.scenario import Scenario, scenario_from_dict
 
 REPO = Path(__file__).resolve().parents[1]
+WORKTREE_BEFORE = pytest.StashKey[dict | None]()
+LAST_TEST = "test_suite_leaves_the_working_tree_unchanged"
+
+
+def pytest_configure(config):
+    """Record the working tree before the first test (see tests/test_worktree.py)."""
+    from worktree import worktree_state
+
+    config.stash[WORKTREE_BEFORE] = worktree_state(REPO)
+
+
+def pytest_collection_modifyitems(session, config, items):
+    """Run the working-tree check after every other test, whatever the collection order."""
+    last = [item for item in items if item.name == LAST_TEST]
+    items[:] = [item for item in items if item.name != LAST_TEST] + last
 
 
 def nest(flat: dict[str, Any]) -> dict[str, dict[str, Any]]:
