@@ -254,9 +254,15 @@ def _wait(predicate, timeout: float = 20.0) -> bool:
 
 
 def _server_camera(app):
+    """The server's view of its one client's camera (None until the client is registered)."""
     clients = list(app.server.get_clients().values())
-    assert len(clients) == 1
-    return clients[0].camera
+    return clients[0].camera if len(clients) == 1 else None
+
+
+def _first_view(app) -> bool:
+    """The client got its first view (the lock answers a browser's first camera report with it)."""
+    camera = _server_camera(app)
+    return camera is not None and _close(camera.look_at, app.scene.full_view(4 / 3).look_at)
 
 
 def test_a_tilted_or_turned_camera_is_put_back_top_down(app):
@@ -265,8 +271,7 @@ def test_a_tilted_or_turned_camera_is_put_back_top_down(app):
 
     with Probe("127.0.0.1", app.port) as probe:
         assert probe.wait_for(lambda: probe.timestep() is not None)
-        full = app.scene.full_view(4 / 3)  # a browser's first camera report is answered with the full view
-        assert _wait(lambda: _close(_server_camera(app).look_at, full.look_at))
+        assert _wait(lambda: _first_view(app))
         for position, up in (((40.0, -20.0, 60.0), (0.0, 1.0, 0.0)),  # an orbit: tilted
                              ((30.0, 30.0, 90.0), (1.0, 0.0, 0.0))):  # turned about the vertical
             before = sent()
@@ -284,7 +289,7 @@ def _close(a, b, tol=1e-6) -> bool:
 
 def test_reset_view_frames_the_whole_scene(app):
     with Probe("127.0.0.1", app.port) as probe:
-        assert probe.wait_for(lambda: "Reset view" in probe.uuid_by_label)
+        assert probe.wait_for(lambda: "Reset view" in probe.uuid_by_label) and _wait(lambda: _first_view(app))
         probe.send_camera((5.0, 5.0, 12.0), (5.0, 5.0, 0.0))  # zoomed into a corner
         assert _wait(lambda: _close(_server_camera(app).look_at, (5.0, 5.0, 0.0)))
         probe.click("Reset view")
