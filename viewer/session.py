@@ -41,6 +41,29 @@ NOTE_OF = {"browser": "run", "play": "run", "pause": "run", "toggle": "run", "st
            "gallery": "view"}
 
 
+class Pacing:
+    """When frames are due: at most ``fps`` a second on a fixed grid, the plot's series at most every 0.2 s."""
+
+    PLOT_INTERVAL = 0.2
+
+    def __init__(self, fps: float):
+        self.interval = 0.0 if math.isinf(fps) else 1.0 / float(fps)
+        self.next_frame = -math.inf
+        self.next_plot = -math.inf
+
+    def frame_made(self, now: float) -> None:
+        """A frame was made at ``now``: the next is due one interval after the last due time (or after now)."""
+        due = self.next_frame
+        self.next_frame = due + self.interval if now - due < self.interval else now + self.interval
+
+    def plot_due(self, now: float, force: bool) -> bool:
+        """Whether a frame made at ``now`` carries the plot's series (always when ``force``)."""
+        if force or now >= self.next_plot:
+            self.next_plot = now + self.PLOT_INTERVAL
+            return True
+        return False
+
+
 @dataclass
 class Stats:
     """Counters of a session, for tests, logs and the benchmark."""
@@ -71,8 +94,9 @@ class Session:
                  **texture_options):
         self.spec, self.renderer, self.clock = spec, renderer, clock
         self.log = log or (lambda message: None)
-        self.frame_interval = 0.0 if math.isinf(fps) else 1.0 / float(fps)
-        self.loop, self.loop_pause, self.history_points = loop, float(loop_pause), int(history_points)
+        self.pacing = Pacing(fps)
+        self.loop_pause = float(loop_pause) if loop else None  # None: no --loop
+        self.history_points = int(history_points)
         self.settings = Settings(playing=playing, full_speed=full_speed,
                                  steps_per_frame=parse_int(steps_per_frame, 1, MAX_STEPS_PER_FRAME, "steps per frame"))
         self.waiting = wait_for_browser
@@ -86,8 +110,6 @@ class Session:
         self._pending: list[tuple[str, object]] = []
         self._notes: dict[str, str] = {}
         self._controls: dict[str, object] = {}
-        self._next_frame = -math.inf  # when the next frame is due (a fixed grid of frame_interval)
-        self._plot_due = -math.inf  # the plot's series are sent at most every 0.2 s while playing
         self._dirty = True
         self.current: Run
         self._restart(spec.scenario, spec.seed, (), play=playing, generation=0)
@@ -122,10 +144,10 @@ class Session:
     def _wait(self, stop: threading.Event) -> None:
         if self._stepping() and self.settings.full_speed:
             return  # the next tick steps until the next frame is due
-        timeout = self._next_frame - self.clock()
+        timeout = self.pacing.next_frame - self.clock()
         if not self._stepping() and not self._dirty:
-            timeout = max(timeout, self.frame_interval)  # idle: wake for commands and texture work
-        if self.loop and self.current.finished_at is not None:
+            timeout = max(timeout, self.pacing.interval)  # idle: wake for commands and texture work
+        if self.loop_pause is not None and self.current.finished_at is not None:
             timeout = min(timeout, self.current.finished_at + self.loop_pause - self.clock())
         if timeout <= 0 or stop.is_set():
             return
@@ -140,10 +162,11 @@ class Session:
         if self._stepping():
             self._advance()
         finished = self.current.finished_at
-        if self.loop and finished is not None and not self.waiting and self.clock() >= finished + self.loop_pause:
+        if self.loop_pause is not None and finished is not None and not self.waiting \
+                and self.clock() >= finished + self.loop_pause:
             self._restart(self.current.scenario, self.current.seed.next(), self.current.sets)
         now = self.clock()
-        if now < self._next_frame:
+        if now < self.pacing.next_frame:
             return None
         s = self.settings
         if not (self._dirty or self.textures.due(self.sim, s.layer, s.gallery, now)):
@@ -153,7 +176,7 @@ class Session:
     def _advance(self) -> None:
         sim, start, stepped = self.sim, self.clock(), 0
         if self.settings.full_speed:
-            deadline = max(self._next_frame, start)
+            deadline = max(self.pacing.next_frame, start)
             while True:
                 sim.step()
                 stepped += 1
@@ -325,7 +348,7 @@ class Session:
         self._notes = {k: v for k, v in self._notes.items() if k.startswith("edit:")}
         self._note_pending()
         self._show_settings()
-        self._plot_due = -math.inf
+        self.pacing.next_plot = -math.inf
         self._dirty = True
 
     def run_info(self) -> RunInfo:
@@ -349,11 +372,9 @@ class Session:
         frame.layer_image = self.textures.layer_image(self.sim, s.layer, s.robot, now)
         if s.gallery:
             frame.tiles = self.textures.tiles(self.sim)
-        if now >= self._plot_due or not self._stepping():
+        if self.pacing.plot_due(now, force=not self._stepping()):
             frame.history = cur.history_arrays(self.history_points)
-            self._plot_due = now + 0.2
-        due = self._next_frame
-        self._next_frame = due + self.frame_interval if now - due < self.frame_interval else now + self.frame_interval
+        self.pacing.frame_made(now)
         self._dirty = False
         self.stats.frames += 1
         if self.renderer is not None:
