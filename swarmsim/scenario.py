@@ -294,6 +294,15 @@ def _format_errors(error: ValidationError) -> str:
             named = _KEYED_MESSAGE.match(msg) if not loc else None
             if named:  # a check across sections names its own key
                 key, msg = named.group(1), named.group(2)
+            if len(loc) > 2:  # a union's branch (robot.substeps.int): the key is SECTION.NAME
+                key = ".".join(str(p) for p in loc[:2])
+                if parts and parts[-1].startswith(f"{key}: expected ") and msg.startswith("expected "):
+                    # the branches of one union: "expected 'auto' or an integer, got 'x'"
+                    first, _, got = parts[-1].removeprefix(f"{key}: expected ").rpartition(", got ")
+                    this, _, got_too = msg.removeprefix("expected ").rpartition(", got ")
+                    if got == got_too:
+                        parts[-1] = f"{key}: expected {first} or {this}, got {got}"
+                        continue
             parts.append(f"{key}: {msg}")
     return "; ".join(parts)
 

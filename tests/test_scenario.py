@@ -169,6 +169,7 @@ def test_unknown_top_level_section_is_an_error(tmp_path):
         ("planner:\n  areas: 8\n", "planner.areas", "square number"),
         ("gp:\n  nu: 2.0\n", "gp.nu", "1.5"),
         ("run:\n  max_steps: [1, 2]\n", "run.max_steps", "expected an integer, got [1, 2]"),
+        ("robot:\n  substeps: many\n", "robot.substeps", "expected 'auto' or an integer, got 'many'"),
         ("arena: 5\n", "arena", "expected a mapping of keys, got 5"),
         ("arena:\n", "arena", "empty section"),
     ],
