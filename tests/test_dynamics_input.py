@@ -131,3 +131,12 @@ def test_dynamic_runs_are_deterministic_across_processes(tmp_path, text):
     # the map digest is recorded at every step of a dynamic run, and it changes
     maps = [f["maps"] for f in report.runs[0].fields]
     assert len(maps) == 31 and len(set(maps)) > 1
+
+
+def test_swarmsim_check_passes_on_a_shipped_dynamic_scenario(capsys):
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scenarios" / "dynamic" / "bounce.yaml"
+    # velocity (0.02, 0.013), updates every 5 steps: the region moves after steps 50, 80 and 100
+    assert main(["check", str(path), "--steps", "110", "--set", "planner.movement=rb"]) == 0
+    assert "OK, deterministic" in capsys.readouterr().out
