@@ -375,7 +375,8 @@ def _reason(err: Mapping[str, Any]) -> str:
 def _format_errors(error: ValidationError) -> str:
     parts = []
     for err in error.errors():
-        loc = tuple(p for p in err["loc"] if p != "__root__")
+        # A section literally named __root__ is an unknown key like any other, not the model's root.
+        loc = tuple(err["loc"]) if err["type"] == "extra_forbidden" else tuple(p for p in err["loc"] if p != "__root__")
         key = ".".join(str(p) for p in loc) or "(top level)"
         if err["type"] == "extra_forbidden":
             close = difflib.get_close_matches(str(loc[-1]), _section_fields(loc), n=1)

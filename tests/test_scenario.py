@@ -384,3 +384,8 @@ def test_cli_bad_input_in_process(tmp_path, capsys):
         assert main(argv) == 2, argv
         err = capsys.readouterr().err
         assert len(err.splitlines()) == 1 and err.startswith("error: "), (argv, err)
+
+
+def test_a_section_named_root_is_an_unknown_key():
+    with pytest.raises(ScenarioError, match=r"^<scenario>: __root__: unknown key"):
+        scenario_from_dict({"__root__": {}})
