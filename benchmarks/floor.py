@@ -55,6 +55,7 @@ class CountingBackend:
         self.store_sizes: list[int] = []
         self.seconds = 0.0
         self.e_fits = 0  # refits made for robots that predict mean and std
+        self.fits = 0  # refits made for planning (the map error's samples sync stores too, elsewhere)
         self.inverses = 0  # factor versions first used in E (each would need L^-1 once)
         self.changed_slots: list[int] = []  # per refit: store slots written since the last fit
         self._inverse_of: dict[int, int] = {}
@@ -74,9 +75,10 @@ class CountingBackend:
             used = np.arange(store.capacity)[None, :] < store.count[stale][:, None]
             self.changed_slots.extend(((store.slot_version[stale] != self.inner.seen[stale]) & used).sum(axis=1))
         e_stale = np.isin(idx[exploring], stale).sum()
-        start = time.process_time()
+        start, fits = time.process_time(), self.inner.fits
         out = self.inner.window_rewards(store, idx, positions, exploring, layout, size, include_centre, explore_reward)
         self.seconds += time.process_time() - start
+        self.fits += self.inner.fits - fits
         self.e_fits += int(e_stale)
         for i in idx[exploring]:
             version = int(self.inner.fitted_version[i])
@@ -130,7 +132,6 @@ def replay(robots: int, warmup: int, steps: int, seed: int, oracle: bool) -> dic
         if backend == "batched":
             out["start"] = sim.positions.copy()
             out["velocities"] = record_velocities(sim.arena)
-        fits0 = counter.inner.fits
         start = time.process_time()
         for _ in range(steps):
             sim.step()
@@ -138,7 +139,7 @@ def replay(robots: int, warmup: int, steps: int, seed: int, oracle: bool) -> dic
         out[f"{backend}_gp"] = counter.seconds / steps
         if backend == "batched":
             out.update(sim=sim, e=len(counter.e_points) / steps, d=len(counter.d_points) / steps,
-                       fits=(counter.inner.fits - fits0) / steps, e_fits=counter.e_fits / steps,
+                       fits=counter.fits / steps, e_fits=counter.e_fits / steps,
                        inverses=counter.inverses / steps, changed=np.array(counter.changed_slots),
                        points=int(np.mean(counter.e_points + counter.d_points)),
                        full=float(np.mean(np.array(counter.store_sizes) == sim.scenario.gp.capacity)),
