@@ -18,7 +18,7 @@ import numpy as np
 from viewer.textures import BELIEF_COLOURS, COLORMAPS, FEATURE_COLOURS, MARKER_COLOURS
 
 #: Colours of the live plot's lines (CSS).
-PLOT_COLOURS = {"one": "#f28e2b", "d": "#59a14f"}
+PLOT_COLOURS = {"one": "#f28e2b", "d": "#59a14f", "denied": "#555555", "change": "#d62728"}
 
 #: The padding viser gives its markdown elements, for HTML elements to line up with them.
 PAD = "padding:0 0.75rem 0.3rem"
@@ -123,5 +123,8 @@ def plot_legend() -> str:
         return (f'<span style="display:inline-flex;align-items:center;gap:0.25em"><span style="display:inline-block;'
                 f'width:1.2em;height:0;border-top:2px solid {colour}"></span>{label}</span>')
 
-    return (f'<div data-legend="plot" style="{PAD}"><div style="{_SMALL};{_BOX}">Fraction of robots over time: '
-            f'{line(PLOT_COLOURS["one"], "believing 1")}{line(PLOT_COLOURS["d"], "in D")}</div></div>')
+    dot = (f'<span style="display:inline-flex;align-items:center;gap:0.25em"><span style="display:inline-block;'
+           f'width:0.55em;height:0.55em;border-radius:50%;background:{PLOT_COLOURS["change"]}"></span>map change</span>')
+    dashed = line(PLOT_COLOURS["denied"], "denied cells").replace("solid", "dashed")
+    return (f'<div data-legend="plot" style="{PAD}"><div style="{_SMALL};{_BOX}">Fraction over time: '
+            f'{line(PLOT_COLOURS["one"], "believing 1")}{line(PLOT_COLOURS["d"], "in D")}{dashed}{dot}</div></div>')

@@ -63,10 +63,14 @@ class Panel:
         with tabs.add_tab("Plot", viser.Icon.CHART_LINE):
             gui.add_html(legend.plot_legend())
             self.plot = gui.add_uplot(
-                data=(np.zeros(1), np.zeros(1), np.zeros(1)),
+                data=(np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1), np.full(1, np.nan)),
                 series=(uplot.Series(label="t"),
                         uplot.Series(label="believing 1", stroke=legend.PLOT_COLOURS["one"], width=2),
-                        uplot.Series(label="in D", stroke=legend.PLOT_COLOURS["d"], width=1)),
+                        uplot.Series(label="in D", stroke=legend.PLOT_COLOURS["d"], width=1),
+                        uplot.Series(label="denied cells", stroke=legend.PLOT_COLOURS["denied"], width=1,
+                                     dash=(4.0, 3.0)),
+                        uplot.Series(label="map change", stroke=legend.PLOT_COLOURS["change"], width=0,
+                                     points={"show": True, "size": 7.0, "fill": legend.PLOT_COLOURS["change"]})),
                 scales={"x": uplot.Scale(time=False, auto=True), "y": uplot.Scale(range=(0.0, 1.0))},
                 legend=uplot.Legend(show=False), padding=(12, 16, 0, 0), aspect=2.0)
         with tabs.add_tab("View", viser.Icon.EYE):
@@ -174,6 +178,10 @@ class Panel:
             f"{html.escape(run.seed_label)} · {sc.decision.strategy} / {sc.planner.movement} · "
             f"{sc.swarm.count} robots · {snap.messages_delivered} msgs",
         )
+        if sc.dynamics.kind != "static":
+            changed = f"last changed at step {snap.map_changed_at}" if snap.map_version else "not changed yet"
+            lines += (f"map: {sc.dynamics.kind}, denied {_number(snap.denied_ratio)} · {changed} "
+                      f"(version {snap.map_version})",)
         return (f'<div data-readout style="{legend.PAD};font-size:0.82rem;line-height:1.45">'
                 + "".join(f"<div>{line}</div>" for line in lines) + "</div>")
 

@@ -16,6 +16,7 @@ has the row's ``trajectory_hash``.
 from __future__ import annotations
 
 import json
+import math
 import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -91,25 +92,34 @@ class Run:
     def __init__(self, scenario: Scenario, seed: SeedChoice, generation: int, sets: tuple[str, ...] = ()):
         self.sim = make_simulation(scenario, seed=seed.sequence())
         self.scenario, self.seed, self.generation, self.sets = scenario, seed, generation, sets
-        self.history: tuple[list, list, list] = ([], [], [])  # t, fraction believing 1, fraction in D
+        # t, fraction believing 1, fraction in D, denied ratio, and the denied ratio again at the
+        # steps where the map changed (NaN elsewhere: the plot's map-change markers)
+        self.history: tuple[list, list, list, list, list] = ([], [], [], [], [])
+        self._map_version = 0
         self.finished_at: float | None = None  # wall time the run finished (for --loop)
         self.shown = False  # a frame of this run has been made
 
     def record(self, snap) -> None:
-        """Add a snapshot's fractions to the plotted series (once per timestep)."""
-        t, one, d = self.history
+        """Add a snapshot's fractions and denied ratio to the plotted series (once per timestep),
+        marking the steps at which the map changed."""
+        t, one, d, denied, change = self.history
         if not t or t[-1] != snap.t:
             t.append(snap.t)
             one.append(snap.fraction_one)
             d.append(snap.fraction_d)
+            denied.append(snap.denied_ratio)
+            change.append(snap.denied_ratio if snap.map_version != self._map_version else math.nan)
+            self._map_version = snap.map_version
 
-    def history_arrays(self, points: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The series, thinned to at most ``points`` points."""
-        t, one, d = (np.asarray(a, dtype=np.float64) for a in self.history)
+    def history_arrays(self, points: int) -> tuple[np.ndarray, ...]:
+        """The series, thinned to about ``points`` points (every map change is kept)."""
+        series = tuple(np.asarray(a, dtype=np.float64) for a in self.history)
+        t, change = series[0], series[-1]
         if len(t) > points:
-            keep = np.unique(np.linspace(0, len(t) - 1, points).round().astype(np.intp))
-            t, one, d = t[keep], one[keep], d[keep]
-        return t, one, d
+            keep = np.union1d(np.linspace(0, len(t) - 1, points).round().astype(np.intp),
+                              np.flatnonzero(np.isfinite(change)))
+            series = tuple(a[keep] for a in series)
+        return series
 
     def outcome_line(self) -> str:
         """``correct consensus on 1 at step 2679``, or ``no consensus after 9000 steps`` (the run must be done)."""

@@ -5,7 +5,8 @@ No viser here. Reading a robot's GP map (``Simulation.predict_map``,
 thread could use, so :class:`TextureWork` spends at most a fixed fraction of wall
 time on it: the arena layer when it shows the selected robot's GP mean or std, and
 the gallery of every robot's GP mean (round-robin, stalest tile first). The
-feature and true-quality layers are fixed for a run and drawn once.
+feature layer is fixed for a run and drawn once; the true-quality layer is drawn
+again whenever the map changes (``Simulation.map_version``, dynamic maps).
 """
 
 from __future__ import annotations
@@ -74,6 +75,7 @@ class TextureWork:
         self.tile_t = np.zeros(0, dtype=np.int64)  # the timestep each tile shows (-1: none yet)
         self._cursor = 0
         self._layer_t = -1  # the timestep the GP layer shows
+        self._map_version = -1  # the map version the true-quality layer shows
         self._layer_dirty = True
 
     def gallery_count(self, robots: int) -> int:
@@ -85,6 +87,7 @@ class TextureWork:
         self.tile_t = np.full(self.gallery_count(robots), -1, dtype=np.int64)
         self._cursor = 0
         self._layer_t = -1
+        self._map_version = -1
         self.invalidate_layer()
         self.gallery.force()
 
@@ -95,7 +98,7 @@ class TextureWork:
 
     def due(self, sim, layer: str, gallery: bool, now: float) -> bool:
         """Whether some texture would be made if a frame were made at ``now``."""
-        if self._layer_dirty:
+        if self._layer_dirty or (layer == "quality" and sim.map_version != self._map_version):
             return True
         layer_due = layer.startswith("gp_") and self._layer_t != sim.t and self.layer.allowed(now)
         return layer_due or (gallery and self._gallery_stale(sim) and self.gallery.allowed(now))
@@ -106,13 +109,15 @@ class TextureWork:
     def layer_image(self, sim, layer: str, robot: int, now: float) -> np.ndarray | None:
         """A new arena texture for ``layer`` (robot ``robot``'s map for the GP layers), or None."""
         if not layer.startswith("gp_"):
-            if not self._layer_dirty:
+            moved = layer == "quality" and sim.map_version != self._map_version
+            if not (self._layer_dirty or moved):
                 return None
             self._layer_dirty = False
             up = max(1, 256 // sim.scenario.arena.size)
             if layer == "features":
                 return textures.feature_image(sim.maps.features, upscale=up)
-            return textures.quality_image(sim.maps.quality, upscale=up)
+            self._map_version = sim.map_version
+            return textures.quality_image(sim.quality_map, upscale=up)
         if not (self._layer_dirty or (self._layer_t != sim.t and self.layer.allowed(now))):
             return None
         start = self.clock()
