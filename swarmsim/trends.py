@@ -91,6 +91,7 @@ def trend_figure(rows: list[dict], key: str, title: str, fmt: str = "png") -> by
             ax.tick_params(labelsize=7)
     for ax in axes[-1]:
         ax.set_xlabel(key, fontsize=8)
+        ax.set_xticks(xs, [f"{x:g}" for x in xs])
     handles = [Line2D([], [], color=MOVEMENT_COLOURS.get(v, FALLBACK[i % len(FALLBACK)]), marker="o",
                       markersize=3, label=_label(v) or "all") for i, v in enumerate(lines)]
     handles += [Line2D([], [], color="black", linestyle=style, label="correct" if outcome == "correct" else
