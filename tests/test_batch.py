@@ -14,10 +14,19 @@ from pathlib import Path
 
 import pytest
 
-from swarmsim import batch as batch_mod
-from swarmsim.batch import ROW_FIELDS, Task, read_results_csv, run_batch, run_local
+from swarmsim import executors
+from swarmsim.batch import (
+    ROW_FIELDS,
+    Task,
+    batch_plan,
+    read_results_csv,
+    run_batch,
+    run_local,
+    run_plan,
+)
 from swarmsim.cli import main
 from swarmsim.errors import ScenarioError, UsageError
+from swarmsim.results import locked, read_rows
 from swarmsim.rng import replicate_seed
 from swarmsim.runner import run_once
 from swarmsim.scenario import load_scenario
@@ -146,8 +155,8 @@ def test_resume_runs_only_missing_replicates(reference, tmp_path, monkeypatch):
     (out / "rows" / "c00000-r000002.json").unlink()
     (out / "rows" / "c00000-r000005.json").unlink()
     ran = []
-    real = batch_mod.execute_task
-    monkeypatch.setattr(batch_mod, "execute_task", lambda task: ran.append(task.replicate) or real(task))
+    real = executors.execute_task
+    monkeypatch.setattr(executors, "execute_task", lambda task: ran.append(task.replicate) or real(task))
     assert run_batch(scenario_path, [], 6, workers=1, root_seed=11, out_dir=out, progress=False) == 0
     assert ran == [2, 5]
     assert strip_wall(read_results_csv(out / "results.csv")) == strip_wall(rows)
@@ -194,7 +203,7 @@ def test_resume_after_kill_9(reference, tmp_path):
     partial = read_results_csv(out / "results.csv")
     assert len({r["replicate"] for r in partial}) == len(partial) <= 6
     assert all(r in strip_wall(rows) for r in strip_wall(partial))
-    finished = batch_mod.read_rows(out)  # the durable rows: results.csv may lag them by one completion
+    finished = read_rows(out)  # the durable rows: results.csv may lag them by one completion
     assert {int(r["replicate"]) for r in partial} <= {rep for _, rep in finished}
     again = cli(*args)
     assert again.returncode == 0, again.stderr
@@ -249,7 +258,7 @@ def test_bad_input_writes_nothing(tiny, tmp_path, capsys):
 def test_a_folder_in_use_is_refused(tiny, tmp_path):
     out = tmp_path / "out"
     assert run_batch(tiny, [], 1, workers=1, root_seed=0, out_dir=out, progress=False) == 0
-    with batch_mod._locked(out):
+    with locked(out):
         with pytest.raises(UsageError, match="another swarmsim process"):
             run_batch(tiny, [], 2, workers=1, root_seed=0, out_dir=out, progress=False)
 
@@ -338,3 +347,26 @@ def test_an_unreachable_ray_cluster_is_refused_before_writing(tiny, tmp_path):
         run_batch(tiny, [], 1, out_dir=tmp_path / "o", backend="ray", ray_address="127.0.0.1:1",
                   progress=False)
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.ray
+def test_a_ray_worker_killed_mid_task_is_retried_and_no_row_is_lost_or_doubled(reference, tmp_path):
+    pytest.importorskip("ray")
+    scenario_path, _, rows = reference
+    marker = tmp_path / "killed"
+
+    def die_once(task):
+        row = executors.execute_task(task)
+        if task.replicate == 1 and not marker.exists():
+            marker.write_text(str(os.getpid()))
+            os._exit(1)  # the worker dies with the row computed but not yet handed back
+        return row
+
+    out = tmp_path / "out"
+    executor = executors.RayExecutor(1, execute=die_once)
+    assert run_plan(batch_plan(scenario_path, [], 3, 11), out, executor=executor, progress=False) == 0
+    assert marker.exists(), "the worker was not killed"
+    got = read_results_csv(out / "results.csv")
+    assert [int(r["replicate"]) for r in got] == [0, 1, 2]
+    assert strip_wall(got) == strip_wall(rows[:3])
+    assert sorted(p.name for p in (out / "rows").iterdir()) == [f"c00000-r00000{i}.json" for i in range(3)]

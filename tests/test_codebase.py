@@ -45,7 +45,8 @@ GLOBAL_RANDOM_ALLOWED = {("swarmsim/check.py", "disturbed_global_random")}
 FORBIDDEN_CORE_IMPORTS = {"viser", "yaml", "argparse", "viewer", "pathlib", "tempfile", "shutil", "csv", "pickle",
                           "subprocess", "socket", "io", "matplotlib", "tqdm", "PIL", "ray", "json",
                           "swarmsim.cli", "swarmsim.io", "swarmsim.mapfile", "swarmsim.batch", "swarmsim.sweep",
-                          "swarmsim.plots", "swarmsim.check", "swarmsim.runner", "swarmsim.ray_backend"}
+                          "swarmsim.plots", "swarmsim.check", "swarmsim.runner", "swarmsim.executors",
+                          "swarmsim.results"}
 FORBIDDEN_CORE_CALLS = {"open", "print", "input", "Path", "breakpoint"}
 FORBIDDEN_CORE_METHODS = {"read_text", "write_text", "read_bytes", "write_bytes", "tofile", "savefig"}
 FORBIDDEN_NP_IO = {"load", "save", "savez", "savez_compressed", "loadtxt", "savetxt", "genfromtxt", "fromfile",

@@ -1,0 +1,293 @@
+"""The results folder of a batch or sweep: row format, row files, ``results.csv``, manifest, lock.
+
+Every finished replicate is one small JSON file under ``DIR/rows/``, written
+atomically (temp file, fsync, rename, directory fsync) by the parent process only.
+``DIR/results.csv`` is regenerated atomically from the rows, sorted by (cell,
+replicate). Resuming = the set of row files present (:meth:`ResultStore.pending`).
+``DIR/manifest.json`` records what was asked; a folder that holds something else is
+refused (:func:`check_out_dir`) before anything is written.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import io
+import json
+import math
+import os
+import sys
+import time
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from swarmsim.errors import UsageError
+from swarmsim.io import write_atomic
+from swarmsim.runner import RESULT_FIELDS
+
+if TYPE_CHECKING:
+    from swarmsim.batch import Plan
+    from swarmsim.executors import Task
+
+FORMAT = "swarmsim-results/1"
+MANIFEST = "manifest.json"
+RESULTS = "results.csv"
+ROWS = "rows"
+LOCK = ".lock"
+#: Columns of every row: the ``run --json`` fields, then ``error`` (the message of a failed replicate).
+ROW_FIELDS = (*RESULT_FIELDS, "error")
+
+
+def get_dotted(data: Mapping, key: str) -> Any:
+    """``data['a']['b']`` for ``key='a.b'`` (None when absent)."""
+    node: Any = data
+    for part in key.split("."):
+        if not isinstance(node, Mapping) or part not in node:
+            return None
+        node = node[part]
+    return node
+
+
+def _flatten(data: Mapping, prefix: str = "") -> dict[str, Any]:
+    out = {}
+    for k, v in data.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, Mapping):
+            out.update(_flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+# ------------------------------------------------------------------- row files and CSV
+
+
+def row_name(cell: int, replicate: int) -> str:
+    """File name of a finished replicate under ``DIR/rows/``."""
+    return f"c{cell:05d}-r{replicate:06d}.json"
+
+
+def fsync_dir(path: Path) -> None:
+    """Make a rename in ``path`` durable (best effort where directories cannot be opened)."""
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:  # pragma: no cover - e.g. Windows
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # pragma: no cover
+        pass
+    finally:
+        os.close(fd)
+
+
+def read_rows(out_dir: str | Path) -> dict[tuple[int, int], dict]:
+    """The finished rows of a results folder, keyed by (cell, replicate). Unreadable files are skipped."""
+    rows_dir = Path(out_dir) / ROWS
+    rows: dict[tuple[int, int], dict] = {}
+    if not rows_dir.is_dir():
+        return rows
+    for path in sorted(rows_dir.glob("c*-r*.json")):
+        try:
+            doc = json.loads(path.read_text(encoding="utf-8"))
+            key = (int(doc["cell"]), int(doc["replicate"]))
+            row = doc["row"]
+            if path.name != row_name(*key) or not isinstance(row, dict):
+                raise ValueError("name mismatch")
+        except (OSError, ValueError, KeyError, TypeError):
+            print(f"warning: ignoring unreadable row file {path}", file=sys.stderr)
+            continue
+        rows[key] = row
+    return rows
+
+
+def _csv_value(value: Any) -> Any:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return ""
+    return value
+
+
+def results_csv(rows: Mapping[tuple[int, int], dict], columns: Sequence[str]) -> str:
+    """The CSV text of ``rows`` (sorted by cell, replicate) with a header of ``columns``."""
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(columns)
+    for key in sorted(rows):
+        row = rows[key]
+        writer.writerow([_csv_value(row.get(c)) for c in columns])
+    return buf.getvalue()
+
+
+def read_results_csv(path: str | Path) -> list[dict[str, str]]:
+    """The rows of a ``results.csv`` as dicts of strings."""
+    with open(path, encoding="utf-8", newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+# ------------------------------------------------------------------- manifest checks
+
+
+def _describe_difference(old: Any, new: Any) -> str:
+    if isinstance(old, Mapping) and isinstance(new, Mapping):
+        a, b = _flatten(old), _flatten(new)
+        diffs = [k for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)]
+        if diffs:
+            shown = ", ".join(f"{k} is {a.get(k)!r} there, {b.get(k)!r} here" for k in diffs[:3])
+            more = f" and {len(diffs) - 3} more" if len(diffs) > 3 else ""
+            return shown + more
+    return f"{old!r} there, {new!r} here"
+
+
+def _check_identity(out_dir: Path, manifest: Mapping, plan: Plan) -> None:
+    what = plan.identity["kind"]
+    hint = "resume only with the same command, or choose another --out folder"
+    if manifest.get("kind") != what:
+        raise UsageError(f"{out_dir} holds the results of a {manifest.get('kind', 'unknown')}, "
+                         f"not a {what}; {hint}")
+    old = manifest.get("identity", {})
+    for key, new_value in plan.identity.items():
+        if old.get(key) != new_value:
+            name = {"scenario": "scenario", "root_seed": "seed", "cells": "sweep grid",
+                    "columns": "overridden keys", "base": "base scenario",
+                    "command_line_overrides": "set of --set options"}.get(key, key)
+            raise UsageError(f"{out_dir} holds a {what} with a different {name} "
+                             f"({_describe_difference(old.get(key), new_value)}); {hint}")
+    if int(manifest.get("replicates", 0)) > plan.replicates:
+        raise UsageError(f"{out_dir} already holds a {what} of {manifest['replicates']} replicates; "
+                         f"ask for at least that many to resume it")
+
+
+def _read_manifest(out_dir: Path) -> dict | None:
+    path = out_dir / MANIFEST
+    if not path.exists():
+        return None
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise UsageError(f"{path}: unreadable manifest ({exc}); choose another --out folder") from None
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        raise UsageError(f"{path}: not a swarmsim results manifest; choose another --out folder")
+    return doc
+
+
+def check_out_dir(out_dir: Path, plan: Plan) -> dict | None:
+    """Refuse an output folder that cannot take this plan; return its manifest if it has one.
+
+    Read-only: nothing is written, whatever the verdict.
+    """
+    if out_dir.exists() and not out_dir.is_dir():
+        raise UsageError(f"--out {out_dir}: exists and is not a folder")
+    manifest = _read_manifest(out_dir) if out_dir.is_dir() else None
+    if manifest is None:
+        leftovers = [p for p in out_dir.iterdir() if p.name != LOCK and not
+                     (p.name.startswith(".") and p.name.endswith(".tmp"))] if out_dir.is_dir() else []
+        if leftovers:
+            raise UsageError(f"--out {out_dir}: folder is not empty and holds no swarmsim results "
+                             f"({MANIFEST}); choose a new or empty folder")
+        parent = out_dir.resolve().parent
+        while not parent.exists():
+            parent = parent.parent
+        if not os.access(parent, os.W_OK):
+            raise UsageError(f"--out {out_dir}: cannot create it ({parent} is not writable)")
+        return None
+    _check_identity(out_dir, manifest, plan)
+    if manifest.get("version") != plan.manifest.get("version"):
+        print(f"warning: {out_dir} was written by swarmsim {manifest.get('version')}, "
+              f"this is {plan.manifest.get('version')}", file=sys.stderr)
+    return manifest
+
+
+@contextlib.contextmanager
+def locked(out_dir: Path) -> Iterator[None]:
+    """Hold an exclusive lock on the results folder (released by the OS even on kill -9)."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - Windows: no lock
+        yield
+        return
+    fd = os.open(out_dir / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise UsageError(f"--out {out_dir}: another swarmsim process is writing to this folder") from None
+        yield
+    finally:
+        os.close(fd)
+
+
+def pending(out_dir: Path, plan: Plan, retry_errors: bool) -> tuple[dict, list[Task]]:
+    """The finished rows to keep and the tasks still to run (read-only)."""
+    valid = {(c.index, i) for c in plan.cells for i in range(plan.replicates)}
+    rows = {k: v for k, v in read_rows(out_dir).items() if k in valid}
+    if retry_errors:
+        rows = {k: r for k, r in rows.items() if r.get("outcome") != "error"}
+    return rows, [t for t in plan.tasks() if (t.cell, t.replicate) not in rows]
+
+
+# ------------------------------------------------------------------------ the store
+
+
+class ResultStore:
+    """An open results folder, held under its lock by one process: the only writer of its files.
+
+    :meth:`open` prepares the folder (manifest, stale temp files, rows to retry) and
+    returns the rows to keep and the tasks still to run; each finished replicate is
+    then :meth:`record`-ed (its row file made durable, ``results.csv`` kept in step).
+    """
+
+    def __init__(self, out_dir: Path, plan: Plan, on_row: Callable[[dict], None] | None = None):
+        self.out_dir, self.plan, self.on_row = Path(out_dir), plan, on_row
+        self.rows_dir = self.out_dir / ROWS
+        self.rows: dict[tuple[int, int], dict] = {}
+        self._next_csv = 0.0
+        self._csv_cost = 0.0
+
+    def open(self, retry_errors: bool) -> list[Task]:
+        """Under the lock: write the manifest if new or extended, tidy up; the tasks still to run."""
+        out_dir, plan = self.out_dir, self.plan
+        manifest = check_out_dir(out_dir, plan)  # again, under the lock
+        for folder in (out_dir, self.rows_dir):
+            for tmp in folder.glob(".*.tmp"):
+                with contextlib.suppress(OSError):
+                    tmp.unlink()
+        if manifest is None or manifest.get("replicates") != plan.replicates:
+            doc = dict(plan.manifest)
+            doc["identity"] = plan.identity
+            doc["created"] = (manifest or {}).get("created") or time.strftime("%Y-%m-%dT%H:%M:%S%z")
+            write_atomic(out_dir / MANIFEST, json.dumps(doc, indent=2, allow_nan=False) + "\n")
+            fsync_dir(out_dir)
+        self.rows_dir.mkdir(exist_ok=True)
+        self.rows, todo = pending(out_dir, plan, retry_errors)
+        if retry_errors:
+            for key, row in read_rows(out_dir).items():
+                if row.get("outcome") == "error" and key not in self.rows:
+                    (self.rows_dir / row_name(*key)).unlink(missing_ok=True)
+        return todo
+
+    def record(self, task: Task, result: dict) -> None:
+        """Make one finished replicate durable (the ``on_result`` of every executor)."""
+        cell = self.plan.cells[task.cell]
+        row = dict(result)
+        if self.plan.kind != "batch":
+            row["cell"] = task.cell
+        row.update(cell.columns)
+        doc = {"format": FORMAT, "cell": task.cell, "replicate": task.replicate, "row": row}
+        write_atomic(self.rows_dir / row_name(task.cell, task.replicate),
+                     json.dumps(doc, sort_keys=True, allow_nan=False) + "\n")
+        fsync_dir(self.rows_dir)
+        self.rows[(task.cell, task.replicate)] = row
+        if self.on_row is not None:
+            self.on_row(row)
+        self.write_csv(force=False)
+
+    def write_csv(self, force: bool = True) -> None:
+        """Regenerate results.csv; when not forced, keep its cost under ~5% of the wall time."""
+        now = time.monotonic()
+        if not force and now < self._next_csv:
+            return
+        start = time.monotonic()
+        write_atomic(self.out_dir / RESULTS, results_csv(self.rows, self.plan.columns))
+        self._csv_cost = time.monotonic() - start
+        self._next_csv = time.monotonic() + 20 * self._csv_cost
