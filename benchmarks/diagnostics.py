@@ -11,16 +11,15 @@ from __future__ import annotations
 import argparse
 import time
 
-from threadpoolctl import threadpool_limits
-
 from swarmsim import Simulation, load_scenario
+from swarmsim.process import one_blas_thread
 
 
 def share(movement: str, steps: int, seed: int) -> tuple[float, float]:
     """(steps per second, fraction of the step spent in the diagnostics)."""
     scenario = load_scenario("scenarios/continuous.yaml",
                              [f"planner.movement={movement}", "run.stop_at_consensus=false"])
-    with threadpool_limits(limits=1):
+    with one_blas_thread():
         sim = Simulation(scenario, seed=seed)
         spent = [0.0]
         diag = sim.diagnostics

@@ -16,10 +16,9 @@ from __future__ import annotations
 import argparse
 import time
 
-from threadpoolctl import threadpool_limits
-
 from swarmsim import Simulation, load_scenario
 from swarmsim.diagnostics import MAP_ERROR_EVERY, MapError
+from swarmsim.process import one_blas_thread
 
 WORLDS = {  # label: (base scenario, overrides)
     "static continuous": ("continuous", []),
@@ -35,7 +34,7 @@ def measure(base: str, overrides: list[str], movement: str, steps: int, seed: in
     """Steps per second, the shares of the step, and the changes made."""
     scenario = load_scenario(f"scenarios/{base}.yaml",
                              [*overrides, f"planner.movement={movement}", "run.stop_at_consensus=false"])
-    with threadpool_limits(limits=1):
+    with one_blas_thread():
         sim = Simulation(scenario, seed=seed)
         if not map_error:
             sim.map_error = MapError(every=2**62)  # sampled at t = 0 only

@@ -14,10 +14,10 @@ from __future__ import annotations
 
 import argparse
 import math
-from collections import Counter
 from pathlib import Path
 
 from swarmsim.batch import read_results_csv
+from swarmsim.outcomes import count_outcomes
 from swarmsim.summary import compare_reliability, compare_speed, factors
 
 
@@ -46,7 +46,7 @@ def main() -> None:
 
         mine = [r for r in new if tuple(r[k] for k in keys) == cell]
         same = sum(hashes.get((cell, r["replicate"])) == r["trajectory_hash"] for r in mine)
-        counts = {e: Counter(r["outcome"] for r in rows if in_cell(e)(r)) for e in ("old", "new")}
+        counts = {e: count_outcomes(r for r in rows if in_cell(e)(r)) for e in ("old", "new")}
         rel = compare_reliability(rows, in_cell("old"), in_cell("new"))
         spd = compare_speed(rows, in_cell("old"), in_cell("new"))
         for name, p in (("fisher", rel["p"]), ("mw", spd["p"])):

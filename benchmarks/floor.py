@@ -36,12 +36,12 @@ import numpy as np
 from common import paper_density_side
 from scipy.linalg import blas, lapack
 from scipy.spatial.distance import cdist
-from threadpoolctl import threadpool_limits
 
 from swarmsim import Simulation, load_scenario
 from swarmsim.commsmap import matern
 from swarmsim.physics import Arena
 from swarmsim.planners.base import candidates
+from swarmsim.process import one_blas_thread
 
 
 class CountingBackend:
@@ -224,7 +224,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=300, help="calls per timing of each kernel")
     parser.add_argument("--no-oracle", action="store_true", help="skip the sklearn run (slow for large swarms)")
     args = parser.parse_args()
-    with threadpool_limits(limits=1):
+    with one_blas_thread():
         r = replay(args.robots, args.warmup, args.steps, args.seed, oracle=not args.no_oracle)
         sim = r["sim"]
         # Kernels are timed at the mean sizes: an approximation of their mean cost (see the docstring).

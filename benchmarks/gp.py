@@ -26,11 +26,11 @@ import time
 
 import numpy as np
 from common import paper_density_side
-from threadpoolctl import threadpool_limits
 
 from swarmsim import Simulation, load_scenario
 from swarmsim.commsmap import BatchedGP, ObservationStore, SklearnGP
 from swarmsim.planners.base import candidates
+from swarmsim.process import one_blas_thread
 
 
 class TimedBackend:
@@ -144,7 +144,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=300)
     args = parser.parse_args()
     print(f"GP benchmark on {platform.machine()} ({platform.processor() or 'cpu'}), numpy {np.__version__}, 1 BLAS thread")
-    with threadpool_limits(limits=1):
+    with one_blas_thread():
         print("\n| robots | batched GP ms/step | sklearn GP ms/step | GP ratio | whole step ratio | same run |")
         print("|---:|---:|---:|---:|---:|---|")
         for count in args.robots:

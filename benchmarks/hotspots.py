@@ -14,9 +14,9 @@ import cProfile
 import pstats
 
 from common import paper_density_side
-from threadpoolctl import threadpool_limits
 
 from swarmsim import Simulation, load_scenario
+from swarmsim.process import one_blas_thread
 
 
 def main() -> None:
@@ -31,7 +31,7 @@ def main() -> None:
     overrides = [f"swarm.count={args.robots}", f"arena.size={size}", f"planner.movement={args.movement}",
                  "decision.strategy=dmmd", "run.stop_at_consensus=false"]
     sim = Simulation(load_scenario("scenarios/continuous.yaml", overrides), seed=1)
-    with threadpool_limits(limits=1):
+    with one_blas_thread():
         for _ in range(args.warmup):
             sim.step()
         profiler = cProfile.Profile()

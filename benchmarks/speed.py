@@ -29,16 +29,15 @@ SCENARIO = "scenarios/continuous.yaml"
 
 
 def _one(args: argparse.Namespace) -> None:
-    from threadpoolctl import threadpool_limits
-
     from swarmsim import Simulation, load_scenario
+    from swarmsim.process import one_blas_thread
 
     size = paper_density_side(args.robots)
     overrides = [
         f"swarm.count={args.robots}", f"arena.size={size}", f"planner.movement={args.movement}",
         "decision.strategy=dmmd", "run.stop_at_consensus=false", f"gp.backend={args.backend}",
     ]
-    with threadpool_limits(limits=1):
+    with one_blas_thread():
         sim = Simulation(load_scenario(SCENARIO, overrides), seed=args.seed)
         for _ in range(args.warmup):
             sim.step()

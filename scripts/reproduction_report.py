@@ -27,6 +27,7 @@ import numpy as np
 from scipy.stats import mannwhitneyu
 
 from swarmsim.batch import read_results_csv
+from swarmsim.outcomes import count_outcomes
 from swarmsim.summary import (
     compare_reliability,
     compare_speed,
@@ -75,7 +76,8 @@ def layouts_of(rows: list[dict]) -> list[str]:
 
 def counts(rows: list[dict], pick: Pick) -> str:
     chosen = [r for r in rows if pick(r)]
-    return "/".join(str(sum(r["outcome"] == o for r in chosen)) for o in ("correct", "incorrect", "none"))
+    c = count_outcomes(chosen)
+    return "/".join(str(c[o]) for o in ("correct", "incorrect", "none"))
 
 
 def median_time(rows: list[dict], pick: Pick) -> float:
@@ -235,7 +237,7 @@ def readings_overview(readings: list[dict]) -> str:
             mine = [r for r in readings if where(radio__empty_observation=empty, planner__explore_reward=reward)(r)]
             if not mine:
                 continue
-            c = {o: sum(r["outcome"] == o for r in mine) for o in ("correct", "incorrect", "none")}
+            c = count_outcomes(mine)
             med = {k: np.median([float(r[k]) for r in mine if r.get(k) not in ("", None)])
                    for k in ("mean_neighbours_d", "denied_fraction_e", "largest_cluster")}
             lines.append(f"| {empty} | {reward} | {c['correct']} | {c['incorrect']} | {c['none']} | "

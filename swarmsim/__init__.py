@@ -12,7 +12,14 @@ from swarmsim.errors import ScenarioError
 from swarmsim.scenario import Scenario, load_scenario
 from swarmsim.simulation import Simulation, Snapshot
 
-__version__ = "0.1.0"
+
+def __getattr__(name: str):
+    # ``__version__`` is read on first use: the package metadata costs start-up time.
+    if name == "__version__":
+        from swarmsim.process import package_version
+
+        return package_version()
+    raise AttributeError(f"module 'swarmsim' has no attribute {name!r}")
 
 
 def make_simulation(scenario: Scenario, seed=None, record_trace: bool = False) -> Simulation:

@@ -26,13 +26,9 @@ this module connects the plan, an executor and the results store.
 
 from __future__ import annotations
 
-import contextlib
 import os
-import signal
 import sys
-import threading
 import time
-from collections import Counter
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -42,7 +38,6 @@ from swarmsim.executors import (
     Executor,
     Task,
     WorkersDied,
-    blas_single_thread,
     default_workers,
     execute_task,
     import_ray,
@@ -50,6 +45,8 @@ from swarmsim.executors import (
     run_inline,
     run_local,
 )
+from swarmsim.outcomes import OUTCOMES, count_outcomes
+from swarmsim.process import sigterm_as_interrupt
 from swarmsim.results import (
     FORMAT,
     MANIFEST,
@@ -64,9 +61,6 @@ from swarmsim.results import (
     read_rows,
     results_csv,
 )
-
-OUTCOMES = ("correct", "incorrect", "none", "error")
-
 
 # --------------------------------------------------------------------------- plan
 
@@ -103,12 +97,6 @@ class Plan:
                 yield Task(cell.index, i, self.root_seed, cell.scenario)
 
 
-def _version() -> str:
-    from swarmsim import __version__
-
-    return __version__
-
-
 def check_map_file(scenario) -> None:
     """Read ``comms.map_file`` and the maps of ``dynamics.schedule`` once up front so a bad map
     is bad input, not N error rows."""
@@ -120,6 +108,7 @@ def check_map_file(scenario) -> None:
 def batch_plan(scenario_path: str | Path, overrides: Sequence[str], replicates: int,
                root_seed: int | None) -> Plan:
     """Validate a batch request (scenario, overrides, map file) and describe it as a :class:`Plan`."""
+    from swarmsim import __version__
     from swarmsim.scenario import load_scenario, overridden_keys
 
     overrides = list(overrides)
@@ -131,7 +120,7 @@ def batch_plan(scenario_path: str | Path, overrides: Sequence[str], replicates: 
     columns = {k: get_dotted(resolved, k) for k in keys}
     extra = [k for k in keys if k not in ROW_FIELDS]
     manifest = {
-        "format": FORMAT, "kind": "batch", "version": _version(),
+        "format": FORMAT, "kind": "batch", "version": __version__,
         "scenario_path": str(scenario_path), "scenario": resolved, "overrides": overrides,
         "overridden": columns, "root_seed": root, "replicates": replicates,
         "columns": [*ROW_FIELDS, *extra],
@@ -148,7 +137,7 @@ class _Progress:
     """Progress bar on stderr (tqdm) with finished/total, outcomes so far and an ETA."""
 
     def __init__(self, enabled: bool, total: int, done_rows: Iterable[dict], label: str):
-        self.counts = Counter(r.get("outcome") for r in done_rows)
+        self.counts = count_outcomes(done_rows)
         self.bar = None
         forced = os.environ.get("SWARMSIM_PROGRESS", "").lower() in ("1", "always", "yes", "true")
         never = os.environ.get("SWARMSIM_PROGRESS", "").lower() in ("0", "never", "no", "false")
@@ -162,7 +151,7 @@ class _Progress:
 
     def _postfix(self) -> None:
         if self.bar is not None:
-            self.bar.set_postfix_str(" ".join(f"{k} {self.counts.get(k, 0)}" for k in OUTCOMES), refresh=False)
+            self.bar.set_postfix_str(" ".join(f"{k} {self.counts[k]}" for k in OUTCOMES), refresh=False)
 
     def update(self, row: dict) -> None:
         self.counts[row.get("outcome")] += 1
@@ -176,22 +165,6 @@ class _Progress:
 
 
 # ------------------------------------------------------------------------- runner
-
-
-@contextlib.contextmanager
-def _sigterm_as_interrupt() -> Iterator[None]:
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def handler(signum, frame):
-        raise KeyboardInterrupt
-
-    old = signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, old)
 
 
 def run_plan(plan: Plan, out_dir: str | Path, workers: int | None = None, backend: str = "local",
@@ -242,7 +215,7 @@ def _run_locked(plan: Plan, out_dir: Path, executor: Executor | None, progress: 
         start = time.monotonic()
         interrupted = False
         try:
-            with _sigterm_as_interrupt():
+            with sigterm_as_interrupt():
                 if todo and executor is not None:
                     executor.run(todo, store.record)
         except KeyboardInterrupt:
@@ -255,8 +228,8 @@ def _run_locked(plan: Plan, out_dir: Path, executor: Executor | None, progress: 
         finally:
             bar.close()
             store.write_csv()
-        counts = Counter(r.get("outcome") for r in rows.values())
-        summary = ", ".join(f"{k} {counts.get(k, 0)}" for k in OUTCOMES)
+        counts = count_outcomes(rows.values())
+        summary = ", ".join(f"{k} {counts[k]}" for k in OUTCOMES)
         ran = len(rows) - (total - len(todo))
         if interrupted:
             print(f"interrupted: {len(rows)}/{total} replicates done ({summary}); "
@@ -289,7 +262,7 @@ def run_batch(scenario_path: str | Path, overrides: Sequence[str] = (), replicat
 
 __all__ = [
     "FORMAT", "MANIFEST", "RESULTS", "ROW_FIELDS", "Cell", "Plan", "ScenarioError", "Task", "UsageError",
-    "batch_plan", "blas_single_thread", "check_map_file", "check_out_dir", "default_workers", "execute_task",
+    "batch_plan", "check_map_file", "check_out_dir", "default_workers", "execute_task",
     "get_dotted", "read_results_csv", "read_rows", "results_csv", "run_batch", "run_inline", "run_local",
     "run_plan",
 ]

@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 
+from swarmsim import __version__
 from swarmsim.errors import EngineUnavailable, ScenarioError, UsageError
 
 EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT = 0, 1, 2
@@ -53,7 +53,7 @@ def _port(text: str) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="swarmsim", description="Collective decision making in communication-constrained environments.")
-    parser.add_argument("--version", action="version", version=f"swarmsim {_version()}")
+    parser.add_argument("--version", action="version", version=f"swarmsim {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     def scenario_args(p, seed_help="seed of the run (default: run.seed of the scenario)"):
@@ -137,12 +137,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _version() -> str:
-    from swarmsim import __version__
-
-    return __version__
-
-
 def _load(args):
     from swarmsim.scenario import load_scenario
 
@@ -185,7 +179,9 @@ def cmd_run(args) -> int:
 
         write_trace_csv(args.trace, trace)
     if args.json:
-        print(json.dumps(_jsonable(row)))
+        from swarmsim.results import jsonable
+
+        print(json.dumps({k: jsonable(v) for k, v in row.items()}))
     else:
         when = f"at step {row['consensus_step']}" if row["consensus_step"] is not None else f"after {row['steps_run']} steps"
         print(f"{row['outcome']}: consensus belief {row['consensus_belief']} {when}; "
@@ -203,15 +199,6 @@ def progress_bar(max_steps: int, stream):
 
     return tqdm(total=max_steps, file=stream, leave=False, unit=" steps",
                 bar_format="{n_fmt} steps (at most {total_fmt}) [{elapsed}, {rate_fmt}]")
-
-
-def _jsonable(row: dict) -> dict:
-    out = {}
-    for k, v in row.items():
-        if isinstance(v, float) and not math.isfinite(v):
-            v = None
-        out[k] = v
-    return out
 
 
 def cmd_batch(args) -> int:

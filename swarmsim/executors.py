@@ -20,20 +20,17 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import math
 import os
 import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Protocol
 
 from swarmsim.errors import UsageError
-
-BLAS_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS",
-            "NUMEXPR_NUM_THREADS")
+from swarmsim.process import BLAS_ENV, blas_env_for_children, one_blas_thread
 
 
 @dataclass(frozen=True)
@@ -49,20 +46,12 @@ class Task:
 OnResult = Callable[[Task, dict], None]
 
 
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if hasattr(value, "item") and not isinstance(value, str | bytes):  # numpy scalars
-        return _jsonable(value.item())
-    return value
-
-
 def execute_task(task: Task) -> dict:
     """Run one replicate and return its result row; a replicate that raises becomes an error row.
 
     This is the function every executor runs (here, in a worker process or as a Ray task).
     """
-    from swarmsim.results import ROW_FIELDS
+    from swarmsim.results import ROW_FIELDS, jsonable
     from swarmsim.rng import replicate_seed
 
     try:
@@ -78,16 +67,7 @@ def execute_task(task: Task) -> dict:
         row = {k: None for k in ROW_FIELDS}
         row.update(seed=task.root_seed, replicate=task.replicate, outcome="error",
                    error=f"{type(exc).__name__}: {message}"[:2000])
-    return {k: _jsonable(v) for k, v in row.items()}
-
-
-def blas_single_thread():
-    """A context that limits the BLAS/OpenMP thread pools of this process to one thread."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - threadpoolctl comes with scikit-learn
-        return contextlib.nullcontext()
-    return threadpool_limits(limits=1)
+    return {k: jsonable(v) for k, v in row.items()}
 
 
 def default_workers() -> int:
@@ -126,7 +106,7 @@ class InlineExecutor:
     def run(self, tasks: Iterable[Task], on_result: OnResult) -> None:
         """Run the tasks in order, here."""
         execute = self.execute or execute_task
-        with blas_single_thread():
+        with one_blas_thread():
             for task in tasks:
                 on_result(task, execute(task))
 
@@ -153,24 +133,8 @@ def _init_worker(parent: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     for name in BLAS_ENV:
         os.environ[name] = "1"
-    _WORKER_LIMITS = blas_single_thread()
+    _WORKER_LIMITS = one_blas_thread()
     threading.Thread(target=_watch_parent, args=(parent,), daemon=True, name="parent-watch").start()
-
-
-@contextlib.contextmanager
-def _blas_env() -> Iterator[None]:
-    """Set the BLAS thread variables while worker processes are spawned (before their numpy import)."""
-    saved = {k: os.environ.get(k) for k in BLAS_ENV}
-    for k in BLAS_ENV:
-        os.environ[k] = "1"
-    try:
-        yield
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
 
 
 def _terminate(executor) -> None:
@@ -205,7 +169,7 @@ class PoolExecutor:
         restarts = 0
         ctx = multiprocessing.get_context("spawn")
         while pending:
-            with _blas_env():
+            with blas_env_for_children():  # before the workers import numpy
                 executor = ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
                                                initializer=_init_worker, initargs=(os.getpid(),))
                 in_flight: dict = {}
@@ -274,7 +238,7 @@ def import_ray():
 
 def _ray_execute(task: Task, execute: Callable[[Task], dict] | None = None) -> dict:
     """A Ray task: one replicate with single-threaded BLAS."""
-    with blas_single_thread():
+    with one_blas_thread():
         return (execute or execute_task)(task)
 
 

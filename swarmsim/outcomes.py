@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import hashlib
+from collections import Counter
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -30,6 +32,16 @@ def estimate_error(estimates: np.ndarray, true_ratio: float) -> float:
     if true_ratio > 0:
         err = err / true_ratio
     return float(np.median(err))
+
+
+#: The outcomes a result row can have: a run's (:func:`classify`), or ``error`` for a replicate
+#: that failed.
+OUTCOMES = ("correct", "incorrect", "none", "error")
+
+
+def count_outcomes(rows: Iterable[Mapping]) -> Counter:
+    """How many rows have each outcome (0 for an outcome that no row has)."""
+    return Counter(row.get("outcome") for row in rows)
 
 
 def classify(belief: int | None, dominant: int | None) -> str:

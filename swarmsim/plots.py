@@ -28,6 +28,7 @@ from typing import Any
 from swarmsim.batch import MANIFEST, RESULTS, ROW_FIELDS, get_dotted, read_results_csv
 from swarmsim.errors import UsageError
 from swarmsim.io import write_atomic
+from swarmsim.outcomes import count_outcomes
 
 ORDER = {
     "decision.strategy": ["dc", "dmmd", "mfdm", "dmvd"],
@@ -250,13 +251,6 @@ def _draw(layout: _Layout, rows: list[dict], value_of, annotate, ylabel: str, ti
     return buf.getvalue()
 
 
-def _counts(group: list[dict]) -> dict[str, int]:
-    out = {"correct": 0, "incorrect": 0, "none": 0, "error": 0}
-    for r in group:
-        out[r.get("outcome", "")] = out.get(r.get("outcome", ""), 0) + 1
-    return out
-
-
 def consensus_figure(rows: list[dict], manifest: dict, title: str, fmt: str = "png") -> bytes:
     """Box plots of time to consensus over the correct replicates, as image bytes."""
     layout = _Layout(rows, manifest)
@@ -265,7 +259,7 @@ def consensus_figure(rows: list[dict], manifest: dict, title: str, fmt: str = "p
         return _float(r.get("consensus_step")) if r.get("outcome") == "correct" else None
 
     def annotate(group, values):
-        c = _counts(group)
+        c = count_outcomes(group)
         text = f"{c['incorrect']} inc\n{c['none']} none"
         if c["error"]:
             text += f"\n{c['error']} err"

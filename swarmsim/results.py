@@ -22,9 +22,9 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from swarmsim.diagnostics import DIAGNOSTIC_FIELDS
 from swarmsim.errors import UsageError
 from swarmsim.io import write_atomic
-from swarmsim.runner import RESULT_FIELDS
 
 if TYPE_CHECKING:
     from swarmsim.batch import Plan
@@ -35,8 +35,24 @@ MANIFEST = "manifest.json"
 RESULTS = "results.csv"
 ROWS = "rows"
 LOCK = ".lock"
-#: Columns of every row: the ``run --json`` fields, then ``error`` (the message of a failed replicate).
-ROW_FIELDS = (*RESULT_FIELDS, "error")
+#: The columns of every result row, in order: the fields of ``swarmsim run --json``, then
+#: ``error`` (the message of a failed replicate).
+ROW_FIELDS = (
+    "seed", "replicate", "outcome", "consensus_step", "consensus_belief", "correct", "steps_run",
+    "estimate_error", "wall_s", "trajectory_hash", "true_fill_ratio", "mean_estimate",
+    "locked_fraction", "messages_delivered", *DIAGNOSTIC_FIELDS, "map_error", "error",
+)
+#: The fields of ``swarmsim run --json``: a row without its ``error`` column.
+RESULT_FIELDS = ROW_FIELDS[:-1]
+
+
+def jsonable(value: Any) -> Any:
+    """A row's value as JSON holds it: NaN and infinities become None, numpy scalars Python ones."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if hasattr(value, "item") and not isinstance(value, str | bytes):  # numpy scalars
+        return jsonable(value.item())
+    return value
 
 
 def get_dotted(data: Mapping, key: str) -> Any:

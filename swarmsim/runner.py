@@ -6,19 +6,12 @@ import time
 from collections.abc import Callable
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from swarmsim import make_simulation
-from swarmsim.diagnostics import DIAGNOSTIC_FIELDS
 from swarmsim.outcomes import Trace
+from swarmsim.process import one_blas_thread
+from swarmsim.results import RESULT_FIELDS
 from swarmsim.scenario import Scenario
-
-#: The fields of ``run --json`` and of every result row, in order.
-RESULT_FIELDS = (
-    "seed", "replicate", "outcome", "consensus_step", "consensus_belief", "correct", "steps_run",
-    "estimate_error", "wall_s", "trajectory_hash", "true_fill_ratio", "mean_estimate",
-    "locked_fraction", "messages_delivered", *DIAGNOSTIC_FIELDS, "map_error",
-)
 
 
 def run_once(
@@ -30,8 +23,7 @@ def run_once(
 ) -> tuple[dict, Trace | None]:
     """Run to the end; return the result row (``run --json`` fields) and the trace if asked."""
     start = time.perf_counter()
-    # The per-robot matrices are small (capacity x capacity): threaded BLAS only adds overhead.
-    with threadpool_limits(limits=1):
+    with one_blas_thread():  # swarmsim/process.py says why
         sim = make_simulation(scenario, seed=seed, record_trace=record_trace)
         while not sim.done:
             sim.step()

@@ -19,9 +19,10 @@ from collections.abc import Callable, Iterable, Sequence
 import numpy as np
 from scipy.stats import fisher_exact, mannwhitneyu
 
-from swarmsim.runner import RESULT_FIELDS
+from swarmsim.outcomes import OUTCOMES, count_outcomes
+from swarmsim.results import ROW_FIELDS
 
-NON_FACTORS = set(RESULT_FIELDS) | {"cell", "error", "variant"}
+NON_FACTORS = set(ROW_FIELDS) | {"cell", "variant"}
 SUMMARY_COLUMNS = ("n", "correct", "incorrect", "none", "error", "median_steps", "q1_steps", "q3_steps",
                    "median_estimate_error")
 
@@ -61,7 +62,8 @@ def summarise(rows: Sequence[dict], keys: Sequence[str] | None = None) -> list[d
     for values, group in cells.items():
         times = correct_times(group)
         errors = [e for e in (_number(r.get("estimate_error")) for r in group) if e is not None]
-        count = {o: sum(r.get("outcome") == o for r in group) for o in ("correct", "incorrect", "none", "error")}
+        counted = count_outcomes(group)
+        count = {o: counted[o] for o in OUTCOMES}
         q1, med, q3 = (np.percentile(times, [25, 50, 75]) if len(times) else (math.nan,) * 3)
         out.append({**dict(zip(keys, values, strict=True)), "n": len(group), **count,
                     "median_steps": float(med), "q1_steps": float(q1), "q3_steps": float(q3),

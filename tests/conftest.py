@@ -116,11 +116,10 @@ def run_cli(*args: str, cwd: Path = REPO, timeout: float = 120) -> subprocess.Co
 
 @pytest.fixture
 def one_blas_thread():
-    """Single-threaded BLAS, as ``runner.run_once`` uses: the GP's small matrices gain nothing
-    from threads, and on a shared machine threads only slow the tests down."""
-    from threadpoolctl import threadpool_limits
+    """Single-threaded BLAS, as every entry point uses (swarmsim/process.py)."""
+    from swarmsim.process import one_blas_thread
 
-    with threadpool_limits(limits=1):
+    with one_blas_thread():
         yield
 
 

@@ -21,7 +21,6 @@ import io
 import ipaddress
 import logging
 import os
-import signal
 import socket
 import sys
 import threading
@@ -30,6 +29,7 @@ import warnings
 
 from swarmsim import Scenario
 from swarmsim.errors import UsageError
+from swarmsim.process import one_blas_thread, sigterm_as_interrupt
 from viewer.runspec import RunSpec, from_scenario, print_warnings
 from viewer.session import Session
 
@@ -167,23 +167,6 @@ def _ignore_late_camera_messages() -> None:
                             category=UserWarning)
 
 
-def _single_threaded_blas():
-    """Limit BLAS (and OpenMP) to one thread while the viewer runs, as ``swarmsim run`` does.
-
-    The viewer's GP textures call BLAS/LAPACK on small matrices between steps. With
-    OpenBLAS's default thread pool, its idle threads spin after every call and take
-    the CPU the simulation thread and viser's event loop need (measured: watched runs
-    at half the headless speed on two cores). One thread loses nothing at these sizes.
-    The trajectory does not depend on the BLAS thread count (``tests/viewer``).
-    Returns the limiter, whose ``restore_original_limits()`` undoes it (or None).
-    """
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - threadpoolctl comes with scikit-learn
-        return None
-    return threadpool_limits(limits=1)
-
-
 class Display:
     """The session's renderer: the scene and the panel, one ``server.atomic()`` group per frame."""
 
@@ -226,7 +209,7 @@ class ViewerApp:
             spec = from_scenario(spec, scenario_source, seed=seed)
         self.spec = spec
         self._verbose = verbose
-        self._blas = _single_threaded_blas()
+        self._blas = one_blas_thread()  # swarmsim/process.py says why
         self.server = None
         try:
             self.session = Session(spec, wait_for_browser=wait_for_browser,
@@ -321,20 +304,15 @@ def serve(spec: RunSpec, host: str = "127.0.0.1", port: int = 8080, share: bool 
               file=sys.stderr, flush=True)
     print(f"swarmsim viewer: {app.url}  (Ctrl-C to stop)", flush=True)
     print(f"the run ({spec.source}, {spec.seed.label}) starts when a browser connects", file=sys.stderr, flush=True)
-    previous = None
-    if threading.current_thread() is threading.main_thread():
-        def on_term(signum, frame):
-            raise KeyboardInterrupt
-
-        previous = signal.signal(signal.SIGTERM, on_term)
     try:
-        app.wait()
-    except KeyboardInterrupt:
-        pass
+        with sigterm_as_interrupt():
+            try:
+                app.wait()
+            except KeyboardInterrupt:
+                pass
+            finally:
+                app.close()
     finally:
-        app.close()
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
         _join_daemon_threads(timeout=5.0)
     print("viewer stopped", file=sys.stderr, flush=True)
     if exit_process:

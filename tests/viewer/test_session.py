@@ -13,11 +13,11 @@ from viewer_helpers import REPO, SCENARIO, swarmsim_command
 
 from swarmsim import load_scenario, make_simulation
 from swarmsim.errors import ScenarioError
+from swarmsim.process import one_blas_thread
 from swarmsim.rng import replicate_seed
 from viewer.commands import CommandError, parse_bool, parse_choice, parse_int
 from viewer.edits import EDITABLE, editable_fields
 from viewer.runspec import SeedChoice, from_scenario
-from viewer.server import _single_threaded_blas
 from viewer.session import Session
 
 QUICK = ["planner.movement=rb", "run.max_steps=40"]
@@ -51,7 +51,7 @@ def test_watched_run_is_the_cli_run():
     steps, seed = 90, 4  # the scenario's caco planner reads the GP maps every step (BLAS at work)
     overrides = [f"run.max_steps={steps}", "run.stop_at_consensus=false"]
     s = session(overrides, seed, steps_per_frame=7, gallery_fraction=0.25, layer_fraction=0.5)
-    blas = _single_threaded_blas()  # as ViewerApp does; `swarmsim run` below keeps the default BLAS threads
+    blas = one_blas_thread()  # as ViewerApp does
     script = {2: [("layer", "gp_mean"), ("select", 5)], 4: [("pause", None), ("step", None), ("step", None)],
               5: [("play", None), ("layer", "gp_std"), ("links", False), ("edit", ("swarm.count", "12"))],
               7: [("full_speed", True), ("edit", ("comms.layout", "uniform"))],

@@ -1,0 +1,87 @@
+"""What every entry point does to its process the same way: one BLAS thread, SIGTERM as Ctrl-C,
+the package version.
+
+One BLAS thread. The GP's matrices are small (``gp.capacity`` squared): threaded
+BLAS only adds overhead, and OpenBLAS's idle threads spin after every call and take
+the CPU that the simulation (and, in the viewer, viser's event loop) needs. So
+``swarmsim run``, every batch replicate (inline, pool worker or Ray task), the
+viewer and the Python API (:class:`swarmsim.Simulation`) all run on one BLAS
+thread, through :func:`one_blas_thread`; a notebook run is then the CLI's run in
+speed as in trajectory. The trajectory does not depend on the thread count.
+Worker processes are also spawned with the thread variables of :data:`BLAS_ENV` set
+(:func:`blas_env_for_children`), so that no thread pool starts before the limit.
+
+SIGTERM. ``swarmsim batch`` / ``sweep`` and ``swarmsim serve`` treat SIGTERM as
+Ctrl-C (:func:`sigterm_as_interrupt`), so a ``kill`` stops them as cleanly.
+
+Version. ``swarmsim.__version__``, ``--version`` and every results manifest give
+:func:`package_version`: pyproject.toml's, as installed.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import os
+import signal
+import threading
+from collections.abc import Iterator
+
+from threadpoolctl import threadpool_limits
+
+#: The environment variables that size the BLAS/OpenMP thread pools when a process starts.
+BLAS_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS",
+            "NUMEXPR_NUM_THREADS")
+
+
+def one_blas_thread() -> threadpool_limits:
+    """Limit this process's BLAS/OpenMP thread pools to one thread, now; the limiter.
+
+    Use it as a context manager (the limits are restored on exit), call its
+    ``restore_original_limits()``, or drop it to keep the limit for the process.
+    """
+    return threadpool_limits(limits=1)
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """Within the block, SIGTERM raises :class:`KeyboardInterrupt` (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+@contextlib.contextmanager
+def blas_env_for_children() -> Iterator[None]:
+    """Within the block, the :data:`BLAS_ENV` variables say one thread (for processes spawned there)."""
+    saved = {k: os.environ.get(k) for k in BLAS_ENV}
+    for k in BLAS_ENV:
+        os.environ[k] = "1"
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+@functools.cache
+def package_version() -> str:
+    """The version of the installed swarmsim package (``0+unknown`` for a tree never installed)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("swarmsim")
+    except PackageNotFoundError:
+        return "0+unknown"
