@@ -38,7 +38,6 @@ from swarmsim.executors import (
     Executor,
     Task,
     WorkersDied,
-    default_workers,
     execute_task,
     import_ray,
     make_executor,
@@ -46,7 +45,7 @@ from swarmsim.executors import (
     run_local,
 )
 from swarmsim.outcomes import OUTCOMES, count_outcomes
-from swarmsim.process import sigterm_as_interrupt
+from swarmsim.process import default_workers, sigterm_as_interrupt
 from swarmsim.results import (
     FORMAT,
     MANIFEST,

@@ -70,16 +70,6 @@ def execute_task(task: Task) -> dict:
     return {k: jsonable(v) for k, v in row.items()}
 
 
-def default_workers() -> int:
-    """One worker per core available to this process."""
-    if hasattr(os, "process_cpu_count"):
-        return os.process_cpu_count() or 1
-    try:
-        return len(os.sched_getaffinity(0)) or 1
-    except AttributeError:  # pragma: no cover - not Linux
-        return os.cpu_count() or 1
-
-
 class WorkersDied(RuntimeError):
     """Worker processes kept dying; the finished rows are kept."""
 

@@ -1,5 +1,5 @@
 """What every entry point does to its process the same way: one BLAS thread, SIGTERM as Ctrl-C,
-the package version.
+the package version, the cores it may use.
 
 One BLAS thread. The GP's matrices are small (``gp.capacity`` squared): threaded
 BLAS only adds overhead, and OpenBLAS's idle threads spin after every call and take
@@ -74,6 +74,16 @@ def blas_env_for_children() -> Iterator[None]:
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
+
+
+def default_workers() -> int:
+    """One worker per core available to this process (the default of ``--workers``)."""
+    if hasattr(os, "process_cpu_count"):
+        return os.process_cpu_count() or 1
+    try:
+        return len(os.sched_getaffinity(0)) or 1
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
 
 
 @functools.cache
