@@ -6,6 +6,7 @@
 >>> while not sim.done:
 ...     sim.step()
 >>> sim.result().outcome
+'correct'
 """
 
 from swarmsim.errors import ScenarioError

@@ -105,12 +105,16 @@ def decision_state():
     return factory
 
 
-def run_cli(*args: str, cwd: Path = REPO, timeout: float = 120) -> subprocess.CompletedProcess:
-    """``python -m swarmsim ARGS`` in a subprocess (no terminal, so no progress bar)."""
-    env = dict(os.environ, PYTHONHASHSEED="0")
+def run_cli(*args: str | bytes, cwd: Path = REPO, timeout: float = 120, text: bool = True,
+            env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
+    """``python -m swarmsim ARGS`` in a subprocess (no terminal, so no progress bar).
+
+    ``env`` adds to this process's environment; ``text=False`` gives stdout and stderr as bytes.
+    """
+    env = dict(os.environ, PYTHONHASHSEED="0", **(env or {}))
     return subprocess.run(
         [sys.executable, "-m", "swarmsim", *args],
-        cwd=cwd, capture_output=True, text=True, timeout=timeout, env=env, check=False,
+        cwd=cwd, capture_output=True, text=text, timeout=timeout, env=env, check=False,
     )
 
 
@@ -127,3 +131,39 @@ def one_blas_thread():
 def cli():
     """The :func:`run_cli` helper as a fixture."""
     return run_cli
+
+
+#: A scenario small enough to run in a fraction of a second (6 robots in a 16 m arena).
+TINY = """\
+arena: {size: 16}
+swarm: {count: 6}
+run: {max_steps: %d}
+planner: {movement: rb}
+"""
+
+
+def _write_tiny(folder: Path, max_steps: int = 300, name: str = "tiny.yaml") -> Path:
+    path = Path(folder) / name
+    path.write_text(TINY % max_steps)
+    return path
+
+
+@pytest.fixture(scope="session")
+def write_tiny():
+    """Factory: ``write_tiny(folder, max_steps=300, name="tiny.yaml")`` writes the tiny scenario there.
+
+    Session-scoped, so module-scoped fixtures can use it too.
+    """
+    return _write_tiny
+
+
+@pytest.fixture
+def tiny(tmp_path) -> Path:
+    """The tiny scenario (300 steps) as ``tmp_path/tiny.yaml``."""
+    return _write_tiny(tmp_path)
+
+
+@pytest.fixture
+def worktree_before(pytestconfig) -> dict | None:
+    """The state of the git working tree before the first test (None without git)."""
+    return pytestconfig.stash.get(WORKTREE_BEFORE, None)

@@ -32,22 +32,6 @@ from swarmsim.runner import run_once
 from swarmsim.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parents[1]
-TINY = """\
-arena: {size: 16}
-swarm: {count: 6}
-run: {max_steps: 300}
-planner: {movement: rb}
-"""
-
-
-@pytest.fixture
-def tiny(tmp_path) -> Path:
-    """A scenario small enough to run in a fraction of a second."""
-    path = tmp_path / "tiny.yaml"
-    path.write_text(TINY)
-    return path
-
-
 def strip_wall(rows):
     """Rows without the one field that differs between identical runs."""
     return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
@@ -59,18 +43,11 @@ def snapshot(folder: Path) -> dict[str, tuple[int, int]]:
             for p in sorted(folder.rglob("*"))} if folder.exists() else {}
 
 
-def cli(*args: str, timeout: float = 120, **kw) -> subprocess.CompletedProcess:
-    """``python -m swarmsim ARGS`` in a subprocess."""
-    return subprocess.run([sys.executable, "-m", "swarmsim", *args], capture_output=True, text=True,
-                          timeout=timeout, check=False, cwd=REPO, **kw)
-
-
 @pytest.fixture(scope="module")
-def reference(tmp_path_factory):
-    """An uninterrupted 6-replicate batch (root seed 11), run in this process."""
+def reference(tmp_path_factory, write_tiny):
+    """An uninterrupted 6-replicate batch (root seed 11) of the tiny scenario, run in this process."""
     folder = tmp_path_factory.mktemp("ref")
-    scenario = folder / "tiny.yaml"
-    scenario.write_text(TINY)
+    scenario = write_tiny(folder)
     out = folder / "out"
     assert run_batch(scenario, [], 6, workers=1, root_seed=11, out_dir=out, progress=False) == 0
     return scenario, out, read_results_csv(out / "results.csv")
@@ -90,7 +67,7 @@ def test_replicates_differ_and_each_reproduces_alone(reference):
         assert row["trajectory_hash"] == rows[i]["trajectory_hash"]
 
 
-def test_run_replicate_command_reproduces_a_batch_row(reference):
+def test_run_replicate_command_reproduces_a_batch_row(reference, cli):
     scenario_path, _, rows = reference
     proc = cli("run", str(scenario_path), "--seed", "11", "--replicate", "3", "--json")
     assert proc.returncode == 0, proc.stderr
@@ -99,6 +76,7 @@ def test_run_replicate_command_reproduces_a_batch_row(reference):
     assert solo["seed"] == 11 and solo["replicate"] == 3
 
 
+@pytest.mark.slow
 def test_pool_gives_the_same_rows_as_one_process(reference, tmp_path):
     scenario_path, _, rows = reference
     out = tmp_path / "pool"
@@ -188,7 +166,8 @@ def _wait_for_rows(folder: Path, n: int, proc: subprocess.Popen, timeout: float 
     raise AssertionError("the batch made no progress")
 
 
-def test_resume_after_kill_9(reference, tmp_path):
+@pytest.mark.slow
+def test_resume_after_kill_9(reference, tmp_path, cli):
     scenario_path, _, rows = reference
     out = tmp_path / "out"
     args = ["batch", str(scenario_path), "--replicates", "6", "--workers", "2", "--seed", "11", "--out", str(out)]
@@ -229,7 +208,7 @@ def test_mismatched_resume_is_refused_and_writes_nothing(reference, tmp_path, ca
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "decision.strategy" in err
     other = tmp_path / "other.yaml"
-    other.write_text(TINY.replace("size: 16", "size: 18"))
+    other.write_text(scenario_path.read_text().replace("size: 16", "size: 18"))
     assert main(["batch", str(other), "--replicates", "2", "--seed", "11", "--out", str(out)]) == 2
     assert "arena.size" in capsys.readouterr().err
     assert snapshot(out) == before
@@ -310,6 +289,7 @@ def test_pool_workers_return_error_rows(tiny):
     assert got[1]["outcome"] in ("correct", "incorrect", "none")
 
 
+@pytest.mark.slow
 def test_pool_survives_a_killed_worker(tiny):
     scenario = load_scenario(tiny).to_dict()
     tasks = [Task(0, i, 4, scenario) for i in range(6)]
@@ -330,7 +310,8 @@ def test_pool_survives_a_killed_worker(tiny):
 
 
 @pytest.mark.ray
-def test_ray_backend_on_a_tiny_batch(reference, tmp_path):
+@pytest.mark.slow
+def test_ray_backend_on_a_tiny_batch(reference, tmp_path, cli):
     pytest.importorskip("ray")
     scenario_path, _, rows = reference
     out = tmp_path / "ray"
@@ -350,6 +331,7 @@ def test_an_unreachable_ray_cluster_is_refused_before_writing(tiny, tmp_path):
 
 
 @pytest.mark.ray
+@pytest.mark.slow
 def test_a_ray_worker_killed_mid_task_is_retried_and_no_row_is_lost_or_doubled(reference, tmp_path):
     pytest.importorskip("ray")
     scenario_path, _, rows = reference

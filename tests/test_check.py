@@ -43,12 +43,10 @@ def test_shipped_scenarios_exist():
 
 
 @pytest.mark.parametrize("scenario", SCENARIOS, ids=lambda p: p.name)
-def test_every_scenario_is_deterministic(scenario):
+@pytest.mark.slow
+def test_every_scenario_is_deterministic(scenario, cli):
     """What CI runs: ``swarmsim check`` on every file in scenarios/ exits 0 and says OK."""
-    proc = subprocess.run(
-        [sys.executable, "-m", "swarmsim", "check", str(scenario), "--steps", str(CHECK_STEPS)],
-        capture_output=True, text=True, cwd=ROOT, timeout=300,
-    )
+    proc = cli("check", str(scenario), "--steps", str(CHECK_STEPS), cwd=ROOT, timeout=300)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "OK, deterministic" in proc.stdout
     assert f"at every one of {CHECK_STEPS} steps" in proc.stdout
@@ -108,6 +106,7 @@ def _hash_dependent_string() -> str:
     return f"swarmsim-{i}"
 
 
+@pytest.mark.slow
 def test_detects_per_process_nondeterminism(small_scenario, tmp_path, monkeypatch):
     """A random-stream shift that depends on the process's string hashing, at step K.
 

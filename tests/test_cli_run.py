@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -44,7 +45,7 @@ def test_json_and_trace_through_a_subprocess(tmp_path, cli):
     assert row["steps_run"] == 40 and row["outcome"] == "none"
     assert row["consensus_step"] is None and row["consensus_belief"] is None
     assert isinstance(row["estimate_error"], float) and row["wall_s"] >= 0
-    assert len(row["trajectory_hash"]) == 64 and int(row["trajectory_hash"], 16) >= 0
+    assert re.fullmatch("[0-9a-f]{64}", row["trajectory_hash"])  # sha256, hex
     assert row["trajectory_hash"] == in_process_hash(SHORT[1::2], 3)
     with trace.open(newline="") as fh:
         rows = list(csv.reader(fh))

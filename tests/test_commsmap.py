@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from scipy.stats import binomtest
 
 from swarmsim import Simulation
 from swarmsim.commsmap import BatchedGP, ObservationStore, SklearnGP, make_backend, matern
@@ -103,8 +104,7 @@ def test_replacement_chooses_both_members_at_random():
         offer(store, 0, (10, 0), 0.9, 42, rng)
         counts[int(np.flatnonzero(store.time[0] == 42)[0])] += 1
     assert counts[2] == 0
-    # binomial(2000, 0.5): sd 22.4, 5 sd = 112
-    assert abs(counts[0] - 1000) < 112
+    assert binomtest(int(counts[0]), 2000, 0.5).pvalue > 1e-3
 
 
 def euclid(delta: np.ndarray) -> np.ndarray:

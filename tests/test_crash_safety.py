@@ -23,12 +23,6 @@ import pytest
 from swarmsim.batch import read_results_csv, read_rows, run_batch
 
 REPO = Path(__file__).resolve().parents[1]
-TINY = """\
-arena: {size: 16}
-swarm: {count: 6}
-run: {max_steps: 250}
-planner: {movement: rb}
-"""
 N = 10
 
 
@@ -82,15 +76,15 @@ def _check_consistent(out: Path, reference: list[dict]) -> int:
 
 
 @pytest.fixture(scope="module")
-def setup(tmp_path_factory):
+def setup(tmp_path_factory, write_tiny):
     folder = tmp_path_factory.mktemp("crash")
-    scenario = folder / "tiny.yaml"
-    scenario.write_text(TINY)
+    scenario = write_tiny(folder, max_steps=250)
     ref = folder / "ref"
     assert run_batch(scenario, [], N, workers=1, root_seed=99, out_dir=ref, progress=False) == 0
     return scenario, read_results_csv(ref / "results.csv")
 
 
+@pytest.mark.slow
 def test_kill_9_at_random_moments_then_resume(setup, tmp_path):
     scenario, reference = setup
     assert len(reference) == N

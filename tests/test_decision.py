@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.stats import binomtest, chisquare
 
 from swarmsim.decision import (
     DISSEMINATION,
@@ -88,18 +89,14 @@ def test_balanced_beliefs_are_exactly_half():
 
 def test_random_beliefs_are_fair_and_independent():
     beliefs = initial_beliefs(20000, "random", np.random.default_rng(2))
-    # binomial(20000, 0.5): sd = 70.7; 5 sd = 354
-    assert abs(int(beliefs.sum()) - 10000) < 354
+    assert binomtest(int(beliefs.sum()), 20000, 0.5).pvalue > 1e-3
     assert set(np.unique(beliefs)) == {0, 1}
 
 
 def test_initial_phases():
     phases = initial_phases(5000, "random", 60, np.random.default_rng(3))
     assert phases.min() == 0 and phases.max() == 59
-    # 5000 draws over 60 values: chi-square with 59 df, 99.9 % quantile 99.6
-    counts = np.bincount(phases, minlength=60)
-    chi2 = ((counts - 5000 / 60) ** 2 / (5000 / 60)).sum()
-    assert chi2 < 99.6
+    assert chisquare(np.bincount(phases, minlength=60)).pvalue > 1e-3  # uniform over the 60 values
     assert initial_phases(4, "zero", 60, np.random.default_rng(3)).tolist() == [0, 0, 0, 0]
 
 

@@ -60,6 +60,7 @@ def test_forgetting_tests_see_a_made_up_difference(study, tmp_path):
     assert redraw["p_speed"] == 1.0 and redraw["correct_a"] == "5/6"
 
 
+@pytest.mark.slow
 def test_analyse_writes_every_output(study, tmp_path, monkeypatch):
     _results(tmp_path / "c", "continuous", "drift", fast_forgetting=True)
     _results(tmp_path / "d", "distributed", "redraw", fast_forgetting=False)

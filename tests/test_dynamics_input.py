@@ -123,6 +123,7 @@ def test_schedule_history_keeps_the_scheduled_quality(tmp_path):
     "dynamics:\n  kind: grow\n  period: 20\n",
     "dynamics:\n  kind: redraw\n  every: 7\nplanner:\n  movement: caco\n",
 ])
+@pytest.mark.slow
 def test_dynamic_runs_are_deterministic_across_processes(tmp_path, text):
     path = _scenario(tmp_path, text)
     report = check_determinism(path, [], seed=3, steps=30)
@@ -133,6 +134,7 @@ def test_dynamic_runs_are_deterministic_across_processes(tmp_path, text):
     assert len(maps) == 31 and len(set(maps)) > 1
 
 
+@pytest.mark.slow
 def test_swarmsim_check_passes_on_a_shipped_dynamic_scenario(capsys):
     from pathlib import Path
 

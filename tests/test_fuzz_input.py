@@ -11,10 +11,7 @@ section, ...), and checked with ``swarmsim run FILE --trace DIR/t.csv --json``: 
 from __future__ import annotations
 
 import math
-import os
 import struct
-import subprocess
-import sys
 import tempfile
 import zlib
 from pathlib import Path
@@ -431,29 +428,27 @@ def test_hostile_map_files_exit_2(tmp_path, capsys):
 
 # -- a handful through a real process ------------------------------------------------------------
 
-
-def _cli(args: list, cwd: Path) -> subprocess.CompletedProcess:
-    env = dict(os.environ, PYTHONIOENCODING="utf-8")
-    return subprocess.run([sys.executable, "-m", "swarmsim", *args], cwd=cwd, capture_output=True,
-                          timeout=120, env=env, check=False)
+UTF8 = {"PYTHONIOENCODING": "utf-8"}
 
 
 @pytest.mark.parametrize("name", ["billion_laughs", "python_apply", "deep_sequences", "binary_bytes",
                                   "non_utf8", "duplicate_section"])
-def test_hostile_files_in_a_real_process(name, tmp_path):
+@pytest.mark.slow
+def test_hostile_files_in_a_real_process(name, tmp_path, cli):
     content = HOSTILE_FILES[name]
     path = tmp_path / "bad.yaml"
     path.write_bytes(content if isinstance(content, bytes) else content.encode("utf-8"))
     out_dir = tmp_path / "out"
     out_dir.mkdir()
-    proc = _cli(["run", path.name, "--trace", "out/t.csv", "--json"], cwd=tmp_path)
+    proc = cli("run", path.name, "--trace", "out/t.csv", "--json", cwd=tmp_path, text=False, env=UTF8)
     err = proc.stderr.decode("utf-8", "replace")
     assert_bad_input(proc.returncode, proc.stdout.decode(), err)
     assert list(out_dir.iterdir()) == []
     assert not (tmp_path / "PWNED").exists()
 
 
-def test_directory_and_non_utf8_argv_in_a_real_process(tmp_path):
+@pytest.mark.slow
+def test_directory_and_non_utf8_argv_in_a_real_process(tmp_path, cli):
     (tmp_path / "ok.yaml").write_text("run: {max_steps: 2}\n")
     cases = [
         ["run", str(tmp_path)],
@@ -463,5 +458,5 @@ def test_directory_and_non_utf8_argv_in_a_real_process(tmp_path):
         ["run", "ok.yaml", "--set", "arena.size=" + "9" * 5000],
     ]
     for args in cases:
-        proc = _cli(args, cwd=tmp_path)
+        proc = cli(*args, cwd=tmp_path, text=False, env=UTF8)
         assert_bad_input(proc.returncode, proc.stdout.decode(), proc.stderr.decode("utf-8", "replace"))

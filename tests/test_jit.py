@@ -50,6 +50,7 @@ def test_the_versions_line_names_platform_and_packages():
     assert "\n" not in message and "something broke" in message and "platform" in message
 
 
+@pytest.mark.slow
 def test_first_run_compiles_once_into_the_user_cache_then_loads_it(tmp_path):
     cache = tmp_path / "cache"
     first = subprocess.run(RUN, capture_output=True, text=True, env=_env(**{jit.CACHE_ENV: str(cache)}),
@@ -66,6 +67,7 @@ def test_first_run_compiles_once_into_the_user_cache_then_loads_it(tmp_path):
     assert not _cache_files(REPO / "swarmsim")
 
 
+@pytest.mark.slow
 def test_an_unwritable_cache_still_runs_compiling_in_memory(tmp_path):
     blocker = tmp_path / "a-file"
     blocker.write_text("not a directory\n")  # no directory can be made below a file, even as root
@@ -89,6 +91,7 @@ def test_without_numba_the_command_line_says_so_in_one_line(tmp_path):
     assert "platform" in lines[0] and "Python" in lines[0] and "numpy" in lines[0]
 
 
+@pytest.mark.slow
 def test_a_kernel_that_does_not_compile_is_reported_in_one_line(tmp_path):
     script = textwrap.dedent("""
         import sys

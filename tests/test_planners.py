@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.stats import chi2
+from scipy.stats import chisquare
 
 from swarmsim import Simulation
 from swarmsim.planners import PLANNERS
@@ -27,8 +27,7 @@ def chi_square_ok(choices: np.ndarray, probabilities: dict[int, float], alpha: f
     observed = np.array([(choices == k).sum() for k in keys])
     expected = np.array([probabilities[k] * n for k in keys])
     assert observed.sum() == n, "a choice fell outside the expected set"
-    statistic = ((observed - expected) ** 2 / expected).sum()
-    return statistic < chi2.ppf(1 - alpha, df=len(keys) - 1)
+    return chisquare(observed, expected).pvalue > alpha
 
 
 def test_registry():

@@ -15,12 +15,6 @@ from swarmsim.io import write_atomic
 from swarmsim.plots import _grouping, plot_results
 
 PNG = b"\x89PNG\r\n\x1a\n"
-TINY = """\
-arena: {size: 16}
-swarm: {count: 6}
-run: {max_steps: 200}
-planner: {movement: rb}
-"""
 
 
 def fake_sweep(folder: Path, variants: bool = False) -> Path:
@@ -114,9 +108,8 @@ def test_ablation_panels_per_variant(tmp_path):
             assert path.read_text().lstrip().startswith("<?xml")
 
 
-def test_plot_of_a_real_batch_and_the_cli(tmp_path, capsys):
-    scenario = tmp_path / "tiny.yaml"
-    scenario.write_text(TINY)
+def test_plot_of_a_real_batch_and_the_cli(tmp_path, capsys, write_tiny):
+    scenario = write_tiny(tmp_path, max_steps=200)
     out = tmp_path / "batch"
     assert run_batch(scenario, [], 2, workers=1, root_seed=0, out_dir=out, progress=False) == 0
     capsys.readouterr()

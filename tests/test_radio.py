@@ -6,6 +6,7 @@ import itertools
 
 import numpy as np
 import pytest
+from scipy.stats import binomtest
 
 from swarmsim.radio import Neighbours, delivery_probabilities, exchange, neighbour_pairs
 
@@ -24,9 +25,9 @@ def disjoint_pairs(m: int) -> Neighbours:
     return Neighbours(i, i + 1, np.ones(m))
 
 
-def binomial_ok(successes: int, n: int, p: float, sigmas: float = 5.0) -> bool:
-    """|successes - n p| within `sigmas` standard deviations (for a fixed seed: a loose bound)."""
-    return abs(successes - n * p) <= sigmas * np.sqrt(n * p * (1 - p))
+def binomial_ok(successes: int, n: int, p: float, alpha: float = 1e-3) -> bool:
+    """``successes`` of ``n`` is consistent with probability ``p`` (two-sided binomial test at ``alpha``)."""
+    return binomtest(int(successes), int(n), p).pvalue > alpha
 
 
 def brute_obs(ex, n: int, empty: float = 0.0) -> np.ndarray:

@@ -26,24 +26,16 @@ def test_ci_runs_readme_test_command_verbatim():
     assert second in ci.splitlines()
 
 
-def test_readme_python_example_runs(tmp_path, monkeypatch):
-    """The API example of the README, shortened to a few steps, really runs."""
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
-    code = re.search(r"```python\n(.+?)\n```", text, re.S).group(1)
-    code = code.replace("while not sim.done:\n    sim.step()", "for _ in range(50):\n    sim.step()")
-    monkeypatch.chdir(ROOT)
-    namespace: dict = {}
-    exec(compile(code, "README.md", "exec"), namespace)
-    assert namespace["snap"].t == 50
-
-
+@pytest.mark.slow
 def test_readme_python_example_pastes_into_an_interactive_prompt(monkeypatch):
-    """Pasted line by line into ``python``, every statement runs (a block needs a blank line after it)."""
+    """README's API example, pasted as written line by line into ``python``, runs without an error.
+
+    A block needs a blank line after it at a prompt; the example runs a whole run to the end.
+    """
     import code
 
     text = (ROOT / "README.md").read_text(encoding="utf-8")
     snippet = re.search(r"```python\n(.+?)\n```", text, re.S).group(1)
-    snippet = snippet.replace("while not sim.done:", "while sim.t < 20:")
     monkeypatch.chdir(ROOT)
     console = code.InteractiveConsole()
     errors = []
@@ -53,7 +45,35 @@ def test_readme_python_example_pastes_into_an_interactive_prompt(monkeypatch):
         console.push(line)
     console.push("")
     assert not errors, f"pasting README's example into a Python prompt fails: {errors}"
-    assert console.locals["snap"].t == 20
+    sim = console.locals["sim"]
+    assert sim.done and console.locals["snap"].t == sim.t
+    assert console.locals["mean"].shape == (1, 2)  # robot 0, two points
+
+
+def _modules_with_examples() -> list[str]:
+    names = []
+    for path in sorted([*(ROOT / "swarmsim").rglob("*.py"), *(ROOT / "viewer").rglob("*.py")]):
+        if ">>> " in path.read_text(encoding="utf-8"):
+            parts = path.relative_to(ROOT).with_suffix("").parts
+            names.append(".".join(parts[:-1] if parts[-1] == "__init__" else parts))
+    return names
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", _modules_with_examples())
+def test_docstring_examples_run_as_doctests(name, monkeypatch):
+    """Every ``>>>`` example in a docstring gives the output it shows (run from the repository root)."""
+    import doctest
+    import importlib
+
+    monkeypatch.chdir(ROOT)
+    module = importlib.import_module(name)
+    runner = doctest.DocTestRunner(optionflags=doctest.ELLIPSIS)
+    report: list[str] = []
+    for test in doctest.DocTestFinder().find(module):
+        runner.run(test, out=report.append)
+    assert runner.tries > 0, f"{name}: no examples found"
+    assert runner.failures == 0, "".join(report)
 
 
 def test_readme_commands_write_their_outputs_where_git_ignores_them():

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -54,7 +56,7 @@ def test_hash_covers_every_step(make_scenario):
         sim.step()
         seen.add(sim.trajectory_hash)
     assert len(seen) == 11
-    assert all(len(h) == 64 and int(h, 16) >= 0 for h in seen)
+    assert all(re.fullmatch("[0-9a-f]{64}", h) for h in seen)  # sha256, hex
 
 
 def test_seed_none_takes_the_scenario_seed(make_scenario):
@@ -264,6 +266,7 @@ def test_dc_reaches_correct_consensus_without_denied_areas(make_scenario):
     assert sum(r.outcome == "correct" and r.consensus_belief == 1 for r in runs) >= 5
 
 
+@pytest.mark.slow
 def test_dmmd_mostly_reaches_correct_consensus_without_denied_areas(make_scenario):
     # measured rate 85 %: P(at least 4 of 6 | 0.85) = 0.95
     runs = outcomes(make_scenario, "dmmd")
@@ -277,6 +280,7 @@ def test_mfdm_reaches_correct_consensus_without_denied_areas(make_scenario):
     assert all(r.outcome == "correct" for r in runs)
 
 
+@pytest.mark.slow
 def test_mfdm_voting_with_beliefs_reaches_a_consensus_without_denied_areas(make_scenario):
     # measured: 38 of 40 runs reach a consensus (on either feature) within t_max
     runs = outcomes(make_scenario, "mfdm", **{"mfdm.vote": "belief"})

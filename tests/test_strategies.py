@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.stats import chisquare
 
 from swarmsim.decision import DISSEMINATION, EXPLORATION, DecisionLoop
 from swarmsim.errors import ScenarioError
@@ -76,8 +77,7 @@ def test_pick_random_sender_is_uniform_over_b(decision_state):
     chosen = pick_random_sender(d, rows, np.random.default_rng(8))
     assert set(np.unique(chosen)) == {1, 3, 4}
     counts = np.array([(chosen == s).sum() for s in (1, 3, 4)])
-    chi2 = ((counts - 2000) ** 2 / 2000).sum()
-    assert chi2 < 13.8  # chi-square, 2 df, 99.9 % quantile
+    assert chisquare(counts).pvalue > 1e-3  # uniform over the three senders
     assert pick_random_sender(d, np.array([2]), np.random.default_rng(0)).tolist() == [-1]
 
 

@@ -18,18 +18,12 @@ from swarmsim.sweep import load_sweep, override_text, run_sweep, sweep_cells, sw
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / "scenarios" / "paper"
-TINY = """\
-arena: {size: 16}
-swarm: {count: 6}
-run: {max_steps: 300}
-planner: {movement: rb}
-"""
 
 
 @pytest.fixture
-def folder(tmp_path) -> Path:
+def folder(tmp_path, write_tiny) -> Path:
     (tmp_path / "scenarios").mkdir()
-    (tmp_path / "scenarios" / "tiny.yaml").write_text(TINY)
+    write_tiny(tmp_path / "scenarios")
     (tmp_path / "sweeps").mkdir()
     return tmp_path
 

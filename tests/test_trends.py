@@ -43,6 +43,7 @@ def fake_patch_sweep(folder: Path, sizes=(2, 4, 8), strategies=("dc", "dmmd")) -
     return folder
 
 
+@pytest.mark.slow
 def test_trend_figure_is_a_png_with_a_row_per_strategy(tmp_path):
     folder = fake_patch_sweep(tmp_path / "r")
     two = plot_trend(folder, AXIS)

@@ -9,10 +9,12 @@ do not count.
 from __future__ import annotations
 
 import subprocess
+from pathlib import Path
 
 import pytest
-from conftest import REPO, WORKTREE_BEFORE
 from worktree import describe_difference, worktree_state
+
+REPO = Path(__file__).resolve().parents[1]
 
 
 def _git(repo, *args):
@@ -47,8 +49,8 @@ def test_worktree_state_sees_every_kind_of_change(tmp_path):
     assert worktree_state(tmp_path)["tracked.txt"] == " D missing"
 
 
-def test_suite_leaves_the_working_tree_unchanged(pytestconfig):
-    before = pytestconfig.stash.get(WORKTREE_BEFORE, None)
+def test_suite_leaves_the_working_tree_unchanged(worktree_before):
+    before = worktree_before
     if before is None:
         pytest.skip("git is not available or this is not a git checkout")
     after = worktree_state(REPO)

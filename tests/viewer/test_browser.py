@@ -27,7 +27,7 @@ import numpy as np
 import pytest
 from viewer_helpers import REPO, SCENARIO, free_port, serve_command, swarmsim_command
 
-pytestmark = pytest.mark.browser
+pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
 CHROMIUM = os.environ.get("SWARMSIM_CHROMIUM", "/usr/bin/chromium")
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
