@@ -267,6 +267,11 @@ class Scenario(_Section):
         return self
 
     @model_validator(mode="after")
+    def _patches_fit(self) -> Scenario:
+        check_patches(self)
+        return self
+
+    @model_validator(mode="after")
     def _dynamics_fit(self) -> Scenario:
         check_dynamics(self)
         return self
@@ -274,6 +279,33 @@ class Scenario(_Section):
     def to_dict(self) -> dict[str, Any]:
         """The scenario as a plain nested dict (every key, defaults included)."""
         return self.model_dump(mode="json")
+
+
+def check_patches(scenario: Scenario) -> None:
+    """A generated distributed layout needs patches that fit the arena and at least one whole patch.
+
+    A patch wider than the arena would be clipped silently, and a patch with more cells
+    than the ``round(denied_ratio * size**2)`` denied cells asked for would be trimmed
+    to less than one patch: neither is the "many, small" areas the layout stands for.
+    """
+    comms, size = scenario.comms, scenario.arena.size
+    if comms.layout != "distributed" or comms.map_file:
+        return
+    patch = comms.patch_size
+    if patch > size:
+        raise ValueError(f"comms.patch_size: {patch} is larger than the arena (arena.size {size})")
+    target = int(round(comms.denied_ratio * size * size))
+    from swarmsim.world import patch_offsets  # world imports this module
+
+    cells = len(patch_offsets(patch, comms.patch_shape))
+    if 0 < target < cells:
+        fits = max((p for p in range(1, patch) if len(patch_offsets(p, comms.patch_shape)) <= target), default=None)
+        hint = f"; use comms.patch_size {fits} or less" if fits else ""
+        raise ValueError(
+            f"comms.patch_size: one {patch}x{patch} {comms.patch_shape} patch has {cells} cells, more than the "
+            f"{target} denied cells comms.denied_ratio {comms.denied_ratio:g} asks for in a {size}x{size} "
+            f"arena{hint}"
+        )
 
 
 #: The dynamics keys each kind uses; giving another one a value other than its default is an error.

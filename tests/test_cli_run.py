@@ -119,6 +119,7 @@ def test_trace_in_process(tmp_path, capsys):
         ["--replicate", "-1"],
         ["--set", "nonsense"],
         ["--set", "arena.size=2.5"],
+        ["--set", "comms.layout=distributed", "--set", "comms.patch_size=65"],
         ["--bogus"],
     ],
 )

@@ -216,6 +216,46 @@ def test_robot_wider_than_arena(tmp_path):
     assert "robot.radius" in message
 
 
+def test_patch_wider_than_the_arena_is_an_error():
+    # Before this check a 80-cell patch in a 64-cell arena was clipped to 64 without a word.
+    with pytest.raises(ScenarioError, match=r"comms.patch_size: 80 is larger than the arena \(arena.size 64\)"):
+        scenario_from_dict({"comms": {"layout": "distributed", "patch_size": 80}})
+
+
+@pytest.mark.parametrize(
+    ("shape", "cells", "fits"),
+    # 5 % of 64x64 = round(204.8) = 205 denied cells. A 16x16 square has 256 cells (14x14 = 196 fits);
+    # a 16-cell disc keeps the cells whose centre lies within 8 of (7.5, 7.5): 208 of them (15: 177).
+    [("square", 256, 14), ("disc", 208, 15)],
+)
+def test_a_patch_with_more_cells_than_the_denied_target_is_an_error(shape, cells, fits):
+    comms = {"layout": "distributed", "patch_size": 16, "patch_shape": shape, "denied_ratio": 0.05}
+    with pytest.raises(ScenarioError) as info:
+        scenario_from_dict({"comms": comms})
+    message = str(info.value)
+    assert f"comms.patch_size: one 16x16 {shape} patch has {cells} cells, more than the 205 denied cells" in message
+    assert f"use comms.patch_size {fits} or less" in message
+    # The largest patch the hint names is accepted.
+    assert scenario_from_dict({"comms": {**comms, "patch_size": fits}}).comms.patch_size == fits
+
+
+def test_a_patch_as_wide_as_the_arena_fits_but_can_exceed_the_target():
+    # 64x64 = 4096 cells against round(0.5 * 4096) = 2048 denied cells.
+    with pytest.raises(ScenarioError, match="4096 cells, more than the 2048 denied cells"):
+        scenario_from_dict({"comms": {"layout": "distributed", "patch_size": 64}})
+
+
+@pytest.mark.parametrize(
+    "comms",
+    [
+        {"layout": "continuous", "patch_size": 80},  # the continuous layout draws no patches
+        {"layout": "distributed", "patch_size": 16, "denied_ratio": 0.0},  # nothing to deny
+    ],
+)
+def test_patch_checks_apply_only_where_patches_are_drawn(comms):
+    assert scenario_from_dict({"comms": comms}).comms.patch_size == comms["patch_size"]
+
+
 def test_the_default_swarm_fits():
     # 36 * pi * 0.25 / 63^2 = 0.71 %: far below the 35 % bound
     assert Scenario().swarm.count == 36
