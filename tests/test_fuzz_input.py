@@ -122,9 +122,13 @@ def bad_values(field) -> st.SearchStrategy:
                          st.floats(allow_nan=False).filter(lambda x: x not in choices)).filter(lambda v: v not in choices)
     if ann is str:  # registered names (strategy, movement)
         return st.one_of(containers, st.integers(), st.none(), junk_text.filter(lambda s: s not in ("dc", "dmmd", "mfdm", "dmvd", "rb", "cag", "caco")))
-    # str | None: comms.map_file. Any string is a path that does not exist here.
-    return st.one_of(containers, st.integers(), st.floats(allow_nan=False),
-                     st.text(alphabet="abcxyz", min_size=1, max_size=8).map(lambda s: f"missing-{s}.npy"))
+    if ann == (str | None):  # comms.map_file: any string is a path that does not exist here
+        return st.one_of(containers, st.integers(), st.floats(allow_nan=False),
+                         st.text(alphabet="abcxyz", min_size=1, max_size=8).map(lambda s: f"missing-{s}.npy"))
+    # The rest (an optional number, a pair, a list of pairs, 'auto' or an integer) accepts
+    # some integers and lists, but never a word (other than 'auto' and YAML's null) or a mapping.
+    return st.one_of(junk_text.filter(lambda s: s.strip().lower() not in ("auto", "null", "~")),
+                     st.dictionaries(st.text(max_size=5), st.integers(), min_size=1, max_size=2))
 
 
 def good_values(field) -> st.SearchStrategy:
