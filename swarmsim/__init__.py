@@ -8,8 +8,8 @@
 >>> sim.result().outcome
 """
 
+from swarmsim.config import Scenario
 from swarmsim.errors import ScenarioError
-from swarmsim.scenario import Scenario, load_scenario
 from swarmsim.simulation import Simulation, Snapshot
 
 __version__ = "0.1.0"
@@ -25,6 +25,15 @@ def make_simulation(scenario: Scenario, seed=None, record_trace: bool = False) -
         quality = load_quality_map(scenario.comms.map_file, scenario.arena.size)
     return Simulation(scenario, seed=seed, quality_map=quality, record_trace=record_trace,
                       schedule_maps=load_schedule_maps(scenario))
+
+
+def __getattr__(name: str):
+    # load_scenario on first use, so that importing the core (swarmsim.simulation) reads no YAML module
+    if name == "load_scenario":
+        from swarmsim.scenario import load_scenario
+
+        return load_scenario
+    raise AttributeError(f"module 'swarmsim' has no attribute {name!r}")
 
 
 __all__ = ["Scenario", "ScenarioError", "Simulation", "Snapshot", "load_scenario", "make_simulation", "__version__"]

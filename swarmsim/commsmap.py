@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from swarmsim import jit
+from swarmsim.config import GpConfig
 from swarmsim.forgetting import expired
 from swarmsim.jit import arg
 from swarmsim.kernels import gp as kgp
@@ -30,7 +31,6 @@ from swarmsim.kernels import planning as kplanning
 from swarmsim.kernels import store as kstore
 from swarmsim.kernels.matern import nu_code, scale_of
 from swarmsim.planners.base import WindowLayout, area_rewards, candidates
-from swarmsim.scenario import GpConfig
 
 
 class ObservationStore:

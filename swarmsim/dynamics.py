@@ -26,7 +26,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from swarmsim.scenario import Scenario
+from swarmsim.config import Scenario
 from swarmsim.world import (
     add_patches,
     checked_quality,

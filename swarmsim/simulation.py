@@ -21,6 +21,7 @@ import numpy as np
 
 from swarmsim import jit
 from swarmsim.commsmap import ObservationStore, make_backend
+from swarmsim.config import Scenario
 from swarmsim.decision import (
     DISSEMINATION,
     DecisionLoop,
@@ -46,7 +47,6 @@ from swarmsim.planners import PLANNERS
 from swarmsim.planners.base import WindowLayout
 from swarmsim.radio import exchange, neighbour_pairs
 from swarmsim.rng import Streams, as_seed_sequence
-from swarmsim.scenario import Scenario
 from swarmsim.strategies import STRATEGIES
 from swarmsim.world import WorldMaps, cells_of, make_world, sample_maps
 

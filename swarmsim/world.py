@@ -11,9 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from swarmsim.config import CommsConfig, Scenario
 from swarmsim.jit import arg
 from swarmsim.kernels import world as kworld
-from swarmsim.scenario import CommsConfig, Scenario
 
 
 @dataclass(frozen=True)

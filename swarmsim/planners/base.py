@@ -17,12 +17,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from swarmsim.jit import arg
 from swarmsim.kernels import choice as kchoice
-from swarmsim.scenario import PlannerConfig
+
+if TYPE_CHECKING:  # the scenario model imports the planner registry
+    from swarmsim.config import PlannerConfig
 
 TIE_TOLERANCE = 1e-9
 

@@ -1,0 +1,340 @@
+"""The typed, frozen model of every parameter of docs/model.md, and its checks across keys.
+
+A :class:`Scenario` holds one section object per docs/model.md section, each key with
+a default, so ``Scenario()`` is the default scenario. Single keys are checked by their
+fields and validators; :func:`check_patches` and :func:`check_dynamics` check keys that
+depend on others, with messages that name the key (``SECTION.NAME: reason``).
+
+Names that pick an extension (a strategy, a planner) are checked against their
+registries, which import nothing of this module. Reading YAML, ``--set`` and the
+one-line error messages live in :mod:`swarmsim.scenario`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+from swarmsim.planners import PLANNERS
+from swarmsim.registry import check_registered
+from swarmsim.strategies import STRATEGIES
+
+# Strict: YAML `true` is not a number and "5" is not 5; an int is still accepted for a float.
+_STRICT = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
+
+
+class _Section(BaseModel):
+    model_config = _STRICT
+
+
+class ArenaConfig(_Section):
+    """The square arena, ``size x size`` units, one grid cell per unit."""
+
+    size: int = Field(64, ge=4, le=4096)
+
+
+class SwarmConfig(_Section):
+    """The robots as a group: how many, and how they start."""
+
+    count: int = Field(36, ge=1, le=20000)
+    initial_belief: Literal["random", "balanced"] = "random"
+    initial_phase: Literal["random", "zero"] = "random"
+
+
+class RobotConfig(_Section):
+    """One robot's body and motion."""
+
+    radius: float = Field(0.5, gt=0, le=10)
+    max_speed: float = Field(0.5, gt=0, le=10)
+    arrive_tolerance: float = Field(0.5, gt=0, le=100)
+    avoid_distance: float = Field(1.5, ge=0, le=100)
+    # "auto": enough sub-steps that a closing pair at max_speed moves at most the collision
+    # slop per sub-step (20 at the default speed); an int fixes the number.
+    substeps: Literal["auto"] | int = "auto"
+
+    @field_validator("substeps")
+    @classmethod
+    def _substeps_range(cls, value):
+        if value != "auto" and not 1 <= value <= 1000:
+            raise ValueError(f"must be 'auto' or an integer in 1..1000, got {value}")
+        return value
+
+
+class RadioConfig(_Section):
+    """Heartbeats and acknowledgements within a fixed range."""
+
+    range: float = Field(5.0, gt=0, le=1000)
+    loss_model: Literal["sender", "both"] = "sender"
+    # What a robot records in a step in which it heard nobody and nobody answered it:
+    # "zero" stores obs_c = 0 (its broadcast went unanswered); "skip" stores nothing.
+    empty_observation: Literal["zero", "skip"] = "zero"
+
+
+class FeaturesConfig(_Section):
+    """The floor features the swarm must judge."""
+
+    fill_ratio: float = Field(0.65, ge=0, le=1)
+
+
+class CommsConfig(_Section):
+    """The communication-quality map q_c."""
+
+    denied_ratio: float = Field(0.5, ge=0, le=1)
+    layout: Literal["continuous", "distributed", "uniform"] = "continuous"
+    patch_size: int = Field(4, ge=1, le=4096)
+    patch_shape: Literal["square", "disc"] = "square"
+    edge_quality: float = Field(0.3, ge=0, le=1)
+    falloff: float = Field(8.0, gt=0, le=10000)
+    map_file: str | None = None
+
+    @model_validator(mode="before")
+    @classmethod
+    def _uniform_has_no_denied_cells(cls, data: Any) -> Any:
+        if isinstance(data, Mapping) and data.get("layout") == "uniform":
+            data = dict(data)
+            ratio = data.get("denied_ratio", 0)
+            if not isinstance(ratio, bool) and isinstance(ratio, int | float) and ratio != 0:
+                raise ValueError("layout 'uniform' has no denied cells; denied_ratio must be 0 or unset")
+            data["denied_ratio"] = 0.0 if ratio in (0, None) else ratio
+        return data
+
+
+class DecisionConfig(_Section):
+    """The exploration/dissemination loop and the decision strategy."""
+
+    strategy: str = "dc"
+    explore_steps: int = Field(60, ge=1, le=1_000_000)
+    disseminate_steps: int = Field(120, ge=1, le=1_000_000)
+
+    @field_validator("strategy")
+    @classmethod
+    def _known_strategy(cls, value: str) -> str:
+        return check_registered(value, STRATEGIES, "strategy")
+
+
+class DmmdConfig(_Section):
+    """DMMD's majority rule."""
+
+    tie: Literal["keep", "one"] = "keep"
+
+
+class MfdmConfig(_Section):
+    """MFDM's concentration, contact memory and lock-in."""
+
+    memory: int = Field(180, ge=0, le=1_000_000)
+    lock_steps: int = Field(30, ge=1, le=1_000_000)
+    lock_threshold: float = Field(0.1, gt=0, lt=0.5)
+    concentration_init: float = Field(0.5, ge=0, le=1)
+    concentration_rate: float = Field(0.1, gt=0, le=1)
+    # What an MFDM heartbeat carries and what the robot itself votes with at the end of D:
+    # "estimate" = the feature its cumulative estimate favours; "belief" = its belief.
+    vote: Literal["estimate", "belief"] = "estimate"
+
+
+class GpConfig(_Section):
+    """Each robot's Gaussian-process map of communication quality."""
+
+    capacity: int = Field(100, ge=1, le=2000)
+    nu: Literal[0.5, 1.5, 2.5] = 1.5
+    length_scale: float = Field(4.0, gt=0, le=1e6)
+    variance: float = Field(1.0, gt=0, le=1e6)
+    noise: float = Field(1e-4, gt=0, le=1e3)
+    backend: Literal["batched", "sklearn"] = "batched"
+    # Forgetting, off by default: an observation older than max_age steps is replaced first
+    # and left out of every fit; time_scale multiplies the kernel by exp(-|t - t'| / time_scale).
+    max_age: int | None = Field(None, ge=1, le=100_000_000)
+    time_scale: float | None = Field(None, gt=0, le=1e9)
+
+
+class DynamicsConfig(_Section):
+    """How the communication map changes during a run (docs/model.md, "Dynamic maps")."""
+
+    kind: Literal["static", "drift", "grow", "redraw", "schedule"] = "static"
+    velocity: tuple[float, float] = (0.01, 0.0)  # drift: cells per step along x and y
+    edges: Literal["wrap", "reflect"] = "wrap"  # drift: what the walls do to the region
+    ratio_min: float = Field(0.25, ge=0, le=1)  # grow: the denied ratio's lower bound
+    ratio_max: float = Field(0.75, ge=0, le=1)  # grow: its upper bound
+    period: int = Field(6000, ge=1, le=100_000_000)  # grow: steps of one min -> max -> min cycle
+    every: int = Field(1000, ge=1, le=100_000_000)  # redraw: steps between fresh maps
+    update_every: int = Field(1, ge=1, le=100_000_000)  # drift, grow: steps between map updates
+    schedule: tuple[tuple[int, str], ...] = ()  # schedule: [step, map_file] pairs
+
+    @field_validator("velocity", mode="before")
+    @classmethod
+    def _velocity_pair(cls, value: Any) -> Any:
+        if isinstance(value, list | tuple) and len(value) == 2:
+            return tuple(value)
+        raise ValueError(f"expected [vx, vy] (cells per step), got {value!r}")
+
+    @field_validator("velocity")
+    @classmethod
+    def _at_most_one_cell(cls, value: tuple[float, float]) -> tuple[float, float]:
+        if max(abs(value[0]), abs(value[1])) > 1:
+            raise ValueError(f"at most one cell per step along each axis, got {list(value)}")
+        return value
+
+    @field_validator("schedule", mode="before")
+    @classmethod
+    def _schedule_pairs(cls, value: Any) -> Any:
+        if not isinstance(value, list | tuple):
+            raise ValueError(f"expected a list of [step, map_file] pairs, got {value!r}")
+        pairs, last = [], 0
+        for k, pair in enumerate(value):
+            if not (isinstance(pair, list | tuple) and len(pair) == 2):
+                raise ValueError(f"entry {k}: expected [step, map_file], got {pair!r}")
+            step, name = pair
+            if isinstance(step, bool) or not isinstance(step, int) or step < 1:
+                raise ValueError(f"entry {k}: the step must be an integer >= 1, got {step!r}")
+            if step <= last:
+                raise ValueError(f"entry {k}: steps must increase strictly, got {step} after {last}")
+            if not isinstance(name, str) or not name.strip():
+                raise ValueError(f"entry {k}: expected the path of a map file, got {name!r}")
+            pairs.append((step, name))
+            last = step
+        return tuple(pairs)
+
+
+class PlannerConfig(_Section):
+    """Where a robot moves next: the window, its areas and the choice rule."""
+
+    movement: str = "rb"
+    window: float = Field(10.0, gt=0, le=10000)
+    areas: int = Field(9, ge=1, le=10000)
+    samples: int = Field(4, ge=1, le=64)
+    include_centre: bool = False
+    explore_reward: Literal["uncertainty", "certainty"] = "uncertainty"
+    replan_after: int = Field(40, ge=1, le=1_000_000)
+
+    @field_validator("movement")
+    @classmethod
+    def _known_planner(cls, value: str) -> str:
+        return check_registered(value, PLANNERS, "movement")
+
+    @field_validator("areas")
+    @classmethod
+    def _square_number(cls, value: int) -> int:
+        side = math.isqrt(value)
+        if side * side != value:
+            raise ValueError(f"must be a square number (1, 4, 9, 16, ...), got {value}")
+        return value
+
+
+class RunConfig(_Section):
+    """How long a run lasts and how it is seeded."""
+
+    max_steps: int = Field(9000, ge=1, le=100_000_000)
+    stop_at_consensus: bool = True
+    seed: int = Field(0, ge=0, le=2**63 - 1)
+
+
+class Scenario(_Section):
+    """A complete, validated, immutable scenario. ``Scenario()`` is the default scenario."""
+
+    arena: ArenaConfig = ArenaConfig()
+    swarm: SwarmConfig = SwarmConfig()
+    robot: RobotConfig = RobotConfig()
+    radio: RadioConfig = RadioConfig()
+    features: FeaturesConfig = FeaturesConfig()
+    comms: CommsConfig = CommsConfig()
+    decision: DecisionConfig = DecisionConfig()
+    dmmd: DmmdConfig = DmmdConfig()
+    mfdm: MfdmConfig = MfdmConfig()
+    gp: GpConfig = GpConfig()
+    planner: PlannerConfig = PlannerConfig()
+    dynamics: DynamicsConfig = DynamicsConfig()
+    run: RunConfig = RunConfig()
+
+    @model_validator(mode="after")
+    def _robots_fit(self) -> Scenario:
+        size, r, n = self.arena.size, self.robot.radius, self.swarm.count
+        if 2 * r >= size:
+            raise ValueError(f"robot.radius: {r} does not fit in a {size}x{size} arena")
+        covered = n * math.pi * r * r / ((size - 2 * r) ** 2)
+        if covered > 0.35:
+            raise ValueError(
+                f"swarm.count: {n} robots of radius {r} do not fit in a {size}x{size} arena "
+                f"(they would cover {covered:.0%} of it; at most 35% is allowed)"
+            )
+        return self
+
+    @model_validator(mode="after")
+    def _patches_fit(self) -> Scenario:
+        check_patches(self)
+        return self
+
+    @model_validator(mode="after")
+    def _dynamics_fit(self) -> Scenario:
+        check_dynamics(self)
+        return self
+
+    def to_dict(self) -> dict[str, Any]:
+        """The scenario as a plain nested dict (every key, defaults included)."""
+        return self.model_dump(mode="json")
+
+
+def check_patches(scenario: Scenario) -> None:
+    """A generated distributed layout needs patches that fit the arena and at least one whole patch.
+
+    A patch wider than the arena would be clipped silently, and a patch with more cells
+    than the ``round(denied_ratio * size**2)`` denied cells asked for would be trimmed
+    to less than one patch: neither is the "many, small" areas the layout stands for.
+    """
+    comms, size = scenario.comms, scenario.arena.size
+    if comms.layout != "distributed" or comms.map_file:
+        return
+    patch = comms.patch_size
+    if patch > size:
+        raise ValueError(f"comms.patch_size: {patch} is larger than the arena (arena.size {size})")
+    target = int(round(comms.denied_ratio * size * size))
+    from swarmsim.world import patch_offsets  # world imports this module
+
+    cells = len(patch_offsets(patch, comms.patch_shape))
+    if 0 < target < cells:
+        fits = max((p for p in range(1, patch) if len(patch_offsets(p, comms.patch_shape)) <= target), default=None)
+        hint = f"; use comms.patch_size {fits} or less" if fits else ""
+        raise ValueError(
+            f"comms.patch_size: one {patch}x{patch} {comms.patch_shape} patch has {cells} cells, more than the "
+            f"{target} denied cells comms.denied_ratio {comms.denied_ratio:g} asks for in a {size}x{size} "
+            f"arena{hint}"
+        )
+
+
+#: The dynamics keys each kind uses; giving another one a value other than its default is an error.
+DYNAMICS_KEYS = {
+    "static": (),
+    "drift": ("velocity", "edges", "update_every"),
+    "grow": ("ratio_min", "ratio_max", "period", "update_every"),
+    "redraw": ("every",),
+    "schedule": ("schedule",),
+}
+
+
+def check_dynamics(scenario: Scenario) -> None:
+    """The checks of the ``dynamics`` section that need other keys; messages name their key."""
+    dyn, comms = scenario.dynamics, scenario.comms
+    kind = dyn.kind
+    defaults = DynamicsConfig()
+    for key in DynamicsConfig.model_fields:
+        # A key at its default is harmless, and must be: a resolved scenario (to_dict) lists every key.
+        if key != "kind" and key not in DYNAMICS_KEYS[kind] and getattr(dyn, key) != getattr(defaults, key):
+            users = [k for k, keys in DYNAMICS_KEYS.items() if key in keys]
+            raise ValueError(f"dynamics.{key}: not used by kind '{kind}' (only by {', '.join(users)})")
+    if kind in ("drift", "grow", "redraw"):
+        if comms.map_file:
+            raise ValueError(f"dynamics.kind: '{kind}' changes a generated layout, but comms.map_file is set "
+                             "(a changing map from files is kind 'schedule')")
+        if comms.layout == "uniform":
+            raise ValueError(f"dynamics.kind: '{kind}' needs denied cells; layout 'uniform' has none")
+    if kind == "grow":
+        if dyn.ratio_min > dyn.ratio_max:
+            raise ValueError(f"dynamics.ratio_min: {dyn.ratio_min} is greater than dynamics.ratio_max "
+                             f"{dyn.ratio_max}")
+        if not dyn.ratio_min <= comms.denied_ratio <= dyn.ratio_max:
+            raise ValueError(f"comms.denied_ratio: {comms.denied_ratio} lies outside [dynamics.ratio_min, "
+                             f"dynamics.ratio_max] = [{dyn.ratio_min}, {dyn.ratio_max}]; the grow schedule "
+                             "starts from it")
+    if kind == "schedule" and not dyn.schedule:
+        raise ValueError("dynamics.schedule: kind 'schedule' needs at least one [step, map_file] pair")
