@@ -31,7 +31,7 @@ import contextlib
 import hashlib
 import json
 import os
-import random
+import random  # noqa: TID251 - disturbed_global_random disturbs the global state on purpose
 import subprocess
 import sys
 from collections.abc import Callable, Sequence
