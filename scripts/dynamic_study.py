@@ -33,6 +33,7 @@ from scipy.stats import mannwhitneyu
 
 from swarmsim.batch import RESULTS, read_results_csv
 from swarmsim.io import write_atomic
+from swarmsim.plots import LABELS as PLOT_LABELS
 from swarmsim.summary import compare_reliability, compare_speed, summarise, summary_markdown
 
 REPO = Path(__file__).resolve().parents[1]
@@ -42,8 +43,8 @@ WORLDS = ("continuous static", "continuous drift", "distributed static", "distri
 MOVEMENTS = ("rb", "cag", "caco")
 STRATEGIES = ("dc", "dmmd")
 FORGETTING = ("baseline", "gp.max_age=1000", "gp.time_scale=400")
-LABELS = {"rb": "RB", "cag": "CA-G", "caco": "CA-Co", "dc": "DC", "dmmd": "DMMD", "baseline": "remembers",
-          "gp.max_age=1000": "max_age 1000", "gp.time_scale=400": "time_scale 400"}
+LABELS = {**PLOT_LABELS, "baseline": "remembers", "gp.max_age=1000": "max_age 1000",
+          "gp.time_scale=400": "time_scale 400"}
 COLOURS = {"baseline": "tab:grey", "gp.max_age=1000": "tab:orange", "gp.time_scale=400": "tab:purple"}
 
 

@@ -5,8 +5,8 @@ a default, so ``Scenario()`` is the default scenario. Single keys are checked by
 fields and validators; :func:`check_patches` and :func:`check_dynamics` check keys that
 depend on others, with messages that name the key (``SECTION.NAME: reason``).
 
-Names that pick an extension (a strategy, a planner) are checked against their
-registries, which import nothing of this module. Reading YAML, ``--set`` and the
+Names that pick an extension (a strategy, a planner, a layout, a loss model) are
+checked against their registries, which import nothing of this module. Reading YAML, ``--set`` and the
 one-line error messages live in :mod:`swarmsim.scenario`.
 """
 
@@ -18,12 +18,20 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from swarmsim.layouts import LAYOUTS
+from swarmsim.loss_models import LOSS_MODELS
 from swarmsim.planners import PLANNERS
 from swarmsim.registry import check_registered
 from swarmsim.strategies import STRATEGIES
 
 # Strict: YAML `true` is not a number and "5" is not 5; an int is still accepted for a float.
 _STRICT = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
+
+
+#: The registered layouts and loss models, as the allowed values of their keys (so a wrong
+#: one is "expected 'continuous', 'distributed' or 'uniform', got ...").
+LayoutName = Literal[tuple(LAYOUTS)]
+LossModelName = Literal[tuple(LOSS_MODELS)]
 
 
 class _Section(BaseModel):
@@ -67,7 +75,7 @@ class RadioConfig(_Section):
     """Heartbeats and acknowledgements within a fixed range."""
 
     range: float = Field(5.0, gt=0, le=1000)
-    loss_model: Literal["sender", "both"] = "sender"
+    loss_model: LossModelName = "sender"
     # What a robot records in a step in which it heard nobody and nobody answered it:
     # "zero" stores obs_c = 0 (its broadcast went unanswered); "skip" stores nothing.
     empty_observation: Literal["zero", "skip"] = "zero"
@@ -83,7 +91,7 @@ class CommsConfig(_Section):
     """The communication-quality map q_c."""
 
     denied_ratio: float = Field(0.5, ge=0, le=1)
-    layout: Literal["continuous", "distributed", "uniform"] = "continuous"
+    layout: LayoutName = "continuous"
     patch_size: int = Field(4, ge=1, le=4096)
     patch_shape: Literal["square", "disc"] = "square"
     edge_quality: float = Field(0.3, ge=0, le=1)
@@ -93,11 +101,12 @@ class CommsConfig(_Section):
     @model_validator(mode="before")
     @classmethod
     def _uniform_has_no_denied_cells(cls, data: Any) -> Any:
-        if isinstance(data, Mapping) and data.get("layout") == "uniform":
+        layout = data.get("layout") if isinstance(data, Mapping) else None
+        if isinstance(layout, str) and layout in LAYOUTS and not LAYOUTS[layout].denies:
             data = dict(data)
             ratio = data.get("denied_ratio", 0)
             if not isinstance(ratio, bool) and isinstance(ratio, int | float) and ratio != 0:
-                raise ValueError("layout 'uniform' has no denied cells; denied_ratio must be 0 or unset")
+                raise ValueError(f"layout '{layout}' has no denied cells; denied_ratio must be 0 or unset")
             data["denied_ratio"] = 0.0 if ratio in (0, None) else ratio
         return data
 
@@ -276,30 +285,9 @@ class Scenario(_Section):
 
 
 def check_patches(scenario: Scenario) -> None:
-    """A generated distributed layout needs patches that fit the arena and at least one whole patch.
-
-    A patch wider than the arena would be clipped silently, and a patch with more cells
-    than the ``round(denied_ratio * size**2)`` denied cells asked for would be trimmed
-    to less than one patch: neither is the "many, small" areas the layout stands for.
-    """
-    comms, size = scenario.comms, scenario.arena.size
-    if comms.layout != "distributed" or comms.map_file:
-        return
-    patch = comms.patch_size
-    if patch > size:
-        raise ValueError(f"comms.patch_size: {patch} is larger than the arena (arena.size {size})")
-    target = int(round(comms.denied_ratio * size * size))
-    from swarmsim.world import patch_offsets  # world imports this module
-
-    cells = len(patch_offsets(patch, comms.patch_shape))
-    if 0 < target < cells:
-        fits = max((p for p in range(1, patch) if len(patch_offsets(p, comms.patch_shape)) <= target), default=None)
-        hint = f"; use comms.patch_size {fits} or less" if fits else ""
-        raise ValueError(
-            f"comms.patch_size: one {patch}x{patch} {comms.patch_shape} patch has {cells} cells, more than the "
-            f"{target} denied cells comms.denied_ratio {comms.denied_ratio:g} asks for in a {size}x{size} "
-            f"arena{hint}"
-        )
+    """A generated layout's own checks (:meth:`swarmsim.layouts.base.Layout.check`); none for a map file."""
+    if not scenario.comms.map_file:
+        LAYOUTS[scenario.comms.layout].check(scenario.comms, scenario.arena.size)
 
 
 #: The dynamics keys each kind uses; giving another one a value other than its default is an error.
@@ -326,8 +314,8 @@ def check_dynamics(scenario: Scenario) -> None:
         if comms.map_file:
             raise ValueError(f"dynamics.kind: '{kind}' changes a generated layout, but comms.map_file is set "
                              "(a changing map from files is kind 'schedule')")
-        if comms.layout == "uniform":
-            raise ValueError(f"dynamics.kind: '{kind}' needs denied cells; layout 'uniform' has none")
+        if not LAYOUTS[comms.layout].denies:
+            raise ValueError(f"dynamics.kind: '{kind}' needs denied cells; layout '{comms.layout}' has none")
     if kind == "grow":
         if dyn.ratio_min > dyn.ratio_max:
             raise ValueError(f"dynamics.ratio_min: {dyn.ratio_min} is greater than dynamics.ratio_max "

@@ -27,125 +27,15 @@ from collections.abc import Sequence
 import numpy as np
 
 from swarmsim.config import Scenario
-from swarmsim.world import (
-    add_patches,
-    checked_quality,
-    denied_mask,
-    expand_region,
-    patch_offsets,
-    quality_from_mask,
-)
+from swarmsim.layouts import LAYOUTS
+from swarmsim.layouts.continuous import grow_region, shrink_region
+from swarmsim.layouts.distributed import remove_patches
+from swarmsim.world import checked_quality, denied_mask, quality_from_mask
 
-# Ring around a cell, in cyclic order: N, NE, E, SE, S, SW, W, NW as (dx, dy) on [x, y] maps.
-# Consecutive ring cells are 4-adjacent to each other; the edge cells (even positions) to the centre.
-_RING = ((0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1))
-
-
-def _removable(code: int) -> bool:
-    """Whether removing a cell with this ring pattern keeps its region's cells 4-connected locally.
-
-    True when the ring's denied edge cells all lie in one run of consecutive denied ring
-    cells: the paths through the removed cell can then go around it inside the ring.
-    """
-    bits = [(code >> k) & 1 for k in range(8)]
-    if not any(bits[k] for k in (0, 2, 4, 6)) or all(bits):
-        return True
-    start = bits.index(0)  # walk the cycle from a free cell, labelling runs of denied cells
-    run, runs = -1, {}
-    for step in range(1, 9):
-        k = (start + step) % 8
-        if bits[k] and not bits[(k - 1) % 8]:
-            run += 1
-        if bits[k] and k % 2 == 0:
-            runs[k] = run
-    return len(set(runs.values())) == 1
-
-
-_REMOVABLE = np.array([_removable(code) for code in range(256)])
-
-
-def _shifted(mask: np.ndarray, dx: int, dy: int) -> np.ndarray:
-    """``out[x, y] = mask[x + dx, y + dy]``, False outside the arena."""
-    padded = np.pad(mask, 1)
-    size = mask.shape[0]
-    return padded[1 + dx:1 + dx + size, 1 + dy:1 + dy + size]
-
-
-def _touching(mask: np.ndarray, other: np.ndarray) -> np.ndarray:
-    """Cells of ``mask`` with a 4-neighbour (inside the arena) in ``other``."""
-    near = np.zeros_like(mask)
-    for dx, dy in _RING[::2]:
-        near |= _shifted(other, dx, dy)
-    return mask & near
-
-
-def grow_region(mask: np.ndarray, add: int, rng: np.random.Generator) -> None:
-    """Add ``add`` cells to a region in place, each uniform over its outer 4-neighbour frontier.
-
-    An empty mask starts, as the continuous layout does, from a uniformly random cell.
-    """
-    size = mask.shape[0]
-    if add <= 0:
-        return
-    if not mask.any():
-        seed = divmod(int(rng.integers(size * size)), size)
-        in_frontier = np.zeros_like(mask)
-        in_frontier[seed] = True
-        expand_region(mask, in_frontier, [seed], add, rng)
-        return
-    outer = _touching(~mask, mask)
-    frontier = [(int(x), int(y)) for x, y in np.argwhere(outer)]
-    expand_region(mask, mask | outer, frontier, add, rng)
-
-
-def shrink_region(mask: np.ndarray, remove: int, rng: np.random.Generator) -> None:
-    """Free ``remove`` cells of a region in place, one at a time, at its inner frontier.
-
-    Each freed cell is uniform over the denied cells next to a free cell whose removal
-    keeps the region locally 4-connected (so it never breaks apart); should there be
-    none (a one-cell-thick ring), over the whole inner frontier.
-    """
-    size = mask.shape[0]
-    code = np.zeros(mask.shape, dtype=np.intp)  # each cell's ring pattern, kept up to date
-    for k, (dx, dy) in enumerate(_RING):
-        code |= _shifted(mask, dx, dy).astype(np.intp) << k
-    inner = _touching(mask, ~mask)
-    candidates = inner & _REMOVABLE[code]
-    for _ in range(min(remove, int(mask.sum()))):
-        pool = candidates if candidates.any() else (inner if inner.any() else mask)
-        flat = np.flatnonzero(pool)
-        x, y = divmod(int(flat[int(rng.integers(len(flat)))]), size)
-        mask[x, y] = inner[x, y] = candidates[x, y] = False
-        for k, (dx, dy) in enumerate(_RING):
-            nx, ny = x + dx, y + dy
-            if 0 <= nx < size and 0 <= ny < size and mask[nx, ny]:
-                code[nx, ny] &= ~(1 << ((k + 4) % 8))  # the freed cell sits opposite in their ring
-                if k % 2 == 0:
-                    inner[nx, ny] = True
-                candidates[nx, ny] = inner[nx, ny] and _REMOVABLE[code[nx, ny]]
-
-
-def remove_patches(mask: np.ndarray, remove: int, patch: int, shape: str, rng: np.random.Generator) -> None:
-    """Free ``remove`` denied cells in place by patch footprints, the mirror of :func:`add_patches`.
-
-    A footprint is placed as a new patch would be; the denied cells under it are freed (none:
-    another footprint is drawn), the last footprint trimmed cell by cell in random order.
-    """
-    size = mask.shape[0]
-    patch = min(patch, size)
-    offsets = patch_offsets(patch, shape)
-    count, remove = 0, min(remove, int(mask.sum()))
-    while count < remove:
-        cells = offsets + rng.integers(-(patch - 1), size, size=2)
-        cells = cells[np.all((cells >= 0) & (cells < size), axis=1)]
-        gone = cells[mask[cells[:, 0], cells[:, 1]]]
-        if len(gone) == 0:
-            continue
-        if count + len(gone) > remove:
-            gone = gone[rng.permutation(len(gone))[: remove - count]]
-        mask[gone[:, 0], gone[:, 1]] = False
-        count += len(gone)
-
+__all__ = [
+    "Drift", "Grow", "MapDynamics", "Redraw", "Schedule", "grow_ratio", "grow_region", "make_dynamics",
+    "reflect_position", "remove_patches", "shrink_region", "whole_cells",
+]
 
 def whole_cells(offset: float) -> int:
     """The whole part of an offset in cells, toward zero; within 1e-9 of a whole cell counts as it."""
@@ -254,13 +144,8 @@ class Grow(MapDynamics):
         if diff == 0:
             return None
         mask = self.mask.copy()
-        comms = self.comms
-        if comms.layout == "continuous":
-            (grow_region if diff > 0 else shrink_region)(mask, abs(diff), rng)
-        elif diff > 0:
-            add_patches(mask, diff, comms.patch_size, comms.patch_shape, rng)
-        else:
-            remove_patches(mask, -diff, comms.patch_size, comms.patch_shape, rng)
+        layout = LAYOUTS[self.comms.layout]
+        (layout.grow if diff > 0 else layout.shrink)(mask, abs(diff), self.comms, rng)
         return mask
 
 

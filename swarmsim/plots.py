@@ -28,15 +28,15 @@ from typing import Any
 from swarmsim.batch import MANIFEST, RESULTS, ROW_FIELDS, get_dotted, read_results_csv
 from swarmsim.errors import UsageError
 from swarmsim.io import write_atomic
+from swarmsim.layouts import LAYOUTS
+from swarmsim.planners import PLANNERS
+from swarmsim.strategies import STRATEGIES
 
-ORDER = {
-    "decision.strategy": ["dc", "dmmd", "mfdm", "dmvd"],
-    "planner.movement": ["rb", "cag", "caco"],
-    "comms.layout": ["continuous", "distributed", "uniform"],
-}
-LABELS = {"rb": "RB", "cag": "CA-G", "caco": "CA-Co", "dc": "DC", "dmmd": "DMMD", "mfdm": "MFDM",
-          "dmvd": "DMVD", "continuous": "continuous", "distributed": "distributed", "uniform": "uniform"}
-COLOURS = {"continuous": "tab:blue", "distributed": "tab:red", "uniform": "tab:green"}
+# The registries give the conventional order (registration order), labels and colours.
+_REGISTRIES = {"decision.strategy": STRATEGIES, "planner.movement": PLANNERS, "comms.layout": LAYOUTS}
+ORDER = {key: list(registry) for key, registry in _REGISTRIES.items()}
+LABELS = {name: entry.label for registry in _REGISTRIES.values() for name, entry in registry.items()}
+COLOURS = {name: layout.colour for name, layout in LAYOUTS.items()}
 FALLBACK_COLOURS = ("tab:purple", "tab:orange", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:grey")
 FORMATS = (".png", ".pdf", ".svg")
 

@@ -25,6 +25,7 @@ import numpy as np
 
 from swarmsim.jit import arg
 from swarmsim.kernels import radio as kradio
+from swarmsim.loss_models import LOSS_MODELS
 
 
 @dataclass(slots=True)
@@ -88,12 +89,12 @@ class Exchange:
 def delivery_probabilities(
     q_sender: np.ndarray, q_receiver: np.ndarray, loss_model: str
 ) -> np.ndarray:
-    """Probability that a message from a robot with q_sender reaches one with q_receiver."""
-    if loss_model == "sender":
-        return q_sender
-    if loss_model == "both":
-        return q_sender * q_receiver
-    raise ValueError(f"unknown loss model {loss_model!r}")
+    """Probability that a message from a robot with q_sender reaches one with q_receiver
+    (the loss model of :data:`swarmsim.loss_models.LOSS_MODELS`)."""
+    model = LOSS_MODELS.get(loss_model)
+    if model is None:
+        raise ValueError(f"unknown loss model {loss_model!r}")
+    return model.delivery(q_sender, q_receiver)
 
 
 def exchange(

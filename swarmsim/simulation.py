@@ -44,7 +44,6 @@ from swarmsim.outcomes import (
 )
 from swarmsim.physics import Arena, place_robots, steer, substeps_for
 from swarmsim.planners import PLANNERS
-from swarmsim.planners.base import WindowLayout
 from swarmsim.radio import exchange, neighbour_pairs
 from swarmsim.rng import Streams, as_seed_sequence
 from swarmsim.strategies import STRATEGIES
@@ -134,8 +133,8 @@ class Simulation:
         self.loop = DecisionLoop(self.strategy, sc.decision.explore_steps, sc.decision.disseminate_steps)
         self.store = ObservationStore(n, sc.gp.capacity, sc.gp.max_age)
         self.gp = make_backend(sc.gp, n)
-        self.planner = PLANNERS[sc.planner.movement]()
-        self.layout = WindowLayout.from_config(sc.planner)
+        self.planner = PLANNERS[sc.planner.movement](sc.planner)
+        self.layout = self.planner.window
         self.waypoints = self.positions.copy()
         self.has_waypoint = np.zeros(n, dtype=bool)
         self.since_plan = np.zeros(n, dtype=np.int64)

@@ -26,6 +26,7 @@ import numpy as np
 
 from swarmsim.errors import UsageError
 from swarmsim.io import write_atomic
+from swarmsim.planners import PLANNERS
 from swarmsim.plots import _float, _label, _ordered, _read, _title
 from swarmsim.summary import factors
 
@@ -36,7 +37,7 @@ DIAGNOSTIC_PANELS = (
     ("largest_cluster", "largest cluster (fraction of swarm)"),
 )
 OUTCOME_STYLES = (("correct", "-"), ("none", ":"))
-MOVEMENT_COLOURS = {"rb": "tab:grey", "cag": "tab:blue", "caco": "tab:orange"}
+MOVEMENT_COLOURS = {name: planner.colour for name, planner in PLANNERS.items()}
 FALLBACK = ("tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan")
 
 

@@ -14,6 +14,14 @@ import numpy as np
 from swarmsim.config import CommsConfig, Scenario
 from swarmsim.jit import arg
 from swarmsim.kernels import world as kworld
+from swarmsim.layouts import LAYOUTS
+from swarmsim.layouts.continuous import continuous_mask, expand_region
+from swarmsim.layouts.distributed import add_patches, distributed_mask, patch_offsets
+
+__all__ = [
+    "WorldMaps", "add_patches", "cells_of", "checked_quality", "continuous_mask", "denied_mask", "distributed_mask",
+    "expand_region", "feature_map", "make_world", "patch_offsets", "quality_from_mask", "sample_maps",
+]
 
 
 @dataclass(frozen=True)
@@ -52,84 +60,6 @@ def feature_map(size: int, fill_ratio: float, rng: np.random.Generator) -> np.nd
     return flat.reshape(size, size)
 
 
-def continuous_mask(size: int, target: int, rng: np.random.Generator) -> np.ndarray:
-    """One 4-connected region of ``target`` cells grown by random frontier expansion."""
-    mask = np.zeros((size, size), dtype=bool)
-    if target <= 0:
-        return mask
-    seed = divmod(int(rng.integers(size * size)), size)
-    in_frontier = np.zeros((size, size), dtype=bool)
-    in_frontier[seed] = True
-    expand_region(mask, in_frontier, [seed], target, rng)
-    return mask
-
-
-def expand_region(mask: np.ndarray, in_frontier: np.ndarray, frontier: list, add: int,
-                  rng: np.random.Generator) -> None:
-    """Add ``add`` cells to ``mask`` in place, each drawn uniformly from the 4-neighbour frontier.
-
-    ``frontier`` lists the candidate cells ``(x, y)`` and ``in_frontier`` marks every cell
-    that is or ever was a candidate (the mask's cells included); both are updated in place.
-    Stops early if the frontier runs out (the whole arena is in the mask).
-    """
-    size = mask.shape[0]
-    for _ in range(add):
-        if not frontier:
-            return
-        k = int(rng.integers(len(frontier)))
-        frontier[k], frontier[-1] = frontier[-1], frontier[k]
-        x, y = frontier.pop()
-        mask[x, y] = True
-        for nx, ny in ((x + 1, y), (x - 1, y), (x, y + 1), (x, y - 1)):
-            if 0 <= nx < size and 0 <= ny < size and not in_frontier[nx, ny]:
-                in_frontier[nx, ny] = True
-                frontier.append((nx, ny))
-
-
-def patch_offsets(patch: int, shape: str) -> np.ndarray:
-    """The cells ``(dx, dy)`` of a patch relative to its corner: a square or a disc of side ``patch``."""
-    dx, dy = np.meshgrid(np.arange(patch), np.arange(patch), indexing="ij")
-    offsets = np.stack([dx.ravel(), dy.ravel()], axis=1)
-    if shape == "disc":
-        centre = (patch - 1) / 2
-        r2 = ((offsets - centre) ** 2).sum(axis=1)
-        offsets = offsets[r2 <= (patch / 2) ** 2]
-    return offsets
-
-
-def distributed_mask(size: int, target: int, patch: int, shape: str, rng: np.random.Generator) -> np.ndarray:
-    """Many small patches at random positions (overlaps allowed) until ``target`` cells are denied.
-
-    A patch's corner is uniform over every position at which the patch overlaps the
-    arena, and the patch is clipped at the walls, so every cell is equally likely to
-    be covered. The last patch is trimmed cell by cell, in random order, so the count
-    is exact.
-    """
-    mask = np.zeros((size, size), dtype=bool)
-    add_patches(mask, target, patch, shape, rng)
-    return mask
-
-
-def add_patches(mask: np.ndarray, add: int, patch: int, shape: str, rng: np.random.Generator) -> None:
-    """Deny ``add`` more cells of ``mask`` in place by patches placed as :func:`distributed_mask` places them."""
-    size = mask.shape[0]
-    patch = min(patch, size)
-    offsets = patch_offsets(patch, shape)
-    count = 0
-    add = min(add, int((~mask).sum()))
-    while count < add:
-        corner = rng.integers(-(patch - 1), size, size=2)
-        cells = offsets + corner
-        cells = cells[np.all((cells >= 0) & (cells < size), axis=1)]
-        new = cells[~mask[cells[:, 0], cells[:, 1]]]
-        if len(new) == 0:
-            continue
-        if count + len(new) > add:
-            new = new[rng.permutation(len(new))[: add - count]]
-        mask[new[:, 0], new[:, 1]] = True
-        count += len(new)
-
-
 def quality_from_mask(mask: np.ndarray, edge_quality: float, falloff: float) -> np.ndarray:
     """q = min(1, edge + (1 - edge) * d / falloff) outside the mask, 0 inside.
 
@@ -144,13 +74,11 @@ def quality_from_mask(mask: np.ndarray, edge_quality: float, falloff: float) -> 
 
 
 def denied_mask(comms: CommsConfig, size: int, rng: np.random.Generator) -> np.ndarray:
-    """The denied cells of a generated layout, exactly ``round(denied_ratio * size**2)`` of them."""
+    """The denied cells of a generated layout (:data:`swarmsim.layouts.LAYOUTS`), exactly ``round(denied_ratio * size**2)`` of them."""
     target = int(round(comms.denied_ratio * size * size))
-    if comms.layout == "uniform" or target == 0:
+    if target == 0:
         return np.zeros((size, size), dtype=bool)
-    if comms.layout == "continuous":
-        return continuous_mask(size, target, rng)
-    return distributed_mask(size, target, comms.patch_size, comms.patch_shape, rng)
+    return LAYOUTS[comms.layout].draw(comms, size, target, rng)
 
 
 def checked_quality(quality: np.ndarray, size: int) -> np.ndarray:

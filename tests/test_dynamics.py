@@ -9,7 +9,6 @@ from scipy import ndimage
 
 from swarmsim import Simulation
 from swarmsim.dynamics import (
-    _REMOVABLE,
     Drift,
     Grow,
     grow_ratio,
@@ -20,6 +19,7 @@ from swarmsim.dynamics import (
     shrink_region,
     whole_cells,
 )
+from swarmsim.layouts.continuous import _REMOVABLE
 from swarmsim.world import add_patches, continuous_mask, quality_from_mask
 
 pytestmark = pytest.mark.usefixtures("one_blas_thread")

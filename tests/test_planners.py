@@ -151,21 +151,21 @@ def test_cag_picks_the_argmax():
     rewards = np.array([[1.0, 5.0, 2.0, 9.0], [3.0, 2.0, 1.0, 0.0]])
     valid = np.array([[True, True, True, False], [True, True, True, True]])
     # row 0: area 3 has the highest reward but is not a candidate -> area 1
-    assert GreedyCommsAware().choose(rewards, valid, np.random.default_rng(0)).tolist() == [1, 0]
+    assert GreedyCommsAware(PlannerConfig()).choose(rewards, valid, np.random.default_rng(0)).tolist() == [1, 0]
 
 
 def test_cag_breaks_ties_at_random():
     rewards = np.tile([1.0, 3.0, 3.0, 2.0, 3.0], (N, 1))
     valid = np.ones_like(rewards, dtype=bool)
     valid[:, 4] = False  # a tied but invalid area is never chosen
-    choices = GreedyCommsAware().choose(rewards, valid, np.random.default_rng(1))
+    choices = GreedyCommsAware(PlannerConfig()).choose(rewards, valid, np.random.default_rng(1))
     assert chi_square_ok(choices, {1: 0.5, 2: 0.5})
 
 
 def test_cag_ties_within_rounding():
     # 16.000000000000004 and 16.0 differ only by rounding: both are the best
     rewards = np.tile([16.0, 16.000000000000004, 15.0], (N, 1))
-    choices = GreedyCommsAware().choose(rewards, np.ones_like(rewards, dtype=bool), np.random.default_rng(2))
+    choices = GreedyCommsAware(PlannerConfig()).choose(rewards, np.ones_like(rewards, dtype=bool), np.random.default_rng(2))
     assert chi_square_ok(choices, {0: 0.5, 1: 0.5})
 
 
@@ -175,30 +175,30 @@ def test_caco_frequencies_match_reward_shares():
     rewards = np.tile([1.0, 2.0, 3.0, 4.0, -5.0, 50.0], (N, 1))
     valid = np.ones_like(rewards, dtype=bool)
     valid[:, 5] = False
-    choices = CoordinatedCommsAware().choose(rewards, valid, np.random.default_rng(3))
+    choices = CoordinatedCommsAware(PlannerConfig()).choose(rewards, valid, np.random.default_rng(3))
     assert chi_square_ok(choices, {0: 0.1, 1: 0.2, 2: 0.3, 3: 0.4})
 
 
 def test_caco_all_zero_is_uniform():
     rewards = np.tile([0.0, -1.0, 0.0, 0.0], (N, 1))
     valid = np.array([True, True, False, True])[None].repeat(N, 0)
-    choices = CoordinatedCommsAware().choose(rewards, valid, np.random.default_rng(4))
+    choices = CoordinatedCommsAware(PlannerConfig()).choose(rewards, valid, np.random.default_rng(4))
     assert chi_square_ok(choices, {0: 1 / 3, 1: 1 / 3, 3: 1 / 3})
 
 
 def test_caco_a_single_positive_area():
     rewards = np.tile([0.0, 0.0, 0.7, 0.0], (500, 1))
-    choices = CoordinatedCommsAware().choose(rewards, np.ones_like(rewards, dtype=bool), np.random.default_rng(5))
+    choices = CoordinatedCommsAware(PlannerConfig()).choose(rewards, np.ones_like(rewards, dtype=bool), np.random.default_rng(5))
     assert set(choices.tolist()) == {2}
 
 
 def test_rb_is_uniform_over_candidates():
     valid = np.array([True, True, True, True, False, True, True, False, True])[None].repeat(N, 0)
-    choices = RandomBaseline().choose(None, valid, np.random.default_rng(6))
+    choices = RandomBaseline(PlannerConfig()).choose(None, valid, np.random.default_rng(6))
     assert chi_square_ok(choices, {k: 1 / 7 for k in (0, 1, 2, 3, 5, 6, 8)})
 
 
-@pytest.mark.parametrize("planner", [RandomBaseline(), GreedyCommsAware(), CoordinatedCommsAware()])
+@pytest.mark.parametrize("planner", [RandomBaseline(PlannerConfig()), GreedyCommsAware(PlannerConfig()), CoordinatedCommsAware(PlannerConfig())])
 def test_each_planner_draws_one_uniform_per_robot(planner):
     rewards = np.random.default_rng(0).random((7, 9))
     valid = np.ones((7, 9), dtype=bool)
@@ -274,5 +274,5 @@ def test_caco_rounding_gap_falls_back_to_the_last_positive_area():
 
     rewards = np.array([[0.0, 0.1 + 0.2, 0.0]])
     valid = np.array([[True, True, False]])
-    choice = CoordinatedCommsAware().choose(rewards, valid, AlmostOne())
+    choice = CoordinatedCommsAware(PlannerConfig()).choose(rewards, valid, AlmostOne())
     assert choice.tolist() == [1]

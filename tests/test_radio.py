@@ -267,3 +267,16 @@ def test_no_pairs_means_nobody_heard(rng, rule):
     ex = exchange(neighbour_pairs(np.array([[0.0, 0.0], [50.0, 50.0]]), 5.0), np.ones(2), "sender", rng, rule)
     assert ex.messages_delivered == 0
     assert (ex.obs_c == 0.0).all() if rule == "zero" else np.isnan(ex.obs_c).all()
+
+
+def test_every_registered_loss_model_gives_probabilities():
+    from swarmsim.loss_models import LOSS_MODELS
+
+    assert list(LOSS_MODELS) == ["sender", "both"]
+    q_from, q_to = np.array([0.0, 0.5, 1.0, 0.3]), np.array([1.0, 0.5, 0.2, 0.0])
+    for name, model in LOSS_MODELS.items():
+        p = delivery_probabilities(q_from, q_to, name)
+        assert model.name == name and model.label
+        assert np.all((p >= 0) & (p <= 1)) and np.all(p <= q_from)
+    with pytest.raises(ValueError, match="unknown loss model 'air'"):
+        delivery_probabilities(q_from, q_to, "air")

@@ -322,3 +322,17 @@ def test_map_file_through_a_scenario(tmp_path):
     assert int(sim.maps.denied.sum()) == 128
     with pytest.raises(ValueError, match="map_file"):
         Simulation(scenario, seed=1)  # the core never reads files itself
+
+
+def test_every_registered_layout_draws_its_exact_count():
+    """Each entry of the layout registry is named by its key, carries a label and a colour for
+    the plots, and draws exactly the asked-for denied cells (none, for a layout that denies none)."""
+    from swarmsim.config import CommsConfig
+    from swarmsim.layouts import LAYOUTS
+
+    assert list(LAYOUTS) == ["continuous", "distributed", "uniform"]
+    for name, layout in LAYOUTS.items():
+        assert layout.name == name and layout.label and layout.colour
+        mask = layout.draw(CommsConfig(layout=name, denied_ratio=0.0 if not layout.denies else 0.3), 12, 40,
+                           np.random.default_rng(1))
+        assert mask.shape == (12, 12) and int(mask.sum()) == (40 if layout.denies else 0)

@@ -102,12 +102,20 @@ def pick_among(mask: np.ndarray, u: np.ndarray) -> np.ndarray:
 class Planner:
     """Turns per-area rewards into one chosen area per robot.
 
-    ``needs_rewards = False`` lets the simulation skip the GP prediction entirely.
-    Every planner draws exactly one uniform per planning robot.
+    A planner is made from its ``planner`` section (``cfg``) and owns the window's
+    geometry (``window``). ``needs_rewards = False`` lets the simulation skip the GP
+    prediction entirely. Every planner draws exactly one uniform per planning robot.
+    ``label`` and ``colour`` are how the plots show it.
     """
 
     name = "base"
+    label = "base"
+    colour = "tab:grey"
     needs_rewards = True
+
+    def __init__(self, cfg: PlannerConfig):
+        self.cfg = cfg
+        self.window = WindowLayout.from_config(cfg)
 
     def choose(self, rewards: np.ndarray | None, valid: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         raise NotImplementedError

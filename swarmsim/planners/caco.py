@@ -17,6 +17,8 @@ class CoordinatedCommsAware(Planner):
     """Choose an area with probability proportional to its (non-negative) reward."""
 
     name = "caco"
+    label = "CA-Co"
+    colour = "tab:orange"
 
     def choose(self, rewards, valid, rng):
         u = rng.random(len(valid))

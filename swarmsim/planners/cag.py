@@ -17,6 +17,8 @@ class GreedyCommsAware(Planner):
     """Choose the area of highest reward (ties uniformly at random)."""
 
     name = "cag"
+    label = "CA-G"
+    colour = "tab:blue"
 
     def choose(self, rewards, valid, rng):
         u = rng.random(len(valid))

@@ -9,6 +9,8 @@ class RandomBaseline(Planner):
     """Choose a candidate uniformly at random; no GP is consulted."""
 
     name = "rb"
+    label = "RB"
+    colour = "tab:grey"
     needs_rewards = False
 
     def choose(self, rewards, valid, rng):

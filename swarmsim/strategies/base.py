@@ -18,6 +18,7 @@ class Strategy:
     """Base class: the estimate of the last E period, no modulation, no belief change."""
 
     name = "base"
+    label = "base"  # as the plots name it
 
     def __init__(self, scenario):
         self.scenario = scenario

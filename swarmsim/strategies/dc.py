@@ -18,6 +18,7 @@ class DirectComparison(Strategy):
     """DC: adopt a random neighbour's belief when its estimate is strictly better."""
 
     name = "dc"
+    label = "DC"
 
     def end_dissemination(self, d: DecisionState, idx: np.ndarray, rng: np.random.Generator) -> None:
         chosen = pick_random_sender(d, idx, rng)

@@ -19,6 +19,7 @@ class DirectModulationMajority(Strategy):
     """DMMD: dissemination time proportional to rho, then a local majority vote."""
 
     name = "dmmd"
+    label = "DMMD"
 
     def end_exploration(self, d: DecisionState, idx: np.ndarray) -> np.ndarray:
         self.update_estimate_last_period(d, idx)

@@ -17,6 +17,7 @@ class DirectModulationVoter(Strategy):
     """DMVD: dissemination time proportional to rho, then copy a random neighbour."""
 
     name = "dmvd"
+    label = "DMVD"
 
     def end_exploration(self, d: DecisionState, idx: np.ndarray) -> np.ndarray:
         self.update_estimate_last_period(d, idx)

@@ -40,6 +40,7 @@ class MultiFeature(Strategy):
     """MFDM: cumulative estimate, confidence modulation, concentration and lock-in."""
 
     name = "mfdm"
+    label = "MFDM"
 
     def setup(self, d: DecisionState) -> None:
         n = len(d.belief)

@@ -1,0 +1,45 @@
+"""The interface of a communication layout: how its denied cells are drawn, grown and shrunk.
+
+A layout is the shape of the denied region ``comms.layout`` names (docs/model.md,
+"Communication map"). :func:`swarmsim.world.denied_mask` asks it for a mask of exactly
+``target`` denied cells; the ``grow`` dynamics asks it to add or free cells in place
+(:mod:`swarmsim.dynamics`). Every draw comes from the generator passed in. A layout also
+carries what the plots show of it: a label and a colour.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:  # the scenario model imports the layout registry
+    from swarmsim.config import CommsConfig
+
+
+class Layout:
+    """One communication layout; subclasses draw, grow and shrink its denied cells.
+
+    ``denies = False`` (the uniform layout) means the layout has no denied cells:
+    ``comms.denied_ratio`` must be 0, and dynamics that move denied cells are refused.
+    """
+
+    name = "base"
+    label = "base"
+    colour = "tab:grey"
+    denies = True
+
+    def draw(self, comms: CommsConfig, size: int, target: int, rng: np.random.Generator) -> np.ndarray:
+        """A ``size x size`` bool mask of exactly ``target`` (> 0) denied cells."""
+        raise NotImplementedError
+
+    def grow(self, mask: np.ndarray, add: int, comms: CommsConfig, rng: np.random.Generator) -> None:
+        """Deny ``add`` more cells of ``mask`` in place."""
+        raise NotImplementedError
+
+    def shrink(self, mask: np.ndarray, remove: int, comms: CommsConfig, rng: np.random.Generator) -> None:
+        """Free ``remove`` denied cells of ``mask`` in place."""
+        raise NotImplementedError
+
+    def check(self, comms: CommsConfig, size: int) -> None:
+        """Raise ValueError (``SECTION.NAME: reason``) when the keys do not make a map of this layout."""

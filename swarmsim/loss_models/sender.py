@@ -1,0 +1,15 @@
+"""Loss model ``sender``: a message arrives with probability q_c at its sender."""
+
+from __future__ import annotations
+
+from swarmsim.loss_models.base import LossModel
+
+
+class SenderLoss(LossModel):
+    """p = q_c(from): only where the message leaves matters."""
+
+    name = "sender"
+    label = "sender"
+
+    def delivery(self, q_from, q_to):
+        return q_from
