@@ -18,13 +18,10 @@ __version__ = "0.1.0"
 def make_simulation(scenario: Scenario, seed=None, record_trace: bool = False) -> Simulation:
     """A :class:`Simulation`, with ``comms.map_file`` and the maps of ``dynamics.schedule`` (if any)
     read from disk."""
-    from swarmsim.mapfile import load_quality_map, load_schedule_maps
+    from swarmsim.mapfile import load_maps
 
-    quality = None
-    if scenario.comms.map_file:
-        quality = load_quality_map(scenario.comms.map_file, scenario.arena.size)
-    return Simulation(scenario, seed=seed, quality_map=quality, record_trace=record_trace,
-                      schedule_maps=load_schedule_maps(scenario))
+    quality, schedule = load_maps(scenario)
+    return Simulation(scenario, seed=seed, quality_map=quality, record_trace=record_trace, schedule_maps=schedule)
 
 
 def __getattr__(name: str):

@@ -267,9 +267,9 @@ def cmd_serve(args) -> int:
             raise UsageError("--row needs --from DIR")
         scenario = _load(args)
         if scenario.comms.map_file:
-            from swarmsim.batch import check_map_file
+            from swarmsim.mapfile import check_map_files
 
-            check_map_file(scenario)
+            check_map_files(scenario)
         spec = from_scenario(scenario, args.scenario, args.overrides, args.seed, args.replicate)
     return serve(spec, host=args.host, port=args.port, share=args.share, loop=args.loop, exit_process=True)
 

@@ -1,8 +1,8 @@
 """Loading communication-quality maps from files (`comms.map_file`, `dynamics.schedule`).
 
 This is I/O and lives outside the simulation core: the CLI, the batch runner and
-the viewer call :func:`load_quality_map` / :func:`load_schedule_maps` and hand the
-arrays to ``Simulation``.
+the viewer read them with :func:`load_maps` (through ``swarmsim.make_simulation``) or
+check them up front with :func:`check_map_files`, and ``Simulation`` gets the arrays.
 
 - ``.npy``: a ``size x size`` float array in [0, 1], indexed ``[x, y]``.
 - ``.png`` / ``.jpg`` / other images: greyscale brightness in [0, 1]; the image's
@@ -19,12 +19,19 @@ import numpy as np
 from swarmsim.errors import ScenarioError
 
 
+def load_maps(scenario) -> tuple[np.ndarray | None, list[np.ndarray] | None]:
+    """Every map file of a scenario: the q_c map of ``comms.map_file`` (None when unset) and the
+    maps of ``dynamics.schedule`` (None when it has none), as ``Simulation`` takes them."""
+    quality = None
+    if scenario.comms.map_file:
+        quality = load_quality_map(scenario.comms.map_file, scenario.arena.size)
+    return quality, load_schedule_maps(scenario)
+
+
 def check_map_files(scenario) -> None:
     """Read every map file of a scenario once up front (``comms.map_file``, ``dynamics.schedule``),
     so that a missing or bad one is bad input before the run starts."""
-    if scenario.comms.map_file:
-        load_quality_map(scenario.comms.map_file, scenario.arena.size)
-    load_schedule_maps(scenario)
+    load_maps(scenario)
 
 
 def load_schedule_maps(scenario) -> list[np.ndarray] | None:

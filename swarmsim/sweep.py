@@ -39,8 +39,9 @@ from typing import Any
 
 import yaml
 
-from swarmsim.batch import FORMAT, ROW_FIELDS, Cell, Plan, check_map_file, get_dotted, run_plan
+from swarmsim.batch import FORMAT, ROW_FIELDS, Cell, Plan, get_dotted, run_plan
 from swarmsim.errors import ScenarioError, UsageError
+from swarmsim.mapfile import check_map_files
 
 SWEEP_KEYS = ("description", "scenario", "replicates", "seed", "set", "axes", "variants", "baseline")
 BASELINE = "baseline"
@@ -227,7 +228,7 @@ def sweep_plan(sweep: Sweep, replicates: int | None = None, overrides: list[str]
             scenario = load_scenario(sweep.scenario, cell_overrides)
             maps = (scenario.comms.map_file, scenario.dynamics.schedule, scenario.arena.size)
             if (scenario.comms.map_file or scenario.dynamics.schedule) and maps not in checked_maps:
-                check_map_file(scenario)
+                check_map_files(scenario)
                 checked_maps.add(maps)
         except ScenarioError as exc:
             raise ScenarioError(f"{sweep.path}: cell {index} ({name}): {str(exc).removeprefix(source)}") from None

@@ -1,8 +1,8 @@
 """Kernels of the planners' choices among the candidate areas (one uniform per robot each).
 
 :func:`pick_among` is the uniform choice every planner falls back on; it gives the
-``floor(u * count)``-th candidate (the first area where there is none, which the
-simulation then ignores: such a robot stays where it is).
+``floor(u * count)``-th candidate (:func:`nth_true`; the first area where there is none,
+which the simulation then ignores: such a robot stays where it is).
 """
 
 from __future__ import annotations
@@ -13,17 +13,22 @@ from swarmsim.jit import inner, kernel
 
 
 @inner
-def _pick_row(mask, u):
+def nth_true(mask, u, empty):
+    """The random pick of planners and strategies alike: the ``floor(u * count)``-th True
+    entry of ``mask`` (uniform among them for a uniform ``u`` in [0, 1)); ``empty`` when
+    none is True."""
     count = 0
     for a in range(len(mask)):
         count += mask[a]
-    k = min(int(u * count), max(count - 1, 0))
+    if count == 0:
+        return empty
+    k = min(int(u * count), count - 1)
     for a in range(len(mask)):
         if mask[a]:
             if k == 0:
                 return a
             k -= 1
-    return 0
+    return empty
 
 
 @kernel("i8[::1](b1[:, ::1], f8[::1])")
@@ -31,7 +36,7 @@ def pick_among(mask, u):
     """Per row, the ``floor(u * count)``-th True entry of ``mask`` (uniform among them)."""
     out = np.empty(mask.shape[0], np.int64)
     for r in range(mask.shape[0]):
-        out[r] = _pick_row(mask[r], u[r])
+        out[r] = nth_true(mask[r], u[r], 0)
     return out
 
 
@@ -50,7 +55,7 @@ def greatest(rewards, valid, u, tolerance):
         floor = best - tolerance * (abs(best) + 1.0)
         for a in range(areas):
             tied[a] = valid[r, a] and rewards[r, a] >= floor
-        out[r] = _pick_row(tied, u[r])
+        out[r] = nth_true(tied, u[r], 0)
     return out
 
 
@@ -67,7 +72,7 @@ def proportional(rewards, valid, u):
             weights[a] = max(rewards[r, a], 0.0) if valid[r, a] else 0.0
             total += weights[a]
         if not total > 0.0:
-            out[r] = _pick_row(valid[r], u[r])
+            out[r] = nth_true(valid[r], u[r], 0)
             continue
         target = u[r] * total
         chosen, cum = -1, 0.0

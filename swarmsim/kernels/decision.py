@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from swarmsim.jit import kernel
+from swarmsim.kernels.choice import nth_true
 
 EXPLORATION, DISSEMINATION = 0, 1
 
@@ -82,20 +83,7 @@ def random_sender(idx, u, b_has):
     """Per robot of ``idx``: the ``floor(u * |B|)``-th sender of its B (-1 if B is empty)."""
     out = np.empty(len(idx), np.int64)
     for r in range(len(idx)):
-        has = b_has[idx[r]]
-        count = 0
-        for j in range(len(has)):
-            count += has[j]
-        out[r] = -1
-        if count == 0:
-            continue
-        k = min(int(u[r] * count), count - 1)
-        for j in range(len(has)):
-            if has[j]:
-                if k == 0:
-                    out[r] = j
-                    break
-                k -= 1
+        out[r] = nth_true(b_has[idx[r]], u[r], -1)
     return out
 
 

@@ -76,22 +76,7 @@ def distributed_mask(size: int, target: int, patch: int, shape: str, rng: np.ran
 
 def add_patches(mask: np.ndarray, add: int, patch: int, shape: str, rng: np.random.Generator) -> None:
     """Deny ``add`` more cells of ``mask`` in place by patches placed as :func:`distributed_mask` places them."""
-    size = mask.shape[0]
-    patch = min(patch, size)
-    offsets = patch_offsets(patch, shape)
-    count = 0
-    add = min(add, int((~mask).sum()))
-    while count < add:
-        corner = rng.integers(-(patch - 1), size, size=2)
-        cells = offsets + corner
-        cells = cells[np.all((cells >= 0) & (cells < size), axis=1)]
-        new = cells[~mask[cells[:, 0], cells[:, 1]]]
-        if len(new) == 0:
-            continue
-        if count + len(new) > add:
-            new = new[rng.permutation(len(new))[: add - count]]
-        mask[new[:, 0], new[:, 1]] = True
-        count += len(new)
+    _set_by_patches(mask, add, patch, shape, rng, True)
 
 
 def remove_patches(mask: np.ndarray, remove: int, patch: int, shape: str, rng: np.random.Generator) -> None:
@@ -100,17 +85,26 @@ def remove_patches(mask: np.ndarray, remove: int, patch: int, shape: str, rng: n
     A footprint is placed as a new patch would be; the denied cells under it are freed (none:
     another footprint is drawn), the last footprint trimmed cell by cell in random order.
     """
+    _set_by_patches(mask, remove, patch, shape, rng, False)
+
+
+def _set_by_patches(mask: np.ndarray, count: int, patch: int, shape: str, rng: np.random.Generator,
+                    value: bool) -> None:
+    """Set ``count`` cells of ``mask`` that are not ``value`` to ``value``, a patch footprint at a
+    time: a corner uniform over every position that overlaps the arena, clipped at the walls,
+    redrawn when it covers no such cell, the last one trimmed cell by cell in random order."""
     size = mask.shape[0]
     patch = min(patch, size)
     offsets = patch_offsets(patch, shape)
-    count, remove = 0, min(remove, int(mask.sum()))
-    while count < remove:
+    done = 0
+    count = min(count, int((mask != value).sum()))
+    while done < count:
         cells = offsets + rng.integers(-(patch - 1), size, size=2)
         cells = cells[np.all((cells >= 0) & (cells < size), axis=1)]
-        gone = cells[mask[cells[:, 0], cells[:, 1]]]
-        if len(gone) == 0:
+        changed = cells[mask[cells[:, 0], cells[:, 1]] != value]
+        if len(changed) == 0:
             continue
-        if count + len(gone) > remove:
-            gone = gone[rng.permutation(len(gone))[: remove - count]]
-        mask[gone[:, 0], gone[:, 1]] = False
-        count += len(gone)
+        if done + len(changed) > count:
+            changed = changed[rng.permutation(len(changed))[: count - done]]
+        mask[changed[:, 0], changed[:, 1]] = value
+        done += len(changed)
