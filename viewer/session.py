@@ -381,7 +381,7 @@ class Session:
             start = self.clock()
             try:
                 costs = self.renderer.render(frame) or {}
-                self.textures.gallery.add(costs.get("tiles", 0.0))  # encoding tiles is gallery work too
+                self.textures.charge_gallery(costs.get("tiles", 0.0))
             except Exception:  # a renderer problem (e.g. a client gone mid-frame) never stops the run
                 self.stats.render_errors += 1
                 if self.stats.render_errors <= 5:

@@ -150,6 +150,11 @@ class TextureWork:
             self.gallery.spent(start, self.clock() - start)
         return tiles
 
+    def charge_gallery(self, cost: float) -> None:
+        """Charge ``cost`` seconds of work done elsewhere for the last tiles (the renderer
+        encoding them) to the gallery's budget."""
+        self.gallery.add(cost)
+
     @property
     def spent_total(self) -> float:
         """Seconds spent on GP textures so far (both budgets)."""
