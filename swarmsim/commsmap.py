@@ -124,7 +124,7 @@ class GPBackend:
                        exploring: np.ndarray, layout: WindowLayout, size: float, include_centre: bool,
                        explore_reward: str) -> tuple[np.ndarray, np.ndarray]:
         """The planning step's area rewards ``(k, A)`` and candidate flags of robots ``idx`` at
-        ``positions`` (SPEC section 7), from predictions at the lattice points that count.
+        ``positions`` (docs/model.md, "Planning"), from predictions at the lattice points that count.
 
         This is the definition, over :func:`~swarmsim.planners.base.candidates` and
         :meth:`predict`; the batched backend computes the same in one compiled kernel.

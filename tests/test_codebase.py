@@ -16,6 +16,7 @@
 from __future__ import annotations
 
 import ast
+import re
 import shutil
 import subprocess
 import sys
@@ -35,6 +36,7 @@ FORBIDDEN_CORE_CALLS = {"open", "print", "input", "Path", "breakpoint"}
 FORBIDDEN_CORE_METHODS = {"read_text", "write_text", "read_bytes", "write_bytes", "tofile", "savefig"}
 FORBIDDEN_NP_IO = {"load", "save", "savez", "savez_compressed", "loadtxt", "savetxt", "genfromtxt", "fromfile",
                    "memmap"}
+TEXT_SUFFIXES = {".py", ".md", ".yaml", ".yml", ".toml", ".txt", ""}
 #: The rules of pyproject.toml's ruff section that keep YAML safe and random state seeded.
 SAFETY_RULES = "S506,TID251,NPY002"
 
@@ -199,3 +201,15 @@ def test_the_safety_rules_catch_what_they_should(tmp_path):
     assert proc.returncode == 1
     # random, FullLoader; np.random.seed; yaml.load + yaml.Loader; unsafe_load; full_load (safe_load and a Generator pass)
     assert sorted(found) == sorted(["TID251", "TID251", "NPY002", "S506", "TID251", "TID251", "TID251", "TID251"]), proc.stdout
+
+
+def test_the_repository_cites_no_outside_specification():
+    """docs/model.md is the specification a reader has: no file cites the steering notes' spec
+    document or its numbered sections."""
+    cited = re.compile(r"\b" + "SP" + r"EC\b|" + "shared" + r"/\w")
+    files = [ROOT / "README.md", *(p for folder in ("swarmsim", "viewer", "tests", "docs", "scripts", "benchmarks",
+                                                    "scenarios", ".ci")
+                                   for p in (ROOT / folder).rglob("*") if p.is_file() and p.suffix in TEXT_SUFFIXES)]
+    bad = [f"{_rel(p)}:{n}" for p in files for n, line in enumerate(p.read_text(encoding="utf-8").splitlines(), 1)
+           if cited.search(line)]
+    assert not bad, f"cites a document outside the repository: {bad}"

@@ -4,8 +4,9 @@ For each planning robot :func:`lattice` gives the areas of its window that may b
 (centroid inside the arena, not the centre unless allowed) and the lattice points of
 those areas that lie inside the arena; the GP predicts there
 (:func:`swarmsim.kernels.gp.predict`: in E the std, in D the mean); :func:`area_sums`
-adds up SPEC section 7's rewards per area: in E ``1 - sd`` (``certainty``) or ``sd``
-(``uncertainty``) with ``sd = std / sqrt(variance)``, in D the mean clipped to [0, 1].
+adds up the rewards of docs/model.md ("Planning") per area: in E ``1 - sd``
+(``certainty``) or ``sd`` (``uncertainty``) with ``sd = std / sqrt(variance)``, in D the
+mean clipped to [0, 1].
 Areas that may not be chosen get reward 0. Only the points that count are predicted;
 each point's prediction does not depend on which others are predicted.
 """
@@ -50,7 +51,7 @@ def lattice(positions, centroids, offsets, size, centre, points, counts, area_of
 
 @kernel("void(f8[:, ::1], f8[:, ::1], i8[::1], i8[:, ::1], b1[::1], i8, f8, f8[:, ::1])")
 def area_sums(mean, std, counts, area_of, exploring, explore, variance, rewards):
-    """Per robot and area the reward of SPEC section 7 summed over its points (0 elsewhere)."""
+    """Per robot and area the reward of docs/model.md ("Planning") summed over its points (0 elsewhere)."""
     sd_max = math.sqrt(variance)
     rewards[:, :] = 0.0
     for r in range(len(counts)):
