@@ -213,3 +213,32 @@ def test_the_repository_cites_no_outside_specification():
     bad = [f"{_rel(p)}:{n}" for p in files for n, line in enumerate(p.read_text(encoding="utf-8").splitlines(), 1)
            if cited.search(line)]
     assert not bad, f"cites a document outside the repository: {bad}"
+
+
+def test_the_architecture_table_lists_every_module():
+    """docs/architecture.md names every module of swarmsim/ and viewer/ (a subpackage's modules
+    in its package's row), so a new module comes with its line."""
+    doc = (ROOT / "docs" / "architecture.md").read_text(encoding="utf-8")
+    rows = {line.split("|")[1].strip(): line for line in doc.splitlines() if line.startswith("| `")}
+    missing = []
+    for path in sorted(p for folder in ("swarmsim", "viewer") for p in (ROOT / folder).rglob("*.py")):
+        rel = path.relative_to(ROOT)
+        if len(rel.parts) == 2:
+            if not any(f"`{rel.as_posix()}`" in key or f"`{rel.name}`" in key for key in rows):
+                missing.append(rel.as_posix())
+        else:
+            row = next((line for key, line in rows.items() if f"`{rel.parent.as_posix()}/`" in key), "")
+            if path.stem != "__init__" and f"`{path.stem}`" not in row:
+                missing.append(rel.as_posix())
+    assert not missing, f"docs/architecture.md has no line for {missing}"
+
+
+#: Modules allowed over the limit for now: batch.py, until its split into a results store,
+#: executors and a short batch module lands.
+LONG_MODULES = {"swarmsim/batch.py"}
+
+
+def test_no_module_is_over_400_lines():
+    long = {_rel(p): n for p in sorted((ROOT / "swarmsim").rglob("*.py")) + sorted((ROOT / "viewer").rglob("*.py"))
+            if (n := len(p.read_text(encoding="utf-8").splitlines())) > 400 and _rel(p) not in LONG_MODULES}
+    assert not long, f"modules over 400 lines: {long}"
