@@ -221,7 +221,7 @@ def test_two_clients_see_the_same_state(app):
         assert a.timestep() == b.timestep() == app.session.sim.t == t + 1
         a.set_value("Robot", 3)
         assert b.wait_for(lambda: b.value("Robot") == 3 and b.find_text(r"robot 3: state [ED]"))
-        assert a.find_text(r"robot 3: state [ED]")
+        assert a.wait_for(lambda: a.find_text(r"robot 3: state [ED]"))  # the other client's frame may come later
         b.set_value("Layer", "selected robot's GP mean")
         assert a.wait_for(lambda: a.value("Layer") == "selected robot's GP mean")
         assert b.wait_for(lambda: app.session.settings.layer == "gp_mean")
