@@ -9,30 +9,32 @@
 'correct'
 """
 
+from swarmsim.config import Scenario
 from swarmsim.errors import ScenarioError
-from swarmsim.scenario import Scenario, load_scenario
 from swarmsim.simulation import Simulation, Snapshot
-
-
-def __getattr__(name: str):
-    # ``__version__`` is read on first use: the package metadata costs start-up time.
-    if name == "__version__":
-        from swarmsim.process import package_version
-
-        return package_version()
-    raise AttributeError(f"module 'swarmsim' has no attribute {name!r}")
 
 
 def make_simulation(scenario: Scenario, seed=None, record_trace: bool = False) -> Simulation:
     """A :class:`Simulation`, with ``comms.map_file`` and the maps of ``dynamics.schedule`` (if any)
     read from disk."""
-    from swarmsim.mapfile import load_quality_map, load_schedule_maps
+    from swarmsim.mapfile import load_maps
 
-    quality = None
-    if scenario.comms.map_file:
-        quality = load_quality_map(scenario.comms.map_file, scenario.arena.size)
-    return Simulation(scenario, seed=seed, quality_map=quality, record_trace=record_trace,
-                      schedule_maps=load_schedule_maps(scenario))
+    quality, schedule = load_maps(scenario)
+    return Simulation(scenario, seed=seed, quality_map=quality, record_trace=record_trace, schedule_maps=schedule)
+
+
+def __getattr__(name: str):
+    # Both on first use: load_scenario, so that importing the core (swarmsim.simulation) reads
+    # no YAML module; __version__, because reading the package metadata costs start-up time.
+    if name == "load_scenario":
+        from swarmsim.scenario import load_scenario
+
+        return load_scenario
+    if name == "__version__":
+        from swarmsim.process import package_version
+
+        return package_version()
+    raise AttributeError(f"module 'swarmsim' has no attribute {name!r}")
 
 
 __all__ = ["Scenario", "ScenarioError", "Simulation", "Snapshot", "load_scenario", "make_simulation", "__version__"]

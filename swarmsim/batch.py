@@ -96,23 +96,16 @@ class Plan:
                 yield Task(cell.index, i, self.root_seed, cell.scenario)
 
 
-def check_map_file(scenario) -> None:
-    """Read ``comms.map_file`` and the maps of ``dynamics.schedule`` once up front so a bad map
-    is bad input, not N error rows."""
-    from swarmsim.mapfile import check_map_files
-
-    check_map_files(scenario)
-
-
 def batch_plan(scenario_path: str | Path, overrides: Sequence[str], replicates: int,
                root_seed: int | None) -> Plan:
     """Validate a batch request (scenario, overrides, map file) and describe it as a :class:`Plan`."""
     from swarmsim import __version__
+    from swarmsim.mapfile import check_map_files
     from swarmsim.scenario import load_scenario, overridden_keys
 
     overrides = list(overrides)
     scenario = load_scenario(scenario_path, overrides)
-    check_map_file(scenario)
+    check_map_files(scenario)  # once up front: a bad map is bad input, not N error rows
     root = scenario.run.seed if root_seed is None else int(root_seed)
     resolved = scenario.to_dict()
     keys = sorted(overridden_keys(overrides))  # sorted: the order of --set options does not matter
@@ -261,7 +254,7 @@ def run_batch(scenario_path: str | Path, overrides: Sequence[str] = (), replicat
 
 __all__ = [
     "FORMAT", "MANIFEST", "RESULTS", "ROW_FIELDS", "Cell", "Plan", "ScenarioError", "Task", "UsageError",
-    "batch_plan", "check_map_file", "check_out_dir", "default_workers", "execute_task",
+    "batch_plan", "check_out_dir", "default_workers", "execute_task",
     "get_dotted", "read_results_csv", "read_rows", "results_csv", "run_batch", "run_inline", "run_local",
     "run_plan",
 ]

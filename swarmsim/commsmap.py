@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from swarmsim import jit
+from swarmsim.config import GpConfig
 from swarmsim.forgetting import expired
 from swarmsim.jit import arg
 from swarmsim.kernels import gp as kgp
@@ -30,7 +31,6 @@ from swarmsim.kernels import planning as kplanning
 from swarmsim.kernels import store as kstore
 from swarmsim.kernels.matern import nu_code, scale_of
 from swarmsim.planners.base import WindowLayout, area_rewards, candidates
-from swarmsim.scenario import GpConfig
 
 
 class ObservationStore:
@@ -124,7 +124,7 @@ class GPBackend:
                        exploring: np.ndarray, layout: WindowLayout, size: float, include_centre: bool,
                        explore_reward: str) -> tuple[np.ndarray, np.ndarray]:
         """The planning step's area rewards ``(k, A)`` and candidate flags of robots ``idx`` at
-        ``positions`` (SPEC section 7), from predictions at the lattice points that count.
+        ``positions`` (docs/model.md, "Planning"), from predictions at the lattice points that count.
 
         This is the definition, over :func:`~swarmsim.planners.base.candidates` and
         :meth:`predict`; the batched backend computes the same in one compiled kernel.
