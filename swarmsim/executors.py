@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from swarmsim.errors import UsageError
-from swarmsim.process import BLAS_ENV, blas_env_for_children, one_blas_thread
+from swarmsim.process import blas_env_for_children, one_blas_thread
 
 
 @dataclass(frozen=True)
@@ -118,11 +118,12 @@ def _watch_parent(parent: int) -> None:
 
 
 def _init_worker(parent: int) -> None:
-    """Pool worker start-up: ignore Ctrl-C (the parent stops us), pin BLAS, exit with the parent."""
+    """Pool worker start-up: ignore Ctrl-C (the parent stops us), pin BLAS, exit with the parent.
+
+    The BLAS variables already say one thread: the worker inherits them from
+    :func:`blas_env_for_children`, around which the pool spawns its workers."""
     global _WORKER_LIMITS
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    for name in BLAS_ENV:
-        os.environ[name] = "1"
     _WORKER_LIMITS = one_blas_thread()
     threading.Thread(target=_watch_parent, args=(parent,), daemon=True, name="parent-watch").start()
 
