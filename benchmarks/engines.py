@@ -16,8 +16,8 @@ import argparse
 import math
 from pathlib import Path
 
-from swarmsim.batch import read_results_csv
 from swarmsim.outcomes import count_outcomes
+from swarmsim.results import read_results_csv
 from swarmsim.summary import compare_reliability, compare_speed, factors
 
 

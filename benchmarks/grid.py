@@ -18,7 +18,7 @@ import sys
 import time
 from pathlib import Path
 
-from swarmsim.batch import read_results_csv
+from swarmsim.results import read_results_csv
 
 SWEEPS = ("fig2", "fig4a", "fig4b")
 

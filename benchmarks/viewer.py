@@ -7,8 +7,8 @@ Phases on the same scenario and seed, each ``--seconds`` long:
 
 1. headless: ``Simulation.step`` in a loop, with BLAS limited to one thread as
    ``swarmsim run`` and the viewer do, then with the default BLAS threads (for the record);
-2. watched: an in-process viewer (:class:`viewer.server.ViewerApp`) at full speed with
-   ``--clients`` headless websocket clients (:class:`viewer.probe.Probe`, each in its own
+2. watched: an in-process viewer (:class:`swarmsim.viewer.server.ViewerApp`) at full speed with
+   ``--clients`` headless websocket clients (:class:`swarmsim.viewer.probe.Probe`, each in its own
    process, decoding every window like a browser) or, with ``--browser``, one headless Chromium page;
 3. headless again (one BLAS thread), to bracket the machine's load.
 
@@ -68,7 +68,7 @@ def headless(scenario, seed: int, seconds: float, blas_threads: int | None = Non
 
 def watched(scenario, seed: int, seconds: float, clients: int, browser: bool, gallery: bool = True) -> dict:
     """Run the viewer at full speed with clients attached; measure it."""
-    from viewer.server import ViewerApp
+    from swarmsim.viewer.server import ViewerApp
 
     port = free_port()
     app = ViewerApp(scenario, seed, port=port, full_speed=True, playing=False, wait_for_browser=False)
@@ -137,7 +137,7 @@ def watched(scenario, seed: int, seconds: float, clients: int, browser: bool, ga
 
 def probe_child(port: int, start_at: float, seconds: float) -> int:
     """A websocket client process: count what it receives in [start_at, start_at + seconds]."""
-    from viewer.probe import Probe
+    from swarmsim.viewer.probe import Probe
 
     with Probe("127.0.0.1", port) as probe:
         time.sleep(max(0.0, start_at - time.time()))

@@ -31,9 +31,9 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import mannwhitneyu
 
-from swarmsim.batch import RESULTS, read_results_csv
-from swarmsim.io import write_atomic
+from swarmsim.files import write_atomic
 from swarmsim.plots import LABELS as PLOT_LABELS
+from swarmsim.results import RESULTS, read_results_csv
 from swarmsim.summary import compare_reliability, compare_speed, summarise, summary_markdown
 
 REPO = Path(__file__).resolve().parents[1]
@@ -295,8 +295,8 @@ def _trace_stem(world: str, strategy: str, movement: str, forgetting: str) -> st
 
 
 def _trace_task(task) -> str:
-    from swarmsim.io import write_trace_csv
-    from swarmsim.runner import run_once
+    from swarmsim.files import write_trace_csv
+    from swarmsim.row import run_once
     from swarmsim.scenario import scenario_from_dict
 
     scenario_dict, seed, path = task

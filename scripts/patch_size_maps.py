@@ -19,7 +19,7 @@ import numpy as np
 from scipy import ndimage
 
 from swarmsim import Simulation
-from swarmsim.io import write_atomic
+from swarmsim.files import write_atomic
 from swarmsim.rng import replicate_seed
 from swarmsim.scenario import scenario_from_dict
 from swarmsim.sweep import load_sweep, sweep_plan

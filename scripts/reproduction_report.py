@@ -26,8 +26,8 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import mannwhitneyu
 
-from swarmsim.batch import read_results_csv
 from swarmsim.outcomes import count_outcomes
+from swarmsim.results import read_results_csv
 from swarmsim.summary import (
     compare_reliability,
     compare_speed,

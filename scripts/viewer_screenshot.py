@@ -46,7 +46,7 @@ def main(argv=None) -> int:
     from playwright.sync_api import sync_playwright
 
     from swarmsim import load_scenario
-    from viewer.server import ViewerApp
+    from swarmsim.viewer.server import ViewerApp
 
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

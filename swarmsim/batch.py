@@ -29,80 +29,27 @@ from __future__ import annotations
 import os
 import sys
 import time
-from collections.abc import Iterable, Iterator, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 
-from swarmsim.errors import ScenarioError, UsageError
-from swarmsim.executors import (
-    Executor,
-    Task,
-    WorkersDied,
-    execute_task,
-    import_ray,
-    make_executor,
-    run_inline,
-    run_local,
-)
+from swarmsim import jit
+from swarmsim.errors import UsageError
+from swarmsim.executors import Executor, WorkersDied, import_ray, make_executor
+from swarmsim.mapfile import check_map_files
 from swarmsim.outcomes import OUTCOMES, count_outcomes
-from swarmsim.process import default_workers, sigterm_as_interrupt
-from swarmsim.results import (
-    FORMAT,
-    MANIFEST,
-    RESULTS,
-    ROW_FIELDS,
-    ResultStore,
-    check_out_dir,
-    get_dotted,
-    locked,
-    pending,
-    read_results_csv,
-    read_rows,
-    results_csv,
-)
+from swarmsim.overrides import get_dotted, overridden_keys
+from swarmsim.plan import Cell, Plan
+from swarmsim.process import default_workers, package_version, sigterm_as_interrupt
+from swarmsim.results import FORMAT, RESULTS, ResultStore, check_out_dir, locked, pending
+from swarmsim.row import ROW_FIELDS
+from swarmsim.scenario import load_scenario
 
 # --------------------------------------------------------------------------- plan
-
-
-@dataclass(frozen=True)
-class Cell:
-    """One scenario of a batch or sweep: its resolved scenario and the columns its rows carry."""
-
-    index: int
-    scenario: dict
-    overrides: tuple[str, ...] = ()
-    columns: dict = field(default_factory=dict)
-    label: str = ""
-
-
-@dataclass
-class Plan:
-    """What a batch or sweep runs: cells x replicates, the output columns and the manifest."""
-
-    kind: str
-    cells: list[Cell]
-    root_seed: int
-    replicates: int
-    columns: list[str]
-    manifest: dict
-    identity: dict
-    label: str = "batch"
-
-    def tasks(self, replicates: int | None = None) -> Iterator[Task]:
-        """Every (cell, replicate) task, cell-major."""
-        n = self.replicates if replicates is None else replicates
-        for cell in self.cells:
-            for i in range(n):
-                yield Task(cell.index, i, self.root_seed, cell.scenario)
 
 
 def batch_plan(scenario_path: str | Path, overrides: Sequence[str], replicates: int,
                root_seed: int | None) -> Plan:
     """Validate a batch request (scenario, overrides, map file) and describe it as a :class:`Plan`."""
-    from swarmsim import __version__
-    from swarmsim.mapfile import check_map_files
-    from swarmsim.scenario import load_scenario, overridden_keys
-
     overrides = list(overrides)
     scenario = load_scenario(scenario_path, overrides)
     check_map_files(scenario)  # once up front: a bad map is bad input, not N error rows
@@ -112,7 +59,7 @@ def batch_plan(scenario_path: str | Path, overrides: Sequence[str], replicates: 
     columns = {k: get_dotted(resolved, k) for k in keys}
     extra = [k for k in keys if k not in ROW_FIELDS]
     manifest = {
-        "format": FORMAT, "kind": "batch", "version": __version__,
+        "format": FORMAT, "kind": "batch", "version": package_version(),
         "scenario_path": str(scenario_path), "scenario": resolved, "overrides": overrides,
         "overridden": columns, "root_seed": root, "replicates": replicates,
         "columns": [*ROW_FIELDS, *extra],
@@ -134,7 +81,7 @@ class _Progress:
         forced = os.environ.get("SWARMSIM_PROGRESS", "").lower() in ("1", "always", "yes", "true")
         never = os.environ.get("SWARMSIM_PROGRESS", "").lower() in ("0", "never", "no", "false")
         if enabled and not never and (forced or sys.stderr.isatty()):
-            from tqdm import tqdm
+            from tqdm import tqdm  # only with a bar to show: a batch on a terminal
 
             initial = sum(self.counts.values())
             self.bar = tqdm(total=total, initial=initial, file=sys.stderr, unit="run", desc=label,
@@ -179,26 +126,24 @@ def run_plan(plan: Plan, out_dir: str | Path, workers: int | None = None, backen
     if backend == "ray" and executor is None:
         import_ray()  # a missing extra is bad input: refuse before writing anything
     check_out_dir(out_dir, plan)
-    _, todo = pending(out_dir, plan, retry_errors)
+    rows, todo = pending(out_dir, plan, retry_errors)  # once per batch, read-only
     if todo:
-        from swarmsim import jit
-
         jit.load()  # compiled (or from the cache) once here, not in every worker; fails in one line
         if executor is None:  # an unreachable Ray cluster is bad input too
             executor = make_executor(backend, min(workers or default_workers(), len(todo)), ray_address)
     try:
-        return _run_locked(plan, out_dir, executor, progress, retry_errors, stream)
+        return _run_locked(plan, out_dir, executor, rows, todo, progress, retry_errors, stream)
     finally:
         if executor is not None:
             executor.close()
 
 
-def _run_locked(plan: Plan, out_dir: Path, executor: Executor | None, progress: bool, retry_errors: bool,
-                stream) -> int:
+def _run_locked(plan: Plan, out_dir: Path, executor: Executor | None, rows: dict, todo: list,
+                progress: bool, retry_errors: bool, stream) -> int:
     out_dir.mkdir(parents=True, exist_ok=True)
     with locked(out_dir):
         store = ResultStore(out_dir, plan)
-        todo = store.open(retry_errors)
+        store.open(rows, retry_errors)
         rows = store.rows
         total = plan.replicates * len(plan.cells)
         bar = _Progress(progress, total, rows.values(), plan.label)
@@ -252,9 +197,4 @@ def run_batch(scenario_path: str | Path, overrides: Sequence[str] = (), replicat
                     progress=progress, retry_errors=retry_errors)
 
 
-__all__ = [
-    "FORMAT", "MANIFEST", "RESULTS", "ROW_FIELDS", "Cell", "Plan", "ScenarioError", "Task", "UsageError",
-    "batch_plan", "check_out_dir", "default_workers", "execute_task",
-    "get_dotted", "read_results_csv", "read_rows", "results_csv", "run_batch", "run_inline", "run_local",
-    "run_plan",
-]
+__all__ = ["batch_plan", "run_batch", "run_plan"]

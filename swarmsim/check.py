@@ -39,6 +39,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from swarmsim import make_simulation
+from swarmsim.mapfile import check_map_files
+from swarmsim.scenario import load_scenario
+
 #: PYTHONHASHSEED of the two child processes: fixed (so the checker is itself
 #: reproducible) and different (so hash-order dependence is caught).
 CHILD_HASH_SEEDS = ("1", "2718")
@@ -187,8 +191,6 @@ def record_run(
 
     ``between_steps(t)`` is called before each step with the number of steps done.
     """
-    from swarmsim import make_simulation
-
     sim = make_simulation(scenario, seed=seed)
     fields = [state_digests(sim, include_maps=True)]
     while sim.t < steps and not sim.done:
@@ -205,8 +207,6 @@ def record_run(
 
 def _child_main(argv: Sequence[str]) -> int:
     """Entry of ``python -m swarmsim.check JSON``: one recorded run, its digests as JSON on stdout."""
-    from swarmsim.scenario import load_scenario
-
     job = json.loads(argv[0])
     scenario = load_scenario(job["scenario"], job["overrides"])
     run = record_run(scenario, int(job["seed"]), int(job["steps"]), job["label"])
@@ -239,8 +239,6 @@ def _finish_child(proc: subprocess.Popen, label: str) -> RunDigests:
 
 
 def _record_in_process(scenario_path, overrides, seed, steps, label, between_steps=None) -> RunDigests:
-    from swarmsim.scenario import load_scenario
-
     scenario = load_scenario(scenario_path, overrides)
     try:
         return record_run(scenario, seed, steps, label, between_steps)
@@ -291,14 +289,10 @@ def check_determinism(
     :class:`~swarmsim.errors.ScenarioError` for a bad scenario, override or map
     file before anything runs.
     """
-    from swarmsim.scenario import load_scenario
-
     if isolation not in ("process", "inprocess"):
         raise ValueError(f"isolation must be 'process' or 'inprocess', got {isolation!r}")
     overrides = list(overrides)
     scenario = load_scenario(scenario_path, overrides)
-    from swarmsim.mapfile import check_map_files
-
     check_map_files(scenario)
     seed = scenario.run.seed if seed is None else int(seed)
     steps = int(steps)

@@ -11,8 +11,20 @@ import json
 import sys
 from pathlib import Path
 
-from swarmsim import __version__
+from swarmsim.batch import run_batch
+from swarmsim.check import check_determinism
 from swarmsim.errors import EngineUnavailable, ScenarioError, UsageError
+from swarmsim.files import write_trace_csv
+from swarmsim.mapfile import check_map_files
+from swarmsim.plots import plot_results
+from swarmsim.process import package_version
+from swarmsim.rng import replicate_seed
+from swarmsim.row import jsonable, run_once
+from swarmsim.scenario import load_scenario
+from swarmsim.sweep import run_sweep
+from swarmsim.trends import plot_trend
+from swarmsim.viewer.runspec import from_results, from_scenario
+from swarmsim.viewer.server import serve
 
 EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -53,7 +65,7 @@ def _port(text: str) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="swarmsim", description="Collective decision making in communication-constrained environments.")
-    parser.add_argument("--version", action="version", version=f"swarmsim {__version__}")
+    parser.add_argument("--version", action="version", version=f"swarmsim {package_version()}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     def scenario_args(p, seed_help="seed of the run (default: run.seed of the scenario)"):
@@ -138,15 +150,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _load(args):
-    from swarmsim.scenario import load_scenario
-
     return load_scenario(args.scenario, args.overrides)
 
 
 def cmd_run(args) -> int:
-    from swarmsim.rng import replicate_seed
-    from swarmsim.runner import run_once
-
     scenario = _load(args)
     seed = scenario.run.seed if args.seed is None else args.seed
     run_seed = replicate_seed(seed, args.replicate) if args.replicate is not None else seed
@@ -154,8 +161,6 @@ def cmd_run(args) -> int:
         raise UsageError(f"--trace {args.trace}: folder {args.trace.parent} does not exist")
     if args.trace is not None and args.trace.is_dir():
         raise UsageError(f"--trace {args.trace}: is a directory, expected a CSV file name")
-    from swarmsim.mapfile import check_map_files
-
     check_map_files(scenario)
     bar = None
     on_step = None
@@ -175,12 +180,8 @@ def cmd_run(args) -> int:
             bar.close()
     row["seed"] = seed
     if args.trace is not None:
-        from swarmsim.io import write_trace_csv
-
         write_trace_csv(args.trace, trace)
     if args.json:
-        from swarmsim.results import jsonable
-
         print(json.dumps({k: jsonable(v) for k, v in row.items()}))
     else:
         when = f"at step {row['consensus_step']}" if row["consensus_step"] is not None else f"after {row['steps_run']} steps"
@@ -195,15 +196,13 @@ def progress_bar(max_steps: int, stream):
     No percentage and no ETA: a run usually stops at consensus long before
     ``run.max_steps``, so both would be false.
     """
-    from tqdm import tqdm
+    from tqdm import tqdm  # only with a bar to show: a run on a terminal
 
     return tqdm(total=max_steps, file=stream, leave=False, unit=" steps",
                 bar_format="{n_fmt} steps (at most {total_fmt}) [{elapsed}, {rate_fmt}]")
 
 
 def cmd_batch(args) -> int:
-    from swarmsim.batch import run_batch
-
     return run_batch(
         scenario_path=args.scenario, overrides=args.overrides, replicates=args.replicates,
         workers=args.workers, root_seed=args.seed, out_dir=args.out, backend=args.backend,
@@ -212,8 +211,6 @@ def cmd_batch(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from swarmsim.sweep import run_sweep
-
     return run_sweep(
         sweep_file=args.sweep_file, out_dir=args.out, workers=args.workers, replicates=args.replicates,
         backend=args.backend, ray_address=args.ray_address, progress=not args.no_progress,
@@ -223,12 +220,8 @@ def cmd_sweep(args) -> int:
 
 def cmd_plot(args) -> int:
     if args.against is not None:
-        from swarmsim.trends import plot_trend
-
         print(plot_trend(args.results, args.against, args.out, args.title))
         return EXIT_OK
-    from swarmsim.plots import plot_results
-
     written = plot_results(args.results, args.out, args.title)
     for path in written:
         print(path)
@@ -236,9 +229,6 @@ def cmd_plot(args) -> int:
 
 
 def cmd_serve(args) -> int:
-    from viewer.runspec import from_results, from_scenario
-    from viewer.server import serve
-
     if args.from_dir is not None:
         given = [name for name, value in (("SCENARIO", args.scenario), ("--set", args.overrides or None),
                                           ("--seed", args.seed), ("--replicate", args.replicate)) if value is not None]
@@ -254,16 +244,12 @@ def cmd_serve(args) -> int:
             raise UsageError("--row needs --from DIR")
         scenario = _load(args)
         if scenario.comms.map_file:
-            from swarmsim.mapfile import check_map_files
-
             check_map_files(scenario)
         spec = from_scenario(scenario, args.scenario, args.overrides, args.seed, args.replicate)
     return serve(spec, host=args.host, port=args.port, share=args.share, loop=args.loop, exit_process=True)
 
 
 def cmd_check(args) -> int:
-    from swarmsim.check import check_determinism
-
     scenario = _load(args)
     seed = scenario.run.seed if args.seed is None else args.seed
     report = check_determinism(args.scenario, args.overrides, seed, args.steps, gp_oracle=args.gp_oracle)

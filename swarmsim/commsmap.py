@@ -264,6 +264,7 @@ class SklearnGP(GPBackend):
 
     def __init__(self, cfg: GpConfig, count: int, capacity: int):
         super().__init__(cfg, count)
+        # scikit-learn takes seconds to import: only the oracle backend loads it
         from sklearn.gaussian_process import GaussianProcessRegressor
 
         from swarmsim.sklearn_kernel import oracle_kernel

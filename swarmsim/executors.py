@@ -20,28 +20,24 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import multiprocessing
 import os
 import signal
+import socket
 import sys
 import threading
 import time
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from typing import Protocol
 
 from swarmsim.errors import UsageError
+from swarmsim.plan import Task
 from swarmsim.process import blas_env_for_children, one_blas_thread
-
-
-@dataclass(frozen=True)
-class Task:
-    """One replicate of one cell: everything a worker needs (plain data, picklable)."""
-
-    cell: int
-    replicate: int
-    root_seed: int
-    scenario: dict
-
+from swarmsim.rng import replicate_seed
+from swarmsim.row import ROW_FIELDS, jsonable, run_once
+from swarmsim.scenario import scenario_from_dict
 
 OnResult = Callable[[Task, dict], None]
 
@@ -51,13 +47,7 @@ def execute_task(task: Task) -> dict:
 
     This is the function every executor runs (here, in a worker process or as a Ray task).
     """
-    from swarmsim.results import ROW_FIELDS, jsonable
-    from swarmsim.rng import replicate_seed
-
     try:
-        from swarmsim.runner import run_once
-        from swarmsim.scenario import scenario_from_dict
-
         scenario = scenario_from_dict(task.scenario, f"cell {task.cell}")
         row, _ = run_once(scenario, replicate_seed(task.root_seed, task.replicate), replicate=task.replicate)
         row["seed"] = task.root_seed
@@ -150,10 +140,6 @@ class PoolExecutor:
 
     def run(self, tasks: Iterable[Task], on_result: OnResult) -> None:
         """Run the tasks on the pool; at most two per worker are in flight."""
-        import multiprocessing
-        from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-        from concurrent.futures.process import BrokenProcessPool
-
         execute, workers = self.execute or execute_task, self.workers
         pending = list(tasks)
         pending.reverse()  # pop() from the end keeps submission in order
@@ -205,11 +191,6 @@ class PoolExecutor:
         """Nothing to release: each :meth:`run` shuts its pool down."""
 
 
-def run_inline(tasks: Iterable[Task], on_result: OnResult) -> None:
-    """Run tasks one after the other in this process (:class:`InlineExecutor`)."""
-    InlineExecutor().run(tasks, on_result)
-
-
 def run_local(tasks: Iterable[Task], workers: int, on_result: OnResult, max_restarts: int = 2) -> None:
     """Run tasks on a pool of ``workers`` spawned processes (:class:`PoolExecutor`)."""
     PoolExecutor(workers, max_restarts).run(tasks, on_result)
@@ -221,7 +202,7 @@ def run_local(tasks: Iterable[Task], workers: int, on_result: OnResult, max_rest
 def import_ray():
     """The ``ray`` module, or a one-line :class:`UsageError` saying how to install it."""
     try:
-        import ray
+        import ray  # the optional extra: imported only when --backend ray asks for it
     except ImportError:
         raise UsageError("--backend ray needs Ray: pip install 'swarmsim[ray]'") from None
     return ray
@@ -235,8 +216,6 @@ def _ray_execute(task: Task, execute: Callable[[Task], dict] | None = None) -> d
 
 def _check_reachable(address: str) -> None:
     """Fail fast (one line) when a ``host:port`` / ``ray://host:port`` address does not answer."""
-    import socket
-
     target = address.removeprefix("ray://")
     host, sep, port = target.rpartition(":")
     if not sep or not host or not port.isdigit():

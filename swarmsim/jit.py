@@ -38,7 +38,7 @@ else:
     _IMPORT_ERROR = None
     # numba loads scipy's BLAS when its first kernel compiles or loads (for its np.linalg
     # support). Loading it at import instead means that a BLAS thread limit set later (the
-    # runner's and the benchmarks' threadpoolctl limits) covers it too.
+    # headless run's and the benchmarks' threadpoolctl limits) covers it too.
     try:
         import scipy.linalg.cython_blas  # noqa: F401
     except ImportError:
@@ -171,14 +171,13 @@ def _parse(signature: str):
 
 
 def load() -> None:
-    """Compile (or load from the cache) every kernel registered so far; raise
-    :class:`EngineUnavailable` if numba is missing or a kernel fails to compile."""
+    """Compile (or load from the cache) every kernel registered so far (importing any module
+    of :mod:`swarmsim.kernels` registers them all); raise :class:`EngineUnavailable` if numba
+    is missing or a kernel fails to compile."""
     if _state["loaded"] == len(_KERNELS) and _KERNELS:
         return
     if numba is None:
         raise unavailable(f"numba cannot be imported ({type(_IMPORT_ERROR).__name__}: {_IMPORT_ERROR})")
-    from swarmsim import kernels  # noqa: F401 - importing the package registers its kernels
-
     with _event.install_listener("numba:compile", _CompileNotice()):
         for dispatcher, signature, name in _KERNELS[_state["loaded"]:]:
             try:

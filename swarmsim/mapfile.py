@@ -15,6 +15,7 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+from PIL import Image
 
 from swarmsim.errors import ScenarioError
 
@@ -53,8 +54,6 @@ def load_quality_map(path: str | Path, size: int, key: str = "comms.map_file") -
             # Memory-mapped: a header that declares a huge shape is rejected before anything is read.
             quality = np.load(path, mmap_mode="r", allow_pickle=False)
         else:
-            from PIL import Image
-
             with warnings.catch_warnings():
                 warnings.simplefilter("error", Image.DecompressionBombWarning)
                 with Image.open(path) as image:

@@ -25,13 +25,16 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from swarmsim.batch import MANIFEST, RESULTS, ROW_FIELDS, get_dotted, read_results_csv
 from swarmsim.errors import UsageError
-from swarmsim.io import write_atomic
+from swarmsim.files import write_atomic
 from swarmsim.layouts import LAYOUTS
 from swarmsim.outcomes import count_outcomes
+from swarmsim.overrides import get_dotted
 from swarmsim.planners import PLANNERS
+from swarmsim.results import MANIFEST, RESULTS, read_results_csv
+from swarmsim.row import ROW_FIELDS
 from swarmsim.strategies import STRATEGIES
+from swarmsim.summary import summarise, summary_csv, summary_markdown
 
 # The registries give the conventional order (registration order), labels and colours.
 _REGISTRIES = {"decision.strategy": STRATEGIES, "planner.movement": PLANNERS, "comms.layout": LAYOUTS}
@@ -170,7 +173,7 @@ class _Layout:
 
 
 def _figure(layout: _Layout):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.backends.backend_agg import FigureCanvasAgg  # matplotlib only to draw a figure
     from matplotlib.figure import Figure
 
     n = max(1, len(layout.panels))
@@ -308,8 +311,6 @@ def plot_results(results_dir: str | Path, out: str | Path | None = None, title: 
     ``title`` replaces the sweep's description at the head of the figures and the table.
     Bad input raises :class:`UsageError` before anything is written.
     """
-    from swarmsim.summary import summarise, summary_csv, summary_markdown
-
     results_dir = Path(results_dir)
     rows, manifest = _read(results_dir)
     first, second, table = _outputs(results_dir, out)

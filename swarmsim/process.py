@@ -26,6 +26,7 @@ import os
 import signal
 import threading
 from collections.abc import Iterator
+from importlib.metadata import PackageNotFoundError, version
 
 from threadpoolctl import threadpool_limits
 
@@ -89,8 +90,6 @@ def default_workers() -> int:
 @functools.cache
 def package_version() -> str:
     """The version of the installed swarmsim package (``0+unknown`` for a tree never installed)."""
-    from importlib.metadata import PackageNotFoundError, version
-
     try:
         return version("swarmsim")
     except PackageNotFoundError:

@@ -1,9 +1,9 @@
-"""The results folder of a batch or sweep: row format, row files, ``results.csv``, manifest, lock.
+"""The results folder of a batch or sweep: row files, ``results.csv``, manifest, lock.
 
 Every finished replicate is one small JSON file under ``DIR/rows/``, written
 atomically (temp file, fsync, rename, directory fsync) by the parent process only.
 ``DIR/results.csv`` is regenerated atomically from the rows, sorted by (cell,
-replicate). Resuming = the set of row files present (:meth:`ResultStore.pending`).
+replicate). Resuming = the set of row files present (:func:`pending`).
 ``DIR/manifest.json`` records what was asked; a folder that holds something else is
 refused (:func:`check_out_dir`) before anything is written.
 """
@@ -20,49 +20,22 @@ import sys
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-from swarmsim.diagnostics import DIAGNOSTIC_FIELDS
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - Windows: no lock
+    fcntl = None
+
 from swarmsim.errors import UsageError
-from swarmsim.io import write_atomic
-
-if TYPE_CHECKING:
-    from swarmsim.batch import Plan
-    from swarmsim.executors import Task
+from swarmsim.files import write_atomic
+from swarmsim.plan import Plan, Task
 
 FORMAT = "swarmsim-results/1"
 MANIFEST = "manifest.json"
 RESULTS = "results.csv"
 ROWS = "rows"
 LOCK = ".lock"
-#: The columns of every result row, in order: the fields of ``swarmsim run --json``, then
-#: ``error`` (the message of a failed replicate).
-ROW_FIELDS = (
-    "seed", "replicate", "outcome", "consensus_step", "consensus_belief", "correct", "steps_run",
-    "estimate_error", "wall_s", "trajectory_hash", "true_fill_ratio", "mean_estimate",
-    "locked_fraction", "messages_delivered", *DIAGNOSTIC_FIELDS, "map_error", "error",
-)
-#: The fields of ``swarmsim run --json``: a row without its ``error`` column.
-RESULT_FIELDS = ROW_FIELDS[:-1]
-
-
-def jsonable(value: Any) -> Any:
-    """A row's value as JSON holds it: NaN and infinities become None, numpy scalars Python ones."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if hasattr(value, "item") and not isinstance(value, str | bytes):  # numpy scalars
-        return jsonable(value.item())
-    return value
-
-
-def get_dotted(data: Mapping, key: str) -> Any:
-    """``data['a']['b']`` for ``key='a.b'`` (None when absent)."""
-    node: Any = data
-    for part in key.split("."):
-        if not isinstance(node, Mapping) or part not in node:
-            return None
-        node = node[part]
-    return node
 
 
 def _flatten(data: Mapping, prefix: str = "") -> dict[str, Any]:
@@ -217,9 +190,7 @@ def check_out_dir(out_dir: Path, plan: Plan) -> dict | None:
 @contextlib.contextmanager
 def locked(out_dir: Path) -> Iterator[None]:
     """Hold an exclusive lock on the results folder (released by the OS even on kill -9)."""
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover - Windows: no lock
+    if fcntl is None:  # pragma: no cover - Windows: no lock
         yield
         return
     fd = os.open(out_dir / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
@@ -249,8 +220,9 @@ class ResultStore:
     """An open results folder, held under its lock by one process: the only writer of its files.
 
     :meth:`open` prepares the folder (manifest, stale temp files, rows to retry) and
-    returns the rows to keep and the tasks still to run; each finished replicate is
-    then :meth:`record`-ed (its row file made durable, ``results.csv`` kept in step).
+    holds the rows to keep (:func:`pending`, read once per batch before the executor
+    starts); each finished replicate is then :meth:`record`-ed (its row file made
+    durable, ``results.csv`` kept in step).
     """
 
     def __init__(self, out_dir: Path, plan: Plan, on_row: Callable[[dict], None] | None = None):
@@ -260,8 +232,9 @@ class ResultStore:
         self._next_csv = 0.0
         self._csv_cost = 0.0
 
-    def open(self, retry_errors: bool) -> list[Task]:
-        """Under the lock: write the manifest if new or extended, tidy up; the tasks still to run."""
+    def open(self, rows: dict[tuple[int, int], dict], retry_errors: bool) -> None:
+        """Under the lock: write the manifest if new or extended, tidy up, hold ``rows`` (the
+        finished rows to keep, from :func:`pending`)."""
         out_dir, plan = self.out_dir, self.plan
         manifest = check_out_dir(out_dir, plan)  # again, under the lock
         for folder in (out_dir, self.rows_dir):
@@ -275,12 +248,11 @@ class ResultStore:
             write_atomic(out_dir / MANIFEST, json.dumps(doc, indent=2, allow_nan=False) + "\n")
             fsync_dir(out_dir)
         self.rows_dir.mkdir(exist_ok=True)
-        self.rows, todo = pending(out_dir, plan, retry_errors)
+        self.rows = dict(rows)
         if retry_errors:
             for key, row in read_rows(out_dir).items():
                 if row.get("outcome") == "error" and key not in self.rows:
                     (self.rows_dir / row_name(*key)).unlink(missing_ok=True)
-        return todo
 
     def record(self, task: Task, result: dict) -> None:
         """Make one finished replicate durable (the ``on_result`` of every executor)."""

@@ -6,8 +6,8 @@ an empty file is a valid scenario. Unknown keys, wrong types and out-of-range va
 errors that name the file, the dotted key and the reason, and suggest the closest valid
 key for a misspelling.
 
-`load_scenario` reads a file; `scenario_from_dict` validates a mapping;
-`merge_overrides` applies ``--set KEY=VALUE`` strings. All of them raise
+`load_scenario` reads a file and applies ``--set KEY=VALUE`` strings on top (parsed by
+:mod:`swarmsim.overrides`); `scenario_from_dict` validates a mapping. Both raise
 :class:`ScenarioError`, whose message is a single line.
 """
 
@@ -22,29 +22,11 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ValidationError
 
-from swarmsim.config import (
-    ArenaConfig,
-    CommsConfig,
-    DecisionConfig,
-    DmmdConfig,
-    DynamicsConfig,
-    FeaturesConfig,
-    GpConfig,
-    MfdmConfig,
-    PlannerConfig,
-    RadioConfig,
-    RobotConfig,
-    RunConfig,
-    Scenario,
-    SwarmConfig,
-)
+from swarmsim.config import Scenario
 from swarmsim.errors import ScenarioError
+from swarmsim.overrides import is_sweep_file, merge_overrides
 
-__all__ = [
-    "ArenaConfig", "CommsConfig", "DecisionConfig", "DmmdConfig", "DynamicsConfig", "FeaturesConfig", "GpConfig",
-    "MfdmConfig", "PlannerConfig", "RadioConfig", "RobotConfig", "RunConfig", "Scenario", "SwarmConfig",
-    "load_scenario", "merge_overrides", "overridden_keys", "parse_override", "read_yaml", "scenario_from_dict",
-]
+__all__ = ["load_scenario", "read_yaml", "scenario_from_dict"]
 
 
 def _section_fields(loc: tuple[Any, ...]) -> list[str]:
@@ -204,43 +186,6 @@ def read_yaml(path: str | Path) -> Any:
         raise ScenarioError(f"{path}: malformed YAML: {reason}") from None
 
 
-def parse_override(text: str) -> tuple[list[str], Any]:
-    """Split ``KEY=VALUE`` into a dotted key path and a YAML-parsed value."""
-    if "=" not in text:
-        raise ScenarioError(f"--set {text!r}: expected KEY=VALUE, e.g. decision.strategy=dmmd")
-    key, _, value_text = text.partition("=")
-    key = key.strip()
-    parts = key.split(".")
-    if len(parts) != 2 or not all(parts):
-        raise ScenarioError(f"--set {text!r}: KEY must be SECTION.NAME, e.g. decision.strategy")
-    try:
-        value = yaml.safe_load(value_text) if value_text.strip() else None
-    except Exception:  # not YAML (or a constructor failed): validate the raw text as given
-        value = value_text
-    if isinstance(value, Mapping | list):
-        raise ScenarioError(f"--set {key}: value must be a single scalar, got {value_text!r}")
-    return parts, value
-
-
-def merge_overrides(data: Any, overrides: Iterable[str]) -> dict[str, Any]:
-    """Apply ``KEY=VALUE`` strings to a raw scenario mapping (not yet validated)."""
-    merged: dict[str, Any] = {k: dict(v) if isinstance(v, Mapping) else v for k, v in (data or {}).items()}
-    for text in overrides:
-        (section, name), value = parse_override(text)
-        target = merged.setdefault(section, {})
-        if not isinstance(target, dict):
-            raise ScenarioError(f"--set {section}.{name}: section '{section}' is not a mapping")
-        target[name] = value
-    return merged
-
-
-def _is_sweep_file(data: Any) -> bool:
-    """Whether a mapping read as a scenario is a sweep file instead (``swarmsim.sweep``'s keys only)."""
-    from swarmsim.sweep import SWEEP_KEYS
-
-    return isinstance(data, Mapping) and "scenario" in data and all(key in SWEEP_KEYS for key in data)
-
-
 def load_scenario(path: str | Path | None = None, overrides: Iterable[str] = ()) -> Scenario:
     """Load and validate a scenario file, with ``--set`` style overrides applied on top.
 
@@ -252,7 +197,7 @@ def load_scenario(path: str | Path | None = None, overrides: Iterable[str] = ())
     data = read_yaml(path) if path is not None else {}
     if data is not None and not isinstance(data, Mapping):
         raise ScenarioError(f"{source}: a scenario must be a mapping of sections, got {type(data).__name__}")
-    if _is_sweep_file(data):
+    if is_sweep_file(data):
         raise ScenarioError(f"{source}: this is a sweep file, not a scenario: use swarmsim sweep {source} --out DIR")
     if overrides:
         merged = merge_overrides(data, overrides)
@@ -274,12 +219,3 @@ def load_scenario(path: str | Path | None = None, overrides: Iterable[str] = ())
         dynamics = scenario.dynamics.model_copy(update={"schedule": schedule})
         scenario = scenario.model_copy(update={"dynamics": dynamics})
     return scenario
-
-
-def overridden_keys(overrides: Iterable[str]) -> dict[str, Any]:
-    """The dotted keys and parsed values of ``--set`` strings, for recording in results."""
-    out = {}
-    for text in overrides:
-        parts, value = parse_override(text)
-        out[".".join(parts)] = value
-    return out

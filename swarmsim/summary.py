@@ -20,7 +20,7 @@ import numpy as np
 from scipy.stats import fisher_exact, mannwhitneyu
 
 from swarmsim.outcomes import OUTCOMES, count_outcomes
-from swarmsim.results import ROW_FIELDS
+from swarmsim.row import ROW_FIELDS
 
 NON_FACTORS = set(ROW_FIELDS) | {"cell", "variant"}
 SUMMARY_COLUMNS = ("n", "correct", "incorrect", "none", "error", "median_steps", "q1_steps", "q3_steps",

@@ -1,6 +1,7 @@
 """Sweep files: grids of scenario overrides times replicates (``swarmsim sweep``).
 
-A sweep file is YAML (read with ``yaml.safe_load``) and validated strictly::
+A sweep file is YAML (read with :func:`swarmsim.scenario.read_yaml`; its keys are
+:data:`swarmsim.overrides.SWEEP_KEYS`) and validated strictly::
 
     description: Figure 2 of the paper          # optional, free text
     scenario: ../continuous.yaml                # base scenario, relative to this file
@@ -37,13 +38,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from swarmsim.batch import FORMAT, ROW_FIELDS, Cell, Plan, get_dotted, run_plan
+from swarmsim.batch import run_plan
 from swarmsim.errors import ScenarioError, UsageError
 from swarmsim.mapfile import check_map_files
+from swarmsim.overrides import SWEEP_KEYS, get_dotted, override_text, parse_override
+from swarmsim.plan import Cell, Plan
+from swarmsim.process import package_version
+from swarmsim.results import FORMAT
+from swarmsim.row import ROW_FIELDS
+from swarmsim.scenario import load_scenario, read_yaml
 
-SWEEP_KEYS = ("description", "scenario", "replicates", "seed", "set", "axes", "variants", "baseline")
 BASELINE = "baseline"
 
 
@@ -61,16 +65,6 @@ class Sweep:
     baseline: bool
     description: str
     raw: dict
-
-
-def override_text(key: str, value: Any) -> str:
-    """``KEY=VALUE`` such that :func:`swarmsim.scenario.parse_override` gives back ``value`` exactly."""
-    text = yaml.safe_dump(value, default_flow_style=True).strip()
-    if text.endswith("\n..."):
-        text = text[: -len("\n...")].strip()
-    elif text == "...":
-        text = ""
-    return f"{key}={text}"
 
 
 def _is_scalar(value: Any) -> bool:
@@ -108,8 +102,6 @@ def _int(where: str, value: Any, minimum: int) -> int:
 
 def load_sweep(path: str | Path) -> Sweep:
     """Read and validate a sweep file (not yet its cells); raises a one-line :class:`ScenarioError`."""
-    from swarmsim.scenario import read_yaml
-
     path = Path(path)
     data = read_yaml(path)
     if not isinstance(data, Mapping):
@@ -174,8 +166,6 @@ def sweep_cells(sweep: Sweep) -> list[tuple[str | None, dict[str, Any]]]:
 
 def _command_line_sets(sweep: Sweep, overrides: list[str]) -> dict[str, Any]:
     """Parse ``sweep --set KEY=VALUE`` options: dotted keys that are not an axis or variant."""
-    from swarmsim.scenario import parse_override
-
     out: dict[str, Any] = {}
     for text in overrides:
         parts, value = parse_override(text)
@@ -200,8 +190,6 @@ def sweep_plan(sweep: Sweep, replicates: int | None = None, overrides: list[str]
     (so one sweep file serves every reading of the model); they are recorded in the
     manifest, their keys become columns, and a resume with other overrides is refused.
     """
-    from swarmsim.scenario import load_scenario
-
     n = sweep.replicates if replicates is None else replicates
     if n < 1:
         raise UsageError(f"argument --replicates: expected a positive integer, got {n}")
@@ -239,10 +227,8 @@ def sweep_plan(sweep: Sweep, replicates: int | None = None, overrides: list[str]
         cells.append(Cell(index, resolved, tuple(cell_overrides), cols, name or ""))
         described.append({"cell": index, "label": name or "", "overrides": cell_overrides, "columns": cols,
                           "scenario_sha256": scenario_digest(resolved)})
-    from swarmsim import __version__
-
     manifest = {
-        "format": FORMAT, "kind": "sweep", "version": __version__, "sweep_file": str(sweep.path),
+        "format": FORMAT, "kind": "sweep", "version": package_version(), "sweep_file": str(sweep.path),
         "sweep": sweep.raw, "description": sweep.description, "base_scenario": str(sweep.scenario),
         "scenario": base.to_dict(), "overrides": fixed, "command_line_overrides": list(overrides),
         "root_seed": root, "replicates": n,
@@ -273,4 +259,4 @@ def run_sweep(sweep_file: str | Path, out_dir: str | Path, workers: int | None =
                     progress=progress, retry_errors=retry_errors)
 
 
-__all__ = ["Sweep", "load_sweep", "override_text", "run_sweep", "scenario_digest", "sweep_cells", "sweep_plan"]
+__all__ = ["Sweep", "load_sweep", "run_sweep", "scenario_digest", "sweep_cells", "sweep_plan"]

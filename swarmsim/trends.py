@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from swarmsim.errors import UsageError
-from swarmsim.io import write_atomic
+from swarmsim.files import write_atomic
 from swarmsim.planners import PLANNERS
 from swarmsim.plots import _float, _label, _ordered, _read, _title
 from swarmsim.summary import factors
@@ -66,7 +66,7 @@ def _groups(rows: list[dict], key: str) -> tuple[list[str], list[tuple], str | N
 
 def trend_figure(rows: list[dict], key: str, title: str, fmt: str = "png") -> bytes:
     """The figure against ``key`` as image bytes (see the module docstring)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.backends.backend_agg import FigureCanvasAgg  # matplotlib only to draw a figure
     from matplotlib.figure import Figure
     from matplotlib.lines import Line2D
 

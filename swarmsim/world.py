@@ -15,12 +15,10 @@ from swarmsim.config import CommsConfig, Scenario
 from swarmsim.jit import arg
 from swarmsim.kernels import world as kworld
 from swarmsim.layouts import LAYOUTS
-from swarmsim.layouts.continuous import continuous_mask, expand_region
-from swarmsim.layouts.distributed import add_patches, distributed_mask, patch_offsets
 
 __all__ = [
-    "WorldMaps", "add_patches", "cells_of", "checked_quality", "continuous_mask", "denied_mask", "distributed_mask",
-    "expand_region", "feature_map", "make_world", "patch_offsets", "quality_from_mask", "sample_maps",
+    "WorldMaps", "cells_of", "checked_quality", "denied_mask", "feature_map", "make_world", "quality_from_mask",
+    "sample_maps",
 ]
 
 

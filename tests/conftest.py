@@ -17,8 +17,9 @@ from typing import Any
 import numpy as np
 import pytest
 
+from swarmsim.config import Scenario
 from swarmsim.decision import DecisionState
-from swarmsim.scenario import Scenario, scenario_from_dict
+from swarmsim.scenario import scenario_from_dict
 
 REPO = Path(__file__).resolve().parents[1]
 WORKTREE_BEFORE = pytest.StashKey[dict | None]()

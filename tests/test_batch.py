@@ -15,20 +15,14 @@ from pathlib import Path
 import pytest
 
 from swarmsim import executors
-from swarmsim.batch import (
-    ROW_FIELDS,
-    Task,
-    batch_plan,
-    read_results_csv,
-    run_batch,
-    run_local,
-    run_plan,
-)
+from swarmsim.batch import batch_plan, run_batch, run_plan
 from swarmsim.cli import main
 from swarmsim.errors import ScenarioError, UsageError
-from swarmsim.results import locked, read_rows
+from swarmsim.executors import run_local
+from swarmsim.plan import Task
+from swarmsim.results import locked, read_results_csv, read_rows
 from swarmsim.rng import replicate_seed
-from swarmsim.runner import run_once
+from swarmsim.row import ROW_FIELDS, run_once
 from swarmsim.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parents[1]
@@ -253,16 +247,16 @@ def test_missing_ray_is_a_clear_usage_error(tiny, tmp_path, monkeypatch):
 
 
 def test_a_failing_replicate_is_an_error_row_and_the_batch_goes_on(tiny, tmp_path, monkeypatch, capsys):
-    import swarmsim.runner
+    import swarmsim.executors
 
-    real = swarmsim.runner.run_once
+    real = swarmsim.executors.run_once
 
     def flaky(scenario, seed, replicate=None, **kw):
         if replicate == 1:
             raise RuntimeError("sensor\nexploded")
         return real(scenario, seed, replicate=replicate, **kw)
 
-    monkeypatch.setattr(swarmsim.runner, "run_once", flaky)
+    monkeypatch.setattr(swarmsim.executors, "run_once", flaky)
     out = tmp_path / "out"
     assert run_batch(tiny, [], 3, workers=1, root_seed=2, out_dir=out, progress=False) == 1
     assert "1 replicates failed" in capsys.readouterr().err
@@ -274,7 +268,7 @@ def test_a_failing_replicate_is_an_error_row_and_the_batch_goes_on(tiny, tmp_pat
     # an error row counts as finished ...
     assert run_batch(tiny, [], 3, workers=1, root_seed=2, out_dir=out, progress=False) == 1
     # ... unless asked to retry it
-    monkeypatch.setattr(swarmsim.runner, "run_once", real)
+    monkeypatch.setattr(swarmsim.executors, "run_once", real)
     assert run_batch(tiny, [], 3, workers=1, root_seed=2, out_dir=out, progress=False, retry_errors=True) == 0
     rows = read_results_csv(out / "results.csv")
     assert all(r["outcome"] != "error" for r in rows) and len(rows) == 3

@@ -1,11 +1,15 @@
-"""Rules over the source: safe YAML only, no global random generators, a pure core.
+"""Rules over the source: one direction for every import, safe YAML only, no global random
+generators, a pure core.
 
-- ``lint-imports`` (the contracts in pyproject.toml's ``[tool.importlinter]``): the core
-  (the scenario model, its registries, world, dynamics, physics, radio, decision,
-  strategies, commsmap, planners, simulation, outcomes, diagnostics and the compiled
-  kernels) imports nothing of YAML, the viewer, plotting, progress bars, Ray, images
-  or the I/O layers, not even through another module, and no file, process or
-  command-line module of the standard library itself;
+- ``lint-imports`` (the contracts in pyproject.toml's ``[tool.importlinter]``), on a copy
+  of the sources in the installed layout (``viewer/`` as ``swarmsim/viewer/``): every
+  layer imports only the layers below it (the layers contract, over the whole package),
+  and the core (the modules its forbidden contract names, the one list of them) imports
+  nothing of YAML, the viewer, plotting, progress bars, Ray or images, not even through
+  another module;
+- here, with grimp (import-linter's graph, counting imports inside functions and
+  ``TYPE_CHECKING`` blocks): the package's import graph has no cycle, and the core imports
+  no file, process, network or command-line module of the standard library itself;
 - ruff's S506 and TID251 (banned: every non-safe YAML loader, the ``random`` module) and
   NPY002 (the global ``numpy.random`` state), configured in pyproject.toml;
 - here, with :mod:`ast` (so comments and docstrings never count): the core does no file
@@ -16,17 +20,30 @@
 from __future__ import annotations
 
 import ast
+import json
 import re
 import shutil
 import subprocess
 import sys
+import textwrap
 from pathlib import Path
 
 import pytest
 
+try:
+    import tomllib
+except ImportError:  # Python 3.10: pytest's own TOML reader
+    import tomli as tomllib
+
 ROOT = Path(__file__).resolve().parents[1]
-CORE_NAMES = ("config", "registry", "layouts", "loss_models", "world", "dynamics", "physics", "radio", "decision",
-              "strategies", "commsmap", "forgetting", "sklearn_kernel", "planners", "simulation", "outcomes", "diagnostics", "kernels")
+PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
+#: The core's modules (``config``, ``layouts``, ...): the source modules of pyproject.toml's
+#: forbidden contract, the one place that names them.
+CORE_NAMES = tuple(name.removeprefix("swarmsim.") for contract in PYPROJECT["tool"]["importlinter"]["contracts"]
+                   if contract["type"] == "forbidden" for name in contract["source_modules"])
+#: What the core never imports itself (through jit, which keeps the compiler's cache directory, it may).
+FORBIDDEN_CORE_STDLIB = ("argparse", "csv", "io", "json", "os", "pathlib", "pickle", "shutil", "socket",
+                         "subprocess", "tempfile")
 CORE = sorted(
     p for name in CORE_NAMES
     for p in ([ROOT / "swarmsim" / f"{name}.py"] if (ROOT / "swarmsim" / f"{name}.py").exists()
@@ -143,35 +160,132 @@ def test_the_io_scanner_catches_what_it_should(tmp_path):
     assert len(core_io(sample)) == 4  # open, Path, .write_text, np.save
 
 
+def _installed_copy(tmp_path: Path) -> Path:
+    """A copy of the sources as they install (``viewer/`` as ``swarmsim/viewer/``) and of
+    pyproject.toml, under ``tmp_path/src``: what the import graph is read from."""
+    root = tmp_path / "src"
+    ignore = shutil.ignore_patterns("__pycache__")
+    shutil.copytree(ROOT / "swarmsim", root / "swarmsim", ignore=ignore)
+    shutil.copytree(ROOT / "viewer", root / "swarmsim" / "viewer", ignore=ignore)
+    shutil.copy(ROOT / "pyproject.toml", root)
+    return root
+
+
+def _isolated(root: Path) -> dict[str, str]:
+    """An environment in which ``import swarmsim`` finds the copy under ``root``."""
+    return {"PATH": "/usr/bin:/bin", "PYTHONPATH": str(root)}
+
+
 def _lint_imports(root: Path) -> subprocess.CompletedProcess:
-    """``lint-imports`` over the packages under ``root`` with the contracts of ``root/pyproject.toml``."""
+    """``lint-imports`` over the package under ``root`` with the contracts of ``root/pyproject.toml``."""
     exe = Path(sys.executable).with_name("lint-imports")
     return subprocess.run([str(exe), "--no-cache", "--no-logo"], cwd=root, capture_output=True, text=True,
-                          timeout=300, env={"PATH": "/usr/bin:/bin", "PYTHONPATH": str(root)})
+                          timeout=300, env=_isolated(root))
 
 
-def test_import_contracts_are_kept():
-    proc = _lint_imports(ROOT)
+#: Run in a child whose ``swarmsim`` is a copy: the package's import cycles (strongly connected
+#: components of grimp's graph, which counts imports in functions and TYPE_CHECKING blocks) and
+#: the forbidden standard-library modules each core module imports directly, as JSON.
+_GRAPH_FACTS = textwrap.dedent("""
+    import json, sys
+    import grimp
+
+    core, forbidden = json.loads(sys.argv[1])
+    graph = grimp.build_graph("swarmsim", include_external_packages=True, cache_dir=None)
+    inside = sorted(m for m in graph.modules if m == "swarmsim" or m.startswith("swarmsim."))
+    index, low, stack, on_stack, cycles = {}, {}, [], set(), []
+
+    def visit(v):  # Tarjan's strongly connected components
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph.find_modules_directly_imported_by(v)):
+            if w not in inside:
+                continue
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1 or v in graph.find_modules_directly_imported_by(v):
+                cycles.append(sorted(component))
+
+    sys.setrecursionlimit(10_000)
+    for module in inside:
+        if module not in index:
+            visit(module)
+    core_modules = [m for m in inside if any(m == c or m.startswith(c + ".") for c in core)]
+    stdlib = sorted(f"{m} -> {w}" for m in core_modules for w in graph.find_modules_directly_imported_by(m)
+                    if w.split(".")[0] in forbidden)
+    print(json.dumps({"modules": len(inside), "cycles": sorted(cycles), "core_stdlib": stdlib}))
+""")
+
+
+def _graph_facts(root: Path) -> dict:
+    arg = json.dumps([[f"swarmsim.{n}" for n in CORE_NAMES], list(FORBIDDEN_CORE_STDLIB)])
+    proc = subprocess.run([sys.executable, "-c", _GRAPH_FACTS, arg], cwd=root, capture_output=True, text=True,
+                          timeout=300, env=_isolated(root))
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout)
+
+
+def test_import_contracts_are_kept(tmp_path):
+    proc = _lint_imports(_installed_copy(tmp_path))
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "0 broken" in proc.stdout
 
 
 def test_import_contracts_can_fail(tmp_path):
-    """A copy of the sources in which the world reads YAML through the loader, and the
-    kernels import json: each contract is broken, and the report names the chain."""
-    for folder in ("swarmsim", "viewer"):
-        shutil.copytree(ROOT / folder, tmp_path / folder, ignore=shutil.ignore_patterns("__pycache__"))
-    shutil.copy(ROOT / "pyproject.toml", tmp_path)
-    world = tmp_path / "swarmsim" / "world.py"
+    """A copy in which the world reads YAML through the loader, inside a function: both
+    contracts are broken (a layer imports one above it; the core reaches yaml), and the
+    report names the chain."""
+    root = _installed_copy(tmp_path)
+    world = root / "swarmsim" / "world.py"
     world.write_text(world.read_text() + "\n\ndef _x():\n    from swarmsim.scenario import read_yaml\n\n"
                      "    return read_yaml\n")
-    kernel = tmp_path / "swarmsim" / "kernels" / "radio.py"
-    kernel.write_text("import json  # noqa\n" + kernel.read_text())
-    proc = _lint_imports(tmp_path)
+    proc = _lint_imports(root)
     assert proc.returncode == 1, proc.stdout + proc.stderr
     assert "2 broken" in proc.stdout
     assert "swarmsim.world -> swarmsim.scenario" in proc.stdout and "is not allowed to import yaml" in proc.stdout
-    assert "swarmsim.kernels.radio -> json" in proc.stdout
+
+
+def test_the_import_graph_has_no_cycle_and_the_core_imports_no_io_module(tmp_path):
+    facts = _graph_facts(_installed_copy(tmp_path))
+    assert facts["modules"] > 60  # the whole package, the viewer included
+    assert facts["cycles"] == [], f"import cycles: {facts['cycles']}"
+    assert facts["core_stdlib"] == [], f"the core imports a file, process or command-line module: {facts['core_stdlib']}"
+
+
+def test_a_cycle_and_a_core_io_import_are_found(tmp_path):
+    """The same check on a copy in which the random streams import the command line inside a
+    function, and a kernel imports json under TYPE_CHECKING."""
+    root = _installed_copy(tmp_path)
+    rng = root / "swarmsim" / "rng.py"
+    rng.write_text(rng.read_text() + "\n\ndef _x():\n    from swarmsim import cli\n\n    return cli\n")
+    kernel = root / "swarmsim" / "kernels" / "radio.py"
+    kernel.write_text("from typing import TYPE_CHECKING\n\nif TYPE_CHECKING:\n    import json  # noqa\n"
+                      + kernel.read_text())
+    facts = _graph_facts(root)
+    assert any({"swarmsim.rng", "swarmsim.cli"} <= set(cycle) for cycle in facts["cycles"]), facts["cycles"]
+    assert facts["core_stdlib"] == ["swarmsim.kernels.radio -> json"]
+
+
+def test_the_packages_installed_are_the_package_folders():
+    """pyproject.toml's package list (the viewer's folder mapped to swarmsim.viewer) names every
+    package folder, so a new subpackage is installed too."""
+    found = {".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "swarmsim").rglob("__init__.py")}
+    found |= {"swarmsim." + ".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "viewer").rglob("__init__.py")}
+    setuptools = PYPROJECT["tool"]["setuptools"]
+    assert set(setuptools["packages"]) == found
+    assert setuptools["package-dir"] == {"swarmsim.viewer": "viewer"}
 
 
 def _ruff(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess:
@@ -231,6 +345,14 @@ def test_the_architecture_table_lists_every_module():
             if path.stem != "__init__" and f"`{path.stem}`" not in row:
                 missing.append(rel.as_posix())
     assert not missing, f"docs/architecture.md has no line for {missing}"
+
+
+def test_the_architecture_core_table_is_the_core():
+    """docs/architecture.md's core table lists the modules of the core contract, no other."""
+    doc = (ROOT / "docs" / "architecture.md").read_text(encoding="utf-8")
+    table = doc.split("\nCore ", 1)[1].split("\nAround the core", 1)[0]
+    named = {m.group(1) for line in table.splitlines() if (m := re.match(r"\| `swarmsim/(\w+)(?:\.py|/)`", line))}
+    assert named == set(CORE_NAMES)
 
 
 def test_no_module_is_over_400_lines():

@@ -12,7 +12,7 @@ from scipy.stats import binomtest
 
 from swarmsim import Simulation
 from swarmsim.commsmap import BatchedGP, ObservationStore, SklearnGP, make_backend, matern
-from swarmsim.scenario import GpConfig
+from swarmsim.config import GpConfig
 
 pytestmark = pytest.mark.usefixtures("one_blas_thread")
 

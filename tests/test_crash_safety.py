@@ -20,7 +20,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from swarmsim.batch import read_results_csv, read_rows, run_batch
+from swarmsim.batch import run_batch
+from swarmsim.results import read_results_csv, read_rows
 
 REPO = Path(__file__).resolve().parents[1]
 N = 10

@@ -19,8 +19,9 @@ from swarmsim.dynamics import (
     shrink_region,
     whole_cells,
 )
-from swarmsim.layouts.continuous import _REMOVABLE
-from swarmsim.world import add_patches, continuous_mask, quality_from_mask
+from swarmsim.layouts.continuous import _REMOVABLE, continuous_mask
+from swarmsim.layouts.distributed import add_patches
+from swarmsim.world import quality_from_mask
 
 pytestmark = pytest.mark.usefixtures("one_blas_thread")
 

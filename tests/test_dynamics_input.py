@@ -11,7 +11,7 @@ import pytest
 
 from swarmsim.check import check_determinism
 from swarmsim.cli import main
-from swarmsim.io import map_history_path
+from swarmsim.files import map_history_path
 
 pytestmark = pytest.mark.usefixtures("one_blas_thread")
 

@@ -25,7 +25,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from swarmsim.cli import main
-from swarmsim.scenario import Scenario, load_scenario
+from swarmsim.config import Scenario
+from swarmsim.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SECTIONS = {name: f.annotation for name, f in Scenario.model_fields.items()}

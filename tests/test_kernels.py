@@ -15,10 +15,10 @@ from scipy.spatial import cKDTree
 
 from swarmsim import Simulation
 from swarmsim.commsmap import BatchedGP, GPBackend, ObservationStore, SklearnGP, matern
+from swarmsim.config import GpConfig, PlannerConfig
 from swarmsim.physics import Arena, steer
 from swarmsim.planners.base import WindowLayout
 from swarmsim.radio import delivery_probabilities, exchange, neighbour_pairs
-from swarmsim.scenario import GpConfig, PlannerConfig
 
 pytestmark = pytest.mark.usefixtures("one_blas_thread")
 

@@ -7,12 +7,12 @@ import pytest
 from scipy.stats import chisquare
 
 from swarmsim import Simulation
+from swarmsim.config import PlannerConfig
 from swarmsim.planners import PLANNERS
 from swarmsim.planners.base import Planner, WindowLayout, area_rewards, candidates, pick_among
 from swarmsim.planners.caco import CoordinatedCommsAware
 from swarmsim.planners.cag import GreedyCommsAware
 from swarmsim.planners.rb import RandomBaseline
-from swarmsim.scenario import PlannerConfig
 
 pytestmark = pytest.mark.usefixtures("one_blas_thread")
 

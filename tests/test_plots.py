@@ -8,11 +8,13 @@ from pathlib import Path
 import matplotlib.image
 import pytest
 
-from swarmsim.batch import FORMAT, ROW_FIELDS, results_csv, run_batch
+from swarmsim.batch import run_batch
 from swarmsim.cli import main
 from swarmsim.errors import UsageError
-from swarmsim.io import write_atomic
+from swarmsim.files import write_atomic
 from swarmsim.plots import _grouping, plot_results
+from swarmsim.results import FORMAT, results_csv
+from swarmsim.row import ROW_FIELDS
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
@@ -98,7 +100,7 @@ def test_grouping_follows_the_paper():
 
 def test_ablation_panels_per_variant(tmp_path):
     folder = fake_sweep(tmp_path / "abl", variants=True)
-    from swarmsim.batch import read_results_csv
+    from swarmsim.results import read_results_csv
 
     hue, x, panels = _grouping(read_results_csv(folder / "results.csv"))
     assert (hue, x) == ("comms.layout", "planner.movement")

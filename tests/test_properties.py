@@ -22,12 +22,13 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
+from swarmsim.config import RobotConfig
 from swarmsim.decision import DISSEMINATION, EXPLORATION
 from swarmsim.errors import ScenarioError
 from swarmsim.physics import COLLISION_SLOP
 from swarmsim.planners.base import area_rewards, candidates
 from swarmsim.radio import Neighbours, delivery_probabilities, exchange, neighbour_pairs
-from swarmsim.scenario import RobotConfig, scenario_from_dict
+from swarmsim.scenario import scenario_from_dict
 from swarmsim.simulation import Simulation
 
 TOL = 1e-6  # floating-point slack

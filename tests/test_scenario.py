@@ -7,15 +7,10 @@ from pathlib import Path
 import pydantic
 import pytest
 
+from swarmsim.config import Scenario
 from swarmsim.errors import ScenarioError
-from swarmsim.scenario import (
-    Scenario,
-    load_scenario,
-    merge_overrides,
-    overridden_keys,
-    parse_override,
-    scenario_from_dict,
-)
+from swarmsim.overrides import merge_overrides, overridden_keys, parse_override
+from swarmsim.scenario import load_scenario, scenario_from_dict
 
 
 def write(tmp_path: Path, text: str | bytes, name: str = "scenario.yaml") -> Path:

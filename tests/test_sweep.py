@@ -8,13 +8,14 @@ from pathlib import Path
 import pytest
 import yaml
 
-from swarmsim.batch import read_results_csv
 from swarmsim.cli import main
 from swarmsim.errors import ScenarioError, UsageError
+from swarmsim.overrides import override_text, parse_override
+from swarmsim.results import read_results_csv
 from swarmsim.rng import replicate_seed
-from swarmsim.runner import run_once
-from swarmsim.scenario import load_scenario, parse_override
-from swarmsim.sweep import load_sweep, override_text, run_sweep, sweep_cells, sweep_plan
+from swarmsim.row import run_once
+from swarmsim.scenario import load_scenario
+from swarmsim.sweep import load_sweep, run_sweep, sweep_cells, sweep_plan
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / "scenarios" / "paper"

@@ -9,10 +9,11 @@ import matplotlib.image
 import numpy as np
 import pytest
 
-from swarmsim.batch import FORMAT, ROW_FIELDS, results_csv
 from swarmsim.cli import main
 from swarmsim.errors import UsageError
-from swarmsim.io import write_atomic
+from swarmsim.files import write_atomic
+from swarmsim.results import FORMAT, results_csv
+from swarmsim.row import ROW_FIELDS
 from swarmsim.trends import plot_trend, trend_figure
 
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -58,7 +59,7 @@ def test_trend_figure_is_a_png_with_a_row_per_strategy(tmp_path):
 
 def test_trend_figure_draws_the_medians(tmp_path, monkeypatch):
     # the median correct time of DC + RB at patch size 4 is 4000 // 4 + 15 = 1015 (reps 0-3: +0, 10, 20, 30)
-    from swarmsim.batch import read_results_csv
+    from swarmsim.results import read_results_csv
 
     rows = read_results_csv(fake_patch_sweep(tmp_path / "r") / "results.csv")
     captured = {}

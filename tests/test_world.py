@@ -7,19 +7,12 @@ import pytest
 from PIL import Image
 from scipy import ndimage
 
+from swarmsim.config import CommsConfig
 from swarmsim.errors import ScenarioError
+from swarmsim.layouts.continuous import continuous_mask
+from swarmsim.layouts.distributed import distributed_mask, patch_offsets
 from swarmsim.mapfile import load_quality_map
-from swarmsim.scenario import CommsConfig
-from swarmsim.world import (
-    cells_of,
-    continuous_mask,
-    denied_mask,
-    distributed_mask,
-    feature_map,
-    make_world,
-    patch_offsets,
-    quality_from_mask,
-)
+from swarmsim.world import cells_of, denied_mask, feature_map, make_world, quality_from_mask
 
 FOUR_NEIGHBOURHOOD = ndimage.generate_binary_structure(2, 1)  # the cross: 4-connectivity
 

@@ -1,10 +1,10 @@
 """The swarmsim live viewer (``swarmsim serve``), built on viser. See ``docs/viewer.md``.
 
-No viser (and no I/O) in :mod:`viewer.session` (the simulation thread: commands in,
-frames out), :mod:`viewer.runspec` (what is run: scenario, seed, results rows),
-:mod:`viewer.edits`, :mod:`viewer.commands`, :mod:`viewer.texturework`,
-:mod:`viewer.frame`, :mod:`viewer.textures`, :mod:`viewer.legend` and
-:mod:`viewer.camera`. viser is imported lazily, by :mod:`viewer.server`,
-:mod:`viewer.scene`, :mod:`viewer.panel` and :mod:`viewer.probe` only, so importing
+No viser (and no I/O) in :mod:`swarmsim.viewer.session` (the simulation thread: commands in,
+frames out), :mod:`swarmsim.viewer.runspec` (what is run: scenario, seed, results rows),
+:mod:`swarmsim.viewer.edits`, :mod:`swarmsim.viewer.commands`, :mod:`swarmsim.viewer.texturework`,
+:mod:`swarmsim.viewer.frame`, :mod:`swarmsim.viewer.textures`, :mod:`swarmsim.viewer.legend` and
+:mod:`swarmsim.viewer.camera`. viser is imported lazily, by :mod:`swarmsim.viewer.server`,
+:mod:`swarmsim.viewer.scene`, :mod:`swarmsim.viewer.panel` and :mod:`swarmsim.viewer.probe` only, so importing
 this package (or the core) never needs it.
 """

@@ -18,7 +18,7 @@ class CommandError(ValueError):
     """A command's value is malformed or out of range, or the command cannot apply now.
 
     ``control`` names the place beside which the message is shown (see
-    :data:`viewer.session.NOTE_OF`); None means the command's own place.
+    :data:`swarmsim.viewer.session.NOTE_OF`); None means the command's own place.
     """
 
     def __init__(self, message: str, control: str | None = None):

@@ -4,7 +4,7 @@ No viser here. :data:`EDITABLE` lists the keys; :func:`editable_fields` describe
 each from the scenario model itself (a ``Literal`` key or a registry is a choice, any
 other key is text written as after ``--set KEY=``), and leaves out keys the model does
 not have. :class:`ScenarioEdits` holds the pending values as ``KEY=VALUE`` strings and
-validates them the way ``swarmsim run --set`` does: :func:`swarmsim.scenario.merge_overrides`
+validates them the way ``swarmsim run --set`` does: :func:`swarmsim.overrides.merge_overrides`
 onto the loaded scenario, then :func:`swarmsim.scenario.scenario_from_dict`. Edits take
 effect on Reset; their errors are reported per key, to be shown next to the control.
 """
@@ -15,9 +15,13 @@ import re
 import typing
 from dataclasses import dataclass
 
-from swarmsim import Scenario
+from swarmsim.config import Scenario
 from swarmsim.errors import ScenarioError
-from viewer.commands import CommandError, short
+from swarmsim.overrides import merge_overrides, override_text
+from swarmsim.planners import PLANNERS
+from swarmsim.scenario import scenario_from_dict
+from swarmsim.strategies import STRATEGIES
+from swarmsim.viewer.commands import CommandError, short
 
 #: The keys the viewer can change (applied on Reset), with their labels in the panel.
 EDITABLE: dict[str, str] = {
@@ -52,9 +56,6 @@ def _model_field(key: str):
 
 def editable_fields() -> list[EditableField]:
     """The fields of :data:`EDITABLE` that the scenario model has, in order."""
-    from swarmsim.planners import PLANNERS
-    from swarmsim.strategies import STRATEGIES
-
     registries = {"decision.strategy": STRATEGIES, "planner.movement": PLANNERS}
     fields = []
     for key, label in EDITABLE.items():
@@ -73,8 +74,6 @@ def editable_fields() -> list[EditableField]:
 
 def value_text(scenario: Scenario, key: str) -> str:
     """A key's value in ``scenario`` as it would be written after ``--set KEY=``."""
-    from swarmsim.sweep import override_text
-
     section, name = key.split(".")
     return override_text(key, scenario.to_dict()[section][name]).partition("=")[2]
 
@@ -98,8 +97,6 @@ class ScenarioEdits:
         if not isinstance(text, str):
             raise CommandError(f"{key}: expected text, got {type(text).__name__}", f"edit:{key}")
         if field.choices is not None:
-            from swarmsim.sweep import override_text
-
             if text not in field.choices:
                 raise CommandError(f"{key}: {text!r} is not one of {', '.join(field.choices)}", f"edit:{key}")
             text = override_text(key, text).partition("=")[2]
@@ -118,8 +115,6 @@ class ScenarioEdits:
         An error that names no editable key (a check across a section) goes to
         ``changed``, the key just edited.
         """
-        from swarmsim.scenario import merge_overrides, scenario_from_dict
-
         self.errors = {}
         overrides = [f"{key}={text}" for key, text in self.texts.items()]
         try:

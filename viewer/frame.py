@@ -10,7 +10,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from swarmsim import Scenario, Snapshot
+from swarmsim.config import Scenario
+from swarmsim.simulation import Snapshot
 
 #: Arena layers: key -> label shown in the layer selector.
 LAYERS: dict[str, str] = {

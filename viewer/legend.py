@@ -4,7 +4,7 @@ No viser here. :func:`layer_legend` explains the arena layer shown (the two feat
 colours, or a labelled colour bar for q_c, the GP mean or the GP std) and the gallery;
 :func:`marker_legend` the robot markers (belief fill, D halo, MFDM lock, the selected
 robot, message links); :func:`plot_legend` the live plot's lines. Colour bars are CSS
-gradients through the colour maps' own anchors (:data:`viewer.textures.COLORMAPS`), so
+gradients through the colour maps' own anchors (:data:`swarmsim.viewer.textures.COLORMAPS`), so
 the legend and the textures cannot drift apart (``tests/viewer/test_legend.py``).
 """
 
@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from viewer.textures import BELIEF_COLOURS, COLORMAPS, FEATURE_COLOURS, MARKER_COLOURS
+from swarmsim.viewer.textures import BELIEF_COLOURS, COLORMAPS, FEATURE_COLOURS, MARKER_COLOURS
 
 #: Colours of the live plot's lines (CSS).
 PLOT_COLOURS = {"one": "#f28e2b", "d": "#59a14f", "denied": "#555555", "change": "#d62728"}
@@ -58,7 +58,7 @@ def _swatch(rgb, label: str) -> str:
 
 
 def layer_legend(layer: str, robot: int = 0, variance: float = 1.0, fill_ratio: float | None = None) -> str:
-    """The legend of arena layer ``layer`` (see :data:`viewer.frame.LAYERS`) and of the gallery."""
+    """The legend of arena layer ``layer`` (see :data:`swarmsim.viewer.frame.LAYERS`) and of the gallery."""
     if layer == "features":
         share = f" (share r_f = {_number(fill_ratio)})" if fill_ratio is not None else ""
         body = (f'<div style="{_SMALL}"><div>Arena: floor features</div><div style="{_BOX}">'

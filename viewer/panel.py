@@ -3,7 +3,7 @@
 At 1280 x 720 the readouts, the run controls and the legend fit without scrolling;
 the plot, the view settings and the scenario controls are tabs below them. Each
 control that can be refused has a *note* beside it (the places of
-:data:`viewer.session.NOTE_OF`, and ``edit:KEY`` beside each scenario control) where
+:data:`swarmsim.viewer.session.NOTE_OF`, and ``edit:KEY`` beside each scenario control) where
 the session's message about it appears. GUI callbacks only call ``submit``; values the
 session sets itself (a refused value put back, a new run's seed) come in a frame's
 ``controls`` and are the only values this module writes into controls, so what a
@@ -18,10 +18,10 @@ import math
 
 import numpy as np
 
-from viewer import camera, legend
-from viewer.edits import EDITABLE, editable_fields, value_text
-from viewer.frame import LAYERS, Frame
-from viewer.scene import LastSent
+from swarmsim.viewer import camera, legend
+from swarmsim.viewer.edits import EDITABLE, editable_fields, value_text
+from swarmsim.viewer.frame import LAYERS, Frame
+from swarmsim.viewer.scene import LastSent
 
 RUN_BUTTONS = {"Play": "play", "Pause": "pause", "Step": "step"}
 RESTART_BUTTONS = {"Replay": "replay", "Next seed": "next_seed"}
@@ -42,7 +42,7 @@ class Panel:
     """The GUI of a viewer on ``server``; ``submit(command, value)`` queues a command for the session."""
 
     def __init__(self, server, submit, scene, spec):
-        import viser
+        import viser  # lazily, as everywhere in the viewer: importing the package needs no viser
         import viser.uplot as uplot
 
         self.server, self.submit, self.scene = server, submit, scene

@@ -18,10 +18,12 @@ import threading
 import time
 from typing import Any
 
+import numpy as np
+
 
 def _decode_window(raw: bytes) -> list[dict]:
     """The messages of one server window (viser's hybrid zstd+msgpack wire format)."""
-    import msgspec
+    import msgspec  # viser's own dependencies, lazily like viser
     import zstandard
 
     compressed_size = int.from_bytes(raw[8:16], "little")
@@ -163,7 +165,6 @@ class Probe:
 
     def send_camera(self, position, look_at, up=(0.0, 1.0, 0.0), aspect: float = 4 / 3) -> None:
         """Report a camera pose to the server, as a browser does after the user moves the view."""
-        import numpy as np
         from viser import _messages, transforms
 
         position, look_at, up = (np.asarray(v, dtype=float) for v in (position, look_at, up))

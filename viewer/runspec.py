@@ -15,6 +15,7 @@ has the row's ``trajectory_hash``.
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 import sys
@@ -24,9 +25,15 @@ from typing import NoReturn
 
 import numpy as np
 
-from swarmsim import Scenario, make_simulation
+from swarmsim import make_simulation
+from swarmsim.config import Scenario
 from swarmsim.errors import ScenarioError, UsageError
+from swarmsim.overrides import merge_overrides
+from swarmsim.process import package_version
+from swarmsim.results import FORMAT, MANIFEST, RESULTS, read_results_csv
 from swarmsim.rng import replicate_seed
+from swarmsim.scenario import load_scenario, scenario_from_dict
+from swarmsim.sweep import scenario_digest
 
 MAX_SEED = 2**63 - 1
 
@@ -155,8 +162,6 @@ def _fail(folder: Path, problem: str) -> NoReturn:
 
 
 def _read_manifest(folder: Path) -> dict:
-    from swarmsim.batch import FORMAT, MANIFEST
-
     path = folder / MANIFEST
     if not path.is_file():
         _fail(folder, f"no {MANIFEST}: not a swarmsim batch or sweep results folder")
@@ -170,10 +175,6 @@ def _read_manifest(folder: Path) -> dict:
 
 
 def _read_row(folder: Path, row: int) -> dict[str, str]:
-    import csv
-
-    from swarmsim.batch import RESULTS, read_results_csv
-
     path = folder / RESULTS
     if not path.is_file():
         _fail(folder, f"no {RESULTS} yet (no replicate has finished)")
@@ -197,9 +198,6 @@ def _int_field(folder: Path, row: int, record: dict[str, str], name: str) -> int
 
 def _cell_scenario(folder: Path, manifest: dict, cell: int) -> tuple[Scenario, list[str], str]:
     """A sweep cell's resolved scenario (checked against the digest the manifest recorded), overrides, base."""
-    from swarmsim.scenario import load_scenario, merge_overrides, scenario_from_dict
-    from swarmsim.sweep import scenario_digest
-
     cells = manifest.get("cells")
     if not isinstance(cells, list) or not 0 <= cell < len(cells) or not isinstance(cells[cell], dict):
         _fail(folder, f"manifest.json has no cell {cell}")
@@ -224,8 +222,6 @@ def from_results(folder: str | Path, row: int) -> RunSpec:
     whose scenario does not validate) raises a one-line :class:`UsageError` or
     :class:`ScenarioError`.
     """
-    from swarmsim.scenario import scenario_from_dict
-
     folder = Path(folder)
     if not folder.is_dir():
         _fail(folder, "no such folder" if not folder.exists() else "not a folder")
@@ -249,10 +245,9 @@ def from_results(folder: str | Path, row: int) -> RunSpec:
         _fail(folder, f"its scenario does not validate: {exc}")
     choice = SeedChoice(root, replicate)
     warnings = []
-    from swarmsim import __version__
-
-    if manifest.get("version") != __version__:
-        warnings.append(f"{folder} was written by swarmsim {manifest.get('version')}, this is {__version__}: "
+    version = package_version()
+    if manifest.get("version") != version:
+        warnings.append(f"{folder} was written by swarmsim {manifest.get('version')}, this is {version}: "
                         f"the trajectory may differ from the row's")
     if record.get("outcome") == "error":
         warnings.append(f"row {row} of {folder} is a failed replicate ({record.get('error') or 'no message'})")

@@ -7,7 +7,7 @@ called from the session thread, inside the ``server.atomic()`` group of a frame.
 Layout (world units, z up, seen from above): the arena plane covers ``[0, size]^2`` at
 z = 0; the gallery of GP-mean tiles is a ``size x size`` block to its right. Robots are
 point clouds: an outline, a fill coloured by belief, a halo under robots in
-dissemination (D) and a dot on MFDM-locked robots (colours: :data:`viewer.textures.
+dissemination (D) and a dot on MFDM-locked robots (colours: :data:`swarmsim.viewer.textures.
 MARKER_COLOURS`). Markers that are off are parked under the opaque arena plane, so an
 unchanged set of markers is an unchanged array and is not sent again.
 """
@@ -19,10 +19,10 @@ import time
 
 import numpy as np
 
-from viewer import textures
-from viewer.camera import FIRST_ASPECT, TopDown, full_view
-from viewer.frame import LAYERS, Frame
-from viewer.textures import MARKER_COLOURS
+from swarmsim.viewer import textures
+from swarmsim.viewer.camera import FIRST_ASPECT, TopDown, full_view
+from swarmsim.viewer.frame import LAYERS, Frame
+from swarmsim.viewer.textures import MARKER_COLOURS
 
 HIDDEN_Z = -5.0  # under the arena plane: invisible from above
 FOV = math.radians(50.0)

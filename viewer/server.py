@@ -8,9 +8,9 @@ viser's share button and unregisters its share-URL handlers unless ``share``, pr
 the URL, and serves until Ctrl-C (or SIGTERM), which shuts everything down cleanly.
 
 :class:`ViewerApp` is the same viewer as an object, for tests and benchmarks: the
-viser server, the :class:`~viewer.session.Session` and its thread, the scene and the
+viser server, the :class:`~swarmsim.viewer.session.Session` and its thread, the scene and the
 panel. The run does not advance until the first browser connects (viser's
-``on_client_connect``); each browser's camera is kept top-down (:mod:`viewer.camera`).
+``on_client_connect``); each browser's camera is kept top-down (:mod:`swarmsim.viewer.camera`).
 """
 
 from __future__ import annotations
@@ -27,11 +27,15 @@ import threading
 import time
 import warnings
 
-from swarmsim import Scenario
+from swarmsim.config import Scenario
 from swarmsim.errors import UsageError
 from swarmsim.process import one_blas_thread, sigterm_as_interrupt
-from viewer.runspec import RunSpec, from_scenario, print_warnings
-from viewer.session import Session
+from swarmsim.viewer import camera
+from swarmsim.viewer.camera import ORBIT_OFF_JS
+from swarmsim.viewer.panel import Panel
+from swarmsim.viewer.runspec import RunSpec, from_scenario, print_warnings
+from swarmsim.viewer.scene import ViewerScene
+from swarmsim.viewer.session import Session
 
 LOOPBACK_NAMES = {"localhost", "localhost.localdomain", "ip6-localhost"}
 
@@ -160,7 +164,7 @@ def _quiet_stdout(verbose: bool):
 def _ignore_late_camera_messages() -> None:
     """Silence viser's warning about camera messages queued for a browser that just left.
 
-    The flat camera (:mod:`viewer.camera`) answers camera updates from viser's thread
+    The flat camera (:mod:`swarmsim.viewer.camera`) answers camera updates from viser's thread
     pool; an answer that arrives after its browser disconnected is harmless and dropped.
     """
     warnings.filterwarnings("ignore", message=r"Queued a SetCamera\w+Message on a closed connection",
@@ -182,10 +186,8 @@ class Display:
 
 
 def _send_orbit_off(server) -> None:
-    """Queue :data:`viewer.camera.ORBIT_OFF_JS` for every browser, now and later (viser replays it)."""
+    """Queue :data:`swarmsim.viewer.camera.ORBIT_OFF_JS` for every browser, now and later (viser replays it)."""
     from viser import _messages
-
-    from viewer.camera import ORBIT_OFF_JS
 
     server._websock_server.queue_message(_messages.RunJavascriptMessage(source=ORBIT_OFF_JS))
 
@@ -193,10 +195,10 @@ def _send_orbit_off(server) -> None:
 class ViewerApp:
     """A running viewer: viser server + session thread + scene and panel. Call :meth:`close` to stop.
 
-    ``spec`` is a :class:`~viewer.runspec.RunSpec`, or a scenario (then ``seed`` and
+    ``spec`` is a :class:`~swarmsim.viewer.runspec.RunSpec`, or a scenario (then ``seed`` and
     ``scenario_source`` make the spec). The run waits for the first browser unless
     ``wait_for_browser=False``. Extra keyword arguments go to
-    :class:`~viewer.session.Session` (``fps``, ``steps_per_frame``, ``full_speed``,
+    :class:`~swarmsim.viewer.session.Session` (``fps``, ``steps_per_frame``, ``full_speed``,
     ``playing``, ``loop``, ...).
     """
 
@@ -227,9 +229,6 @@ class ViewerApp:
             self.server.gui.main_panel.dock_right()  # controls beside the scene, not over it
             self.share_disabled = False if share else _disable_share(self.server)
             self.server.gui.set_panel_label("swarmsim")
-            from viewer import camera
-            from viewer.panel import Panel
-            from viewer.scene import ViewerScene
 
             sc, session = spec.scenario, self.session
             self.scene = ViewerScene(self.server, sc.arena.size, sc.swarm.count, sc.radio.range, sc.robot.radius,

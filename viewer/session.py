@@ -6,7 +6,7 @@
 :meth:`Session.submit`, which only puts a command on a queue: GUI callbacks (run on
 viser's thread pool) never read or write simulation state. Each command is handled,
 between two steps, by one small method of :attr:`Session.handlers`; a malformed value
-raises :class:`~viewer.commands.CommandError`, whose message the panel shows next to the
+raises :class:`~swarmsim.viewer.commands.CommandError`, whose message the panel shows next to the
 control it came from, and never reaches the core.
 
 The session uses the core's public API only (``step``, ``snapshot``, ``predict_map``,
@@ -27,12 +27,12 @@ import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
-from swarmsim import Scenario
-from viewer.commands import CommandError, parse_bool, parse_choice, parse_int, short
-from viewer.edits import ScenarioEdits, value_text
-from viewer.frame import LAYERS, MAX_STEPS_PER_FRAME, Frame, RunInfo, Settings
-from viewer.runspec import MAX_SEED, Run, RunSpec, SeedChoice
-from viewer.texturework import TextureWork
+from swarmsim.config import Scenario
+from swarmsim.viewer.commands import CommandError, parse_bool, parse_choice, parse_int, short
+from swarmsim.viewer.edits import ScenarioEdits, value_text
+from swarmsim.viewer.frame import LAYERS, MAX_STEPS_PER_FRAME, Frame, RunInfo, Settings
+from swarmsim.viewer.runspec import MAX_SEED, Run, RunSpec, SeedChoice
+from swarmsim.viewer.texturework import TextureWork
 
 #: The note (the message place beside a control) each command reports to.
 NOTE_OF = {"browser": "run", "play": "run", "pause": "run", "toggle": "run", "step": "run", "speed": "run",
@@ -84,7 +84,7 @@ class Session:
     :meth:`tick`, for tests). ``wait_for_browser``: do not step until the ``browser``
     command (the first browser connected). ``loop``: when a run finishes, show its
     outcome for ``loop_pause`` seconds, then run the next seed. Other keyword
-    arguments go to :class:`~viewer.texturework.TextureWork`.
+    arguments go to :class:`~swarmsim.viewer.texturework.TextureWork`.
     """
 
     def __init__(self, spec: RunSpec, *, renderer=None, fps: float = 30.0, steps_per_frame: int = 5,

@@ -44,7 +44,7 @@ FEATURE_COLOURS = np.array([(222, 222, 214), (70, 78, 92)], dtype=np.uint8)
 #: Robot fill colour by belief: 0 blue, 1 orange (Tableau 10).
 BELIEF_COLOURS = np.array([(78, 121, 167), (242, 142, 43)], dtype=np.uint8)
 
-#: Colours of the robot markers and overlays drawn over the arena (see :mod:`viewer.scene`).
+#: Colours of the robot markers and overlays drawn over the arena (see :mod:`swarmsim.viewer.scene`).
 MARKER_COLOURS: dict[str, tuple[int, int, int]] = {
     "outline": (20, 20, 20),  # every robot's outline
     "halo": (255, 255, 255),  # a robot in dissemination (D)

@@ -17,7 +17,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from viewer import textures
+from swarmsim.viewer import textures
 
 
 class Throttle:

@@ -1,9 +1,9 @@
 """Kernels of the decision loop: recording received opinions, the E/D counters, and the
 array work of the strategies' end-of-D updates (majority, a random sender of B).
 
-Every function does exactly the integer and floating-point operations of the
-definitions in :mod:`swarmsim.decision` and :mod:`swarmsim.strategies.base`, in the
-same order, so runs stay bit for bit what they were.
+:mod:`swarmsim.decision` (the state machine and B) and :mod:`swarmsim.strategies.base`
+(the strategies' shared updates) own the state and call these; the arithmetic is
+defined here only.
 """
 
 from __future__ import annotations

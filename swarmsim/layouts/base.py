@@ -9,12 +9,19 @@ carries what the plots show of it: a label and a colour.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
-if TYPE_CHECKING:  # the scenario model imports the layout registry
-    from swarmsim.config import CommsConfig
+
+class CommsKeys(Protocol):
+    """The keys of the ``comms`` section a layout reads (:class:`swarmsim.config.CommsConfig`;
+    the scenario model imports this registry, so the layouts do not import the model)."""
+
+    denied_ratio: float
+    layout: str
+    patch_size: int
+    patch_shape: str
 
 
 class Layout:
@@ -29,17 +36,17 @@ class Layout:
     colour = "tab:grey"
     denies = True
 
-    def draw(self, comms: CommsConfig, size: int, target: int, rng: np.random.Generator) -> np.ndarray:
+    def draw(self, comms: CommsKeys, size: int, target: int, rng: np.random.Generator) -> np.ndarray:
         """A ``size x size`` bool mask of exactly ``target`` (> 0) denied cells."""
         raise NotImplementedError
 
-    def grow(self, mask: np.ndarray, add: int, comms: CommsConfig, rng: np.random.Generator) -> None:
+    def grow(self, mask: np.ndarray, add: int, comms: CommsKeys, rng: np.random.Generator) -> None:
         """Deny ``add`` more cells of ``mask`` in place."""
         raise NotImplementedError
 
-    def shrink(self, mask: np.ndarray, remove: int, comms: CommsConfig, rng: np.random.Generator) -> None:
+    def shrink(self, mask: np.ndarray, remove: int, comms: CommsKeys, rng: np.random.Generator) -> None:
         """Free ``remove`` denied cells of ``mask`` in place."""
         raise NotImplementedError
 
-    def check(self, comms: CommsConfig, size: int) -> None:
+    def check(self, comms: CommsKeys, size: int) -> None:
         """Raise ValueError (``SECTION.NAME: reason``) when the keys do not make a map of this layout."""

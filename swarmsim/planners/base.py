@@ -17,15 +17,22 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
 from swarmsim.jit import arg
 from swarmsim.kernels import choice as kchoice
 
-if TYPE_CHECKING:  # the scenario model imports the planner registry
-    from swarmsim.config import PlannerConfig
+
+class PlannerKeys(Protocol):
+    """The keys of the ``planner`` section the geometry reads (:class:`swarmsim.config.PlannerConfig`;
+    the scenario model imports this registry, so the planners do not import the model)."""
+
+    window: float
+    areas: int
+    samples: int
+
 
 TIE_TOLERANCE = 1e-9
 
@@ -39,7 +46,7 @@ class WindowLayout:
     centre: int  # index of the area that contains the robot; -1 for an even side count
 
     @classmethod
-    def from_config(cls, cfg: PlannerConfig) -> WindowLayout:
+    def from_config(cls, cfg: PlannerKeys) -> WindowLayout:
         side_n = math.isqrt(cfg.areas)
         side = cfg.window / side_n
         ticks = (np.arange(side_n) + 0.5) * side - cfg.window / 2
@@ -113,7 +120,7 @@ class Planner:
     colour = "tab:grey"
     needs_rewards = True
 
-    def __init__(self, cfg: PlannerConfig):
+    def __init__(self, cfg: PlannerKeys):
         self.cfg = cfg
         self.window = WindowLayout.from_config(cfg)
 

@@ -15,7 +15,7 @@ def scenario():
 @pytest.fixture
 def app(scenario):
     """A viewer on a free loopback port at 2 steps per frame; it plays once a probe connects."""
-    from viewer.server import ViewerApp
+    from swarmsim.viewer.server import ViewerApp
 
     viewer = ViewerApp(scenario, seed=11, port=free_port(), steps_per_frame=2, scenario_source=str(SCENARIO))
     try:

@@ -240,8 +240,8 @@ def test_serve_waits_for_the_page_then_shows_everything_a_newcomer_needs(browser
 
 def test_the_camera_stays_top_down_and_replay_gives_the_same_hash(browser):
     from swarmsim import load_scenario
-    from viewer.camera import is_top_down
-    from viewer.server import ViewerApp
+    from swarmsim.viewer.camera import is_top_down
+    from swarmsim.viewer.server import ViewerApp
 
     scenario = load_scenario(SCENARIO, ["run.max_steps=150", "run.stop_at_consensus=false"])
     with ViewerApp(scenario, seed=4, port=free_port(), scenario_source=str(SCENARIO)) as app, \

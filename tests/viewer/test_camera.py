@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from viewer.camera import TOLERANCE, full_view, is_top_down, orientation, top_down_of
+from swarmsim.viewer.camera import TOLERANCE, full_view, is_top_down, orientation, top_down_of
 
 
 def _wxyz(position, look_at, up=(0.0, 1.0, 0.0)):

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 
 from swarmsim import load_scenario, make_simulation
-from viewer import textures
-from viewer.runspec import Run, SeedChoice
-from viewer.texturework import TextureWork
+from swarmsim.viewer import textures
+from swarmsim.viewer.runspec import Run, SeedChoice
+from swarmsim.viewer.texturework import TextureWork
 
 DRIFT = Path(__file__).resolve().parents[2] / "scenarios" / "dynamic" / "drift.yaml"
 def drifting(velocity: float = 0.2):

@@ -5,8 +5,8 @@ import re
 import numpy as np
 import pytest
 
-from viewer import legend, textures
-from viewer.frame import LAYERS
+from swarmsim.viewer import legend, textures
+from swarmsim.viewer.frame import LAYERS
 
 
 def _rgb(text: str) -> set[tuple[int, int, int]]:

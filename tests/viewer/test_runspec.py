@@ -18,8 +18,8 @@ from swarmsim.batch import run_batch
 from swarmsim.cli import main
 from swarmsim.rng import replicate_seed
 from swarmsim.sweep import run_sweep
-from viewer.runspec import SeedChoice, from_results
-from viewer.session import Session
+from swarmsim.viewer.runspec import SeedChoice, from_results
+from swarmsim.viewer.session import Session
 
 SMALL = ["swarm.count=12", "run.max_steps=50", "planner.movement=rb"]
 
@@ -138,7 +138,7 @@ def test_bad_folders_and_rows_are_one_line_and_exit_2(tmp_path, batch_dir, sweep
     def no_server(*args, **kwargs):
         raise AssertionError("bad input must be refused before a server starts")
 
-    monkeypatch.setattr("viewer.server.serve", no_server)
+    monkeypatch.setattr("swarmsim.cli.serve", no_server)
     for folder, row, reason in _bad_folders(tmp_path, batch_dir, sweep_dir):
         assert main(["serve", "--from", str(folder), "--row", str(row)]) == 2, folder
         captured = capsys.readouterr()

@@ -1,8 +1,8 @@
 """Server tests of the viewer: ports, hosts, share handler, waiting for a browser, the flat camera,
 notes beside controls, robustness, shared state.
 
-In-process viewers (:class:`viewer.server.ViewerApp`) are watched by headless
-websocket clients (:class:`viewer.probe.Probe`) that speak viser's wire protocol,
+In-process viewers (:class:`swarmsim.viewer.server.ViewerApp`) are watched by headless
+websocket clients (:class:`swarmsim.viewer.probe.Probe`) that speak viser's wire protocol,
 so that malformed values and dropped connections can be sent on purpose.
 """
 
@@ -19,8 +19,8 @@ import pytest
 from viewer_helpers import REPO, SCENARIO, free_port, serve_command
 
 from swarmsim.errors import UsageError
-from viewer.camera import is_top_down
-from viewer.probe import Probe
+from swarmsim.viewer.camera import is_top_down
+from swarmsim.viewer.probe import Probe
 
 
 def _advances(app, within: float = 20.0) -> bool:
@@ -44,7 +44,7 @@ def _stable_timestep(probe: Probe, app, timeout: float = 20.0) -> int:
 
 def test_default_host_is_loopback(app):
     from swarmsim.cli import build_parser
-    from viewer.server import ViewerApp, serve
+    from swarmsim.viewer.server import ViewerApp, serve
 
     args = build_parser().parse_args(["serve", str(SCENARIO)])
     assert args.host == "127.0.0.1" and args.port == 8080 and args.share is False
@@ -66,7 +66,7 @@ def test_default_host_is_loopback(app):
 
 
 def test_is_loopback():
-    from viewer.server import is_loopback, url_of
+    from swarmsim.viewer.server import is_loopback, url_of
 
     assert all(map(is_loopback, ["127.0.0.1", "127.1.2.3", "::1", "localhost", "[::1]"]))
     assert not any(map(is_loopback, ["0.0.0.0", "::", "192.168.1.4", "example.org"]))
@@ -88,7 +88,7 @@ def test_busy_port_is_one_line_and_exit_2():
 
 
 def test_viser_moving_to_another_port_is_an_error(scenario, monkeypatch):
-    import viewer.server as server_module
+    import swarmsim.viewer.server as server_module
 
     monkeypatch.setattr(server_module, "check_port_free", lambda host, port: None)
     with socket.socket() as holder:
@@ -149,7 +149,7 @@ def test_share_disabled_by_default(app):
 def test_share_flag_keeps_the_share_button(scenario):
     from viser import _messages
 
-    from viewer.server import ViewerApp
+    from swarmsim.viewer.server import ViewerApp
 
     with ViewerApp(scenario, port=free_port(), share=True, playing=False) as app:
         assert not app.share_disabled
@@ -232,7 +232,7 @@ def test_two_clients_see_the_same_state(app):
 
 
 def test_the_run_waits_for_the_first_browser(scenario):
-    from viewer.server import ViewerApp
+    from swarmsim.viewer.server import ViewerApp
 
     with ViewerApp(scenario, seed=2, port=free_port()) as app:
         frames = app.session.stats.frames

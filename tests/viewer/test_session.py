@@ -1,7 +1,7 @@
 """The viewer's session, headless: the same run as ``swarmsim run``, waiting for a browser, Replay,
 Next seed, --loop, notes beside controls, scenario edits validated as --set, the clock.
 
-:class:`viewer.session.Session` is driven tick by tick, with no server and no browser.
+:class:`swarmsim.viewer.session.Session` is driven tick by tick, with no server and no browser.
 """
 
 import json
@@ -15,10 +15,10 @@ from swarmsim import load_scenario, make_simulation
 from swarmsim.errors import ScenarioError
 from swarmsim.process import one_blas_thread
 from swarmsim.rng import replicate_seed
-from viewer.commands import CommandError, parse_bool, parse_choice, parse_int
-from viewer.edits import EDITABLE, editable_fields
-from viewer.runspec import SeedChoice, from_scenario
-from viewer.session import Session
+from swarmsim.viewer.commands import CommandError, parse_bool, parse_choice, parse_int
+from swarmsim.viewer.edits import EDITABLE, editable_fields
+from swarmsim.viewer.runspec import SeedChoice, from_scenario
+from swarmsim.viewer.session import Session
 
 QUICK = ["planner.movement=rb", "run.max_steps=40"]
 

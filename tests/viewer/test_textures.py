@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from viewer import textures as tx
+from swarmsim.viewer import textures as tx
 
 
 @pytest.mark.parametrize("cmap", sorted(tx.COLORMAPS))

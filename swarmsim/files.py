@@ -1,4 +1,5 @@
-"""Durable file output: every result file is written to a temp file, fsynced, then renamed."""
+"""Durable file output: every result file is written to a temp file, fsynced, then renamed;
+the trace CSV of ``swarmsim run --trace`` and a dynamic run's map history beside it."""
 
 from __future__ import annotations
 

@@ -1,0 +1,84 @@
+"""``--set KEY=VALUE`` overrides and the dotted keys they name: parsing, applying, formatting.
+
+Pure data, no file is read here: :mod:`swarmsim.scenario` applies overrides to a
+scenario file, :mod:`swarmsim.batch` and :mod:`swarmsim.sweep` record them in their
+results, the viewer validates its edits with them. The keys of a sweep file
+(:data:`SWEEP_KEYS`) live here too, so that the loader can tell a sweep file from a
+scenario without knowing how a sweep runs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+import yaml
+
+from swarmsim.errors import ScenarioError
+
+#: The top-level keys of a sweep file (:func:`swarmsim.sweep.load_sweep`).
+SWEEP_KEYS = ("description", "scenario", "replicates", "seed", "set", "axes", "variants", "baseline")
+
+
+def is_sweep_file(data: Any) -> bool:
+    """Whether a mapping read as a scenario is a sweep file instead (:data:`SWEEP_KEYS` only)."""
+    return isinstance(data, Mapping) and "scenario" in data and all(key in SWEEP_KEYS for key in data)
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """Split ``KEY=VALUE`` into a dotted key path and a YAML-parsed value."""
+    if "=" not in text:
+        raise ScenarioError(f"--set {text!r}: expected KEY=VALUE, e.g. decision.strategy=dmmd")
+    key, _, value_text = text.partition("=")
+    key = key.strip()
+    parts = key.split(".")
+    if len(parts) != 2 or not all(parts):
+        raise ScenarioError(f"--set {text!r}: KEY must be SECTION.NAME, e.g. decision.strategy")
+    try:
+        value = yaml.safe_load(value_text) if value_text.strip() else None
+    except Exception:  # not YAML (or a constructor failed): validate the raw text as given
+        value = value_text
+    if isinstance(value, Mapping | list):
+        raise ScenarioError(f"--set {key}: value must be a single scalar, got {value_text!r}")
+    return parts, value
+
+
+def override_text(key: str, value: Any) -> str:
+    """``KEY=VALUE`` such that :func:`parse_override` gives back ``value`` exactly."""
+    text = yaml.safe_dump(value, default_flow_style=True).strip()
+    if text.endswith("\n..."):
+        text = text[: -len("\n...")].strip()
+    elif text == "...":
+        text = ""
+    return f"{key}={text}"
+
+
+def merge_overrides(data: Any, overrides: Iterable[str]) -> dict[str, Any]:
+    """Apply ``KEY=VALUE`` strings to a raw scenario mapping (not yet validated)."""
+    merged: dict[str, Any] = {k: dict(v) if isinstance(v, Mapping) else v for k, v in (data or {}).items()}
+    for text in overrides:
+        (section, name), value = parse_override(text)
+        target = merged.setdefault(section, {})
+        if not isinstance(target, dict):
+            raise ScenarioError(f"--set {section}.{name}: section '{section}' is not a mapping")
+        target[name] = value
+    return merged
+
+
+def overridden_keys(overrides: Iterable[str]) -> dict[str, Any]:
+    """The dotted keys and parsed values of ``--set`` strings, for recording in results."""
+    out = {}
+    for text in overrides:
+        parts, value = parse_override(text)
+        out[".".join(parts)] = value
+    return out
+
+
+def get_dotted(data: Mapping, key: str) -> Any:
+    """``data['a']['b']`` for ``key='a.b'`` (None when absent)."""
+    node: Any = data
+    for part in key.split("."):
+        if not isinstance(node, Mapping) or part not in node:
+            return None
+        node = node[part]
+    return node
