@@ -182,7 +182,7 @@ def test_cli_exit_status_nondeterministic_is_1(small_scenario, monkeypatch, caps
     def always_diverges(*args, **kwargs):
         return CheckReport(False, "swarmsim check x: NOT DETERMINISTIC, first divergence at step 3")
 
-    monkeypatch.setattr(check, "check_determinism", always_diverges)
+    monkeypatch.setattr("swarmsim.cli.check_determinism", always_diverges)
     assert main(["check", str(small_scenario), "--steps", "3"]) == 1
     assert "first divergence at step 3" in capsys.readouterr().out
 
