@@ -17,7 +17,6 @@ import math
 from collections.abc import Callable, Iterable, Sequence
 
 import numpy as np
-from scipy.stats import fisher_exact, mannwhitneyu
 
 from swarmsim.outcomes import OUTCOMES, count_outcomes
 from swarmsim.row import ROW_FIELDS
@@ -108,6 +107,9 @@ def compare_speed(rows: Sequence[dict], a: Callable[[dict], bool], b: Callable[[
               "median_a": float(np.median(ta)) if len(ta) else math.nan,
               "median_b": float(np.median(tb)) if len(tb) else math.nan, "u": math.nan, "p": math.nan}
     if len(ta) and len(tb):
+        # scipy.stats takes most of a second to import: only a comparison loads it
+        from scipy.stats import mannwhitneyu
+
         test = mannwhitneyu(ta, tb, alternative="two-sided")
         result["u"], result["p"] = float(test.statistic), float(test.pvalue)
     return result
@@ -124,5 +126,7 @@ def compare_reliability(rows: Sequence[dict], a: Callable[[dict], bool], b: Call
     cb = sum(r.get("outcome") == "correct" for r in gb)
     result = {"n_a": len(ga), "n_b": len(gb), "correct_a": ca, "correct_b": cb, "p": math.nan}
     if ga and gb:
+        from scipy.stats import fisher_exact  # as in compare_speed
+
         result["p"] = float(fisher_exact([[ca, len(ga) - ca], [cb, len(gb) - cb]]).pvalue)
     return result
