@@ -12,7 +12,10 @@ timestep, after the radio exchange:
 4. at the end of D the strategy updates the belief, B is cleared and the robot
    returns to E (the paper's line 16 is a typo: it says D).
 
-The strategy itself (DC, DMMD, MFDM, ...) lives in :mod:`swarmsim.strategies`.
+The strategy itself (DC, DMMD, MFDM, ...) lives in :mod:`swarmsim.strategies`. The two
+states, ``EXPLORATION`` and ``DISSEMINATION``, are defined once, in
+:mod:`swarmsim.kernels.decision` (the compiled state machine needs them, and the kernels
+import nothing of this module).
 """
 
 from __future__ import annotations
@@ -23,9 +26,7 @@ import numpy as np
 
 from swarmsim.jit import arg
 from swarmsim.kernels import decision as kdecision
-
-EXPLORATION = 0
-DISSEMINATION = 1
+from swarmsim.kernels.decision import DISSEMINATION, EXPLORATION
 
 
 @dataclass
@@ -50,7 +51,7 @@ class DecisionState:
     def initial(cls, count: int, beliefs: np.ndarray, phase_t: np.ndarray, explore_steps: int) -> DecisionState:
         """Every robot in E with the given beliefs and E counters."""
         return cls(
-            state=np.zeros(count, dtype=np.int8),
+            state=np.full(count, EXPLORATION, dtype=np.int8),
             phase_t=phase_t.astype(np.int64),
             phase_len=np.full(count, explore_steps, dtype=np.int64),
             belief=beliefs.astype(np.int8),
@@ -108,19 +109,11 @@ def record_beliefs(
                             d.belief, d.estimate, d.b_has, d.b_belief, d.b_rho)
 
 
-def _base_on_beliefs():
-    from swarmsim.strategies.base import Strategy
-
-    return Strategy.on_beliefs
-
-
 class DecisionLoop:
     """Drives one strategy through the E/D state machine for all robots."""
 
     def __init__(self, strategy, explore_steps: int, disseminate_steps: int):
         self.strategy = strategy
-        # A strategy that keeps the base class's (empty) on_beliefs is not told about receptions.
-        self._hears = getattr(type(strategy), "on_beliefs", None) is not _base_on_beliefs()
         self.explore_steps = int(explore_steps)
         self.disseminate_steps = int(disseminate_steps)
 
@@ -135,7 +128,7 @@ class DecisionLoop:
     ) -> None:
         """One timestep of decision work after the radio exchange (see module docstring)."""
         taken = record_beliefs(d, sender, receiver, self.strategy.vote(d))
-        if self._hears and taken.any():
+        if self.strategy.hears_beliefs and taken.any():
             self.strategy.on_beliefs(d, receiver[taken], sender[taken], t)
         end_e, end_d = kdecision.advance(d.state, d.phase_t, d.phase_len, d.samples_one, d.samples_total,
                                          arg(feature_samples, np.int8))

@@ -1,6 +1,7 @@
 """Random streams: one SeedSequence per run, spawned into named, independent streams.
 
-Each subsystem draws from its own generator, named below. A stream's seed is
+Each subsystem draws from its own generator, named in :data:`STREAMS` (the one list of
+names: :class:`Streams` refuses any other, so a typo cannot create a stream). A stream's seed is
 derived from the run's SeedSequence and the stream's *name* (not its position),
 so adding a new consumer of randomness never shifts the streams of the others.
 """
@@ -11,6 +12,7 @@ import zlib
 
 import numpy as np
 
+#: The names of a run's random streams.
 STREAMS = ("maps", "placement", "beliefs", "radio", "strategy", "planner", "store")
 
 
@@ -34,7 +36,7 @@ def stream(seq: np.random.SeedSequence, name: str) -> np.random.Generator:
 
 
 class Streams:
-    """All named generators of one run, created on first use."""
+    """All named generators of one run (the names of :data:`STREAMS`), created on first use."""
 
     def __init__(self, seed: int | np.random.SeedSequence):
         self.seed_sequence = as_seed_sequence(seed)
@@ -43,6 +45,8 @@ class Streams:
     def __getattr__(self, name: str) -> np.random.Generator:
         if name.startswith("_"):
             raise AttributeError(name)
+        if name not in STREAMS:
+            raise AttributeError(f"no random stream named {name!r}; the streams are {', '.join(STREAMS)}")
         if name not in self._cache:
             self._cache[name] = stream(self.seed_sequence, name)
         generator = self._cache[name]

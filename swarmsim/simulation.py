@@ -22,17 +22,12 @@ import numpy as np
 from swarmsim import jit
 from swarmsim.commsmap import ObservationStore, make_backend
 from swarmsim.config import Scenario
-from swarmsim.decision import (
-    DISSEMINATION,
-    DecisionLoop,
-    DecisionState,
-    initial_beliefs,
-    initial_phases,
-)
+from swarmsim.decision import DecisionLoop, DecisionState, initial_beliefs, initial_phases
 from swarmsim.diagnostics import Diagnostics, MapError
 from swarmsim.dynamics import make_dynamics
 from swarmsim.jit import arg
 from swarmsim.kernels import motion as kmotion
+from swarmsim.kernels.decision import DISSEMINATION
 from swarmsim.outcomes import (
     MapHistory,
     RunResult,

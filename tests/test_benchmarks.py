@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from swarmsim import Simulation
-from swarmsim.decision import DISSEMINATION
+from swarmsim.kernels.decision import DISSEMINATION
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -7,14 +7,13 @@ import pytest
 from scipy.stats import binomtest, chisquare
 
 from swarmsim.decision import (
-    DISSEMINATION,
-    EXPLORATION,
     DecisionLoop,
     DecisionState,
     initial_beliefs,
     initial_phases,
     record_beliefs,
 )
+from swarmsim.kernels.decision import DISSEMINATION, EXPLORATION
 from swarmsim.strategies.base import Strategy
 
 NONE = np.empty(0, dtype=np.intp)
@@ -213,3 +212,25 @@ def test_a_message_on_the_last_d_step_counts():
     strategy = FixedG(1.0)
     drive(d, DecisionLoop(strategy, 1, 1), 1, messages=lambda t: ([1], [0]))
     assert strategy.ended_d[0].tolist() == [[False, True]]
+
+
+class Listening(FixedG):
+    """Records what the loop tells it of the opinions taken, when it declares it listens."""
+
+    def __init__(self, hears: bool):
+        super().__init__(1.0)
+        self.hears_beliefs = hears
+        self.heard = []
+
+    def on_beliefs(self, d, receivers, senders, t):
+        self.heard.append((t, receivers.tolist(), senders.tolist()))
+
+
+@pytest.mark.parametrize("hears", [False, True])
+def test_only_a_strategy_that_declares_it_hears_the_opinions_taken(hears):
+    d = DecisionState.initial(2, np.array([0, 1]), np.array([0, 0]), 5)
+    d.state[1] = DISSEMINATION
+    d.phase_len[1] = 10**6
+    strategy = Listening(hears)
+    drive(d, DecisionLoop(strategy, 5, 2), 2, messages=lambda t: ([1], [0]))
+    assert strategy.heard == ([(0, [0], [1]), (1, [0], [1])] if hears else [])

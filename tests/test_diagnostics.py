@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from swarmsim import Simulation
-from swarmsim.decision import DISSEMINATION
+from swarmsim.kernels.decision import DISSEMINATION
 from swarmsim.diagnostics import DIAGNOSTIC_FIELDS, Diagnostics, largest_component
 from swarmsim.outcomes import TRACE_COLUMNS
 from swarmsim.world import cells_of

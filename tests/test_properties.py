@@ -22,7 +22,7 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from swarmsim.decision import DISSEMINATION, EXPLORATION
+from swarmsim.kernels.decision import DISSEMINATION, EXPLORATION
 from swarmsim.errors import ScenarioError
 from swarmsim.physics import COLLISION_SLOP
 from swarmsim.planners.base import area_rewards, candidates

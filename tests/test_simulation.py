@@ -9,7 +9,7 @@ import pytest
 
 from swarmsim import Simulation
 from swarmsim.outcomes import TRACE_COLUMNS
-from swarmsim.rng import replicate_seed
+from swarmsim.rng import STREAMS, Streams, replicate_seed
 
 pytestmark = pytest.mark.usefixtures("one_blas_thread")
 
@@ -82,6 +82,13 @@ def test_named_streams_keep_the_world_when_the_planner_changes(make_scenario):
     assert np.array_equal(rb.positions, caco.positions)
     assert np.array_equal(rb.decisions.belief, caco.decisions.belief)
     assert np.array_equal(rb.decisions.phase_t, caco.decisions.phase_t)
+
+
+def test_streams_refuse_an_unknown_name():
+    streams = Streams(3)
+    assert all(isinstance(getattr(streams, name), np.random.Generator) for name in STREAMS)
+    with pytest.raises(AttributeError, match="no random stream named 'planer'; the streams are maps, "):
+        streams.planer
 
 
 # -- reading the run --------------------------------------------------------------------------

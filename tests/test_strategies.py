@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 from scipy.stats import chisquare
 
-from swarmsim.decision import DISSEMINATION, EXPLORATION, DecisionLoop
+from swarmsim.decision import DecisionLoop
 from swarmsim.errors import ScenarioError
+from swarmsim.kernels.decision import DISSEMINATION, EXPLORATION
 from swarmsim.strategies import STRATEGIES
 from swarmsim.strategies.base import Strategy, majority, pick_random_sender
 from swarmsim.strategies.dc import DirectComparison
@@ -28,6 +29,8 @@ def test_registry():
     assert {"dc", "dmmd", "mfdm", "dmvd"} <= set(STRATEGIES)
     for name, cls in STRATEGIES.items():
         assert issubclass(cls, Strategy) and cls.name == name
+        # a strategy that overrides on_beliefs declares that it listens, or is never told
+        assert cls.hears_beliefs == (cls.on_beliefs is not Strategy.on_beliefs), name
 
 
 # -- DC ---------------------------------------------------------------------------------------

@@ -13,6 +13,8 @@ import numpy as np
 from swarmsim.jit import kernel
 from swarmsim.kernels.choice import nth_true
 
+#: The two states of the E/D machine (``DecisionState.state``), defined here once: the
+#: compiled code needs them as constants, and :mod:`swarmsim.decision` imports them.
 EXPLORATION, DISSEMINATION = 0, 1
 
 

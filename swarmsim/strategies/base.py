@@ -15,10 +15,15 @@ from swarmsim.kernels import decision as kdecision
 
 
 class Strategy:
-    """Base class: the estimate of the last E period, no modulation, no belief change."""
+    """Base class: the estimate of the last E period, no modulation, no belief change.
+
+    ``hears_beliefs = True`` declares that :meth:`on_beliefs` wants the opinions taken
+    each step; the decision loop calls it for such a strategy only.
+    """
 
     name = "base"
     label = "base"  # as the plots name it
+    hears_beliefs = False
 
     def __init__(self, scenario):
         self.scenario = scenario
@@ -44,7 +49,8 @@ class Strategy:
 
     def on_beliefs(self, d: DecisionState, receivers: np.ndarray, senders: np.ndarray, t: int) -> None:
         """Called with the opinions taken this step (senders in D), in ascending pair order,
-        after they are recorded: ``d.b_belief[receivers, senders]`` holds them."""
+        after they are recorded: ``d.b_belief[receivers, senders]`` holds them (only if
+        :attr:`hears_beliefs`)."""
 
     def after_step(self, d: DecisionState, t: int) -> None:
         """Called at the end of every timestep."""

@@ -41,6 +41,7 @@ class MultiFeature(Strategy):
 
     name = "mfdm"
     label = "MFDM"
+    hears_beliefs = True  # the concentration follows every vote taken
 
     def setup(self, d: DecisionState) -> None:
         n = len(d.belief)
