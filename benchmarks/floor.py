@@ -39,9 +39,19 @@ from scipy.spatial.distance import cdist
 
 from swarmsim import Simulation, load_scenario
 from swarmsim.commsmap import matern
+from swarmsim.kernels import planning as kplanning
 from swarmsim.physics import Arena
-from swarmsim.planners.base import candidates
 from swarmsim.process import one_blas_thread
+
+
+def lattice_counts(positions, geometry, size, include_centre) -> np.ndarray:
+    """The lattice points each planning robot predicts at (the compiled planning path's own count)."""
+    k, (areas, samples) = len(positions), geometry.points.shape[:2]
+    points, counts = np.empty((k, areas * samples, 2)), np.empty(k, dtype=np.int64)
+    kplanning.lattice(np.ascontiguousarray(positions, dtype=np.float64), geometry.centroids, geometry.points,
+                      float(size), -1 if include_centre else geometry.centre, points, counts,
+                      np.empty(points.shape[:2], dtype=np.int64), np.empty((k, areas), dtype=bool))
+    return counts
 
 
 class CountingBackend:
@@ -63,10 +73,9 @@ class CountingBackend:
     def __getattr__(self, name):
         return getattr(self.inner, name)
 
-    def window_rewards(self, store, idx, positions, exploring, layout, size, include_centre, explore_reward):
+    def window_rewards(self, store, idx, positions, exploring, geometry, size, include_centre, explore_reward):
         idx = np.asarray(idx)
-        cand = candidates(positions, layout, size, include_centre)
-        points = (cand.point_valid & cand.valid[:, :, None]).sum(axis=(1, 2))
+        points = lattice_counts(positions, geometry, size, include_centre)
         self.store_sizes.extend(int(c) for c in store.count[idx])
         self.e_points.extend(int(p) for p in points[exploring])
         self.d_points.extend(int(p) for p in points[~exploring])
@@ -76,7 +85,8 @@ class CountingBackend:
             self.changed_slots.extend(((store.slot_version[stale] != self.inner.seen[stale]) & used).sum(axis=1))
         e_stale = np.isin(idx[exploring], stale).sum()
         start, fits = time.process_time(), self.inner.fits
-        out = self.inner.window_rewards(store, idx, positions, exploring, layout, size, include_centre, explore_reward)
+        out = self.inner.window_rewards(store, idx, positions, exploring, geometry, size, include_centre,
+                                        explore_reward)
         self.seconds += time.process_time() - start
         self.fits += self.inner.fits - fits
         self.e_fits += int(e_stale)

@@ -29,7 +29,6 @@ from common import paper_density_side
 
 from swarmsim import Simulation, load_scenario
 from swarmsim.commsmap import BatchedGP, ObservationStore, SklearnGP
-from swarmsim.planners.base import candidates
 from swarmsim.process import one_blas_thread
 
 
@@ -96,9 +95,9 @@ def full_round(count: int, warmup: int, rounds: int, seed: int = 0) -> dict:
     for _ in range(warmup):
         sim.step()
     everyone = np.arange(count)
-    cand = candidates(sim.positions, sim.layout, sim.scenario.arena.size, include_centre=False)
-    k, a, s, _ = cand.points.shape
-    points = cand.points.reshape(k, a * s, 2)
+    lattice = sim.positions[:, None, None, :] + sim.window_geometry.points[None]  # the whole window
+    k, a, s, _ = lattice.shape
+    points = np.ascontiguousarray(lattice.reshape(k, a * s, 2))
     out = {}
     preds = {}
     for name, cls in (("batched", BatchedGP), ("sklearn", SklearnGP)):

@@ -30,7 +30,6 @@ from swarmsim.kernels import matern as kmatern
 from swarmsim.kernels import planning as kplanning
 from swarmsim.kernels import store as kstore
 from swarmsim.kernels.matern import nu_code, scale_of
-from swarmsim.planners.base import WindowLayout, area_rewards, candidates
 
 
 class ObservationStore:
@@ -121,28 +120,46 @@ class GPBackend:
         self.fitted_version[idx] = -1
 
     def window_rewards(self, store: ObservationStore, idx: np.ndarray, positions: np.ndarray,
-                       exploring: np.ndarray, layout: WindowLayout, size: float, include_centre: bool,
+                       exploring: np.ndarray, geometry, size: float, include_centre: bool,
                        explore_reward: str) -> tuple[np.ndarray, np.ndarray]:
         """The planning step's area rewards ``(k, A)`` and candidate flags of robots ``idx`` at
-        ``positions`` (docs/model.md, "Planning"), from predictions at the lattice points that count.
+        ``positions`` (docs/model.md, "Planning"), for either backend.
 
-        This is the definition, over :func:`~swarmsim.planners.base.candidates` and
-        :meth:`predict`; the batched backend computes the same in one compiled kernel.
+        ``geometry`` is the planner's :class:`~swarmsim.planners.base.WindowGeometry`. The
+        compiled :mod:`swarmsim.kernels.planning` gives the lattice points that count and sums
+        the rewards; the backend only predicts there (:meth:`predict_lattice`).
         """
-        cand = candidates(positions, layout, size, include_centre)
-        k, a, s, _ = cand.points.shape
-        needed = np.flatnonzero(cand.valid.any(axis=0))
-        points = cand.points[:, needed].reshape(k, len(needed) * s, 2)
-        mean = np.zeros((k, len(needed) * s))
-        std = np.zeros((k, len(needed) * s))
-        if exploring.any():
-            mean[exploring], std[exploring] = self.predict(store, idx[exploring], points[exploring])
-        if not exploring.all():
-            mean[~exploring] = self.predict_mean(store, idx[~exploring], points[~exploring])
-        rewards = np.zeros((k, a))
-        rewards[:, needed] = area_rewards(mean.reshape(k, len(needed), s), std.reshape(k, len(needed), s),
-                                          cand.point_valid[:, needed], exploring, explore_reward, self.cfg.variance)
-        return np.where(cand.valid, rewards, 0.0), cand.valid
+        idx, exploring = arg(idx, np.int64), arg(exploring, bool)
+        k, areas = len(idx), len(geometry.centroids)
+        points = np.empty((k, geometry.points.shape[0] * geometry.points.shape[1], 2))
+        counts, area_of = np.empty(k, dtype=np.int64), np.empty(points.shape[:2], dtype=np.int64)
+        valid = np.empty((k, areas), dtype=bool)
+        centre = -1 if include_centre else geometry.centre
+        kplanning.lattice(arg(positions, np.float64), geometry.centroids, geometry.points, float(size), centre,
+                          points, counts, area_of, valid)
+        mean, std = self.predict_lattice(store, idx, points, counts, exploring)
+        rewards = np.empty((k, areas))
+        explore = kplanning.CERTAINTY if explore_reward == "certainty" else kplanning.UNCERTAINTY
+        kplanning.area_sums(mean, std, counts, area_of, exploring, explore, float(self.cfg.variance), rewards)
+        return rewards, valid
+
+    def predict_lattice(self, store: ObservationStore, idx: np.ndarray, points: np.ndarray, counts: np.ndarray,
+                        exploring: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The step's predictions for planning: row r at ``points[r, :counts[r]]``, the std where
+        ``exploring[r]`` (E plans with it), else the mean (D); arrays shaped like ``points[..., 0]``,
+        only the first ``counts[r]`` entries of a row meaningful. Robot by robot over :meth:`predict`
+        here; the batched backend does it in one compiled call."""
+        mean, std = np.zeros(points.shape[:2]), np.zeros(points.shape[:2])
+        for r in range(len(idx)):
+            n = int(counts[r])
+            if n == 0:
+                continue
+            at = np.ascontiguousarray(points[r:r + 1, :n])
+            if exploring[r]:
+                std[r, :n] = self.predict(store, idx[r:r + 1], at)[1][0]
+            else:
+                mean[r, :n] = self.predict_mean(store, idx[r:r + 1], at)[0]
+        return mean, std
 
 
 class BatchedGP(GPBackend):
@@ -203,23 +220,12 @@ class BatchedGP(GPBackend):
         """Bring the GPs of robots ``idx`` in step with their stores, for good."""
         self.fits += self._check(kgp.sync(arg(idx, np.int64), *self._state(store)))
 
-    def window_rewards(self, store, idx, positions, exploring, layout, size, include_centre, explore_reward):
-        idx, exploring = arg(idx, np.int64), arg(exploring, bool)
-        k, areas = len(idx), len(layout.centroids)
+    def predict_lattice(self, store, idx, points, counts, exploring):
         self.sync(store, idx)  # the step's own predictions: in step with the stores for good
-        points = np.empty((k, layout.points.shape[0] * layout.points.shape[1], 2))
-        counts, area_of = np.empty(k, dtype=np.int64), np.empty(points.shape[:2], dtype=np.int64)
-        valid = np.empty((k, areas), dtype=bool)
-        centre = -1 if include_centre else layout.centre
-        kplanning.lattice(arg(positions, np.float64), layout.centroids, layout.points, float(size), centre, points,
-                          counts, area_of, valid)
         mean, std = np.empty(points.shape[:2]), np.empty(points.shape[:2])
         # E needs the std, D the mean
         self._predict_kernel(self, idx, points, counts, ~exploring, exploring, store.now, mean, std)
-        rewards = np.empty((k, areas))
-        explore = kplanning.CERTAINTY if explore_reward == "certainty" else kplanning.UNCERTAINTY
-        kplanning.area_sums(mean, std, counts, area_of, exploring, explore, float(self.cfg.variance), rewards)
-        return rewards, valid
+        return mean, std
 
     def _predict(self, store, idx, points, with_std: bool, update: bool):
         idx = arg(idx, np.int64)
@@ -258,7 +264,7 @@ _NO_STD = np.empty((0, 0))
 
 class SklearnGP(GPBackend):
     """One scikit-learn ``GaussianProcessRegressor(optimizer=None)`` per robot, with the kernel
-    of :func:`swarmsim.sklearn_kernel.oracle_kernel`; forgetting (:mod:`swarmsim.forgetting`)
+    of :func:`swarmsim.sklearn_covariance.oracle_covariance`; forgetting (:mod:`swarmsim.forgetting`)
     by leaving expired observations out of the fit and, with a time scale, the time as a
     third input column, predicted at ``store.now``."""
 
@@ -266,9 +272,9 @@ class SklearnGP(GPBackend):
         super().__init__(cfg, count)
         from sklearn.gaussian_process import GaussianProcessRegressor
 
-        from swarmsim.sklearn_kernel import oracle_kernel
+        from swarmsim.sklearn_covariance import oracle_covariance
 
-        kernel = oracle_kernel(cfg)
+        kernel = oracle_covariance(cfg)
         self._models = [
             GaussianProcessRegressor(kernel=kernel, alpha=cfg.noise, optimizer=None, normalize_y=False)
             for _ in range(count)

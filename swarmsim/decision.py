@@ -26,7 +26,7 @@ import numpy as np
 
 from swarmsim.jit import arg
 from swarmsim.kernels import decision as kdecision
-from swarmsim.kernels.decision import DISSEMINATION, EXPLORATION
+from swarmsim.kernels.decision import EXPLORATION
 
 
 @dataclass

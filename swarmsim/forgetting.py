@@ -12,7 +12,7 @@ run of the paper's model:
   and the map is predicted at the current time ``now``, so an observation made ``dt``
   steps ago counts with weight ``exp(-dt / time_scale)`` in the cross-covariances.
 
-The ``sklearn`` backend's matching kernel is :func:`swarmsim.sklearn_kernel.oracle_kernel`.
+The ``sklearn`` backend's matching covariance is :func:`swarmsim.sklearn_covariance.oracle_covariance`.
 """
 
 from __future__ import annotations

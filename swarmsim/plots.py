@@ -131,7 +131,7 @@ def _title(rows: list[dict], manifest: dict, results_dir: Path, title: str | Non
     return f"{title} ({', '.join(bits)})"
 
 
-class _Layout:
+class _FigureGrid:
     """Where every group of rows goes: panels, x positions and hue offsets."""
 
     def __init__(self, rows: list[dict], manifest: dict):
@@ -169,14 +169,14 @@ class _Layout:
         return pos, width * 0.85
 
 
-def _figure(layout: _Layout):
+def _figure(grid: _FigureGrid):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    n = max(1, len(layout.panels))
+    n = max(1, len(grid.panels))
     ncols = min(n, 4)
     nrows = math.ceil(n / ncols)
-    width = max(3.2, 0.55 * len(layout.xs) * len(layout.hues) + 1.4)
+    width = max(3.2, 0.55 * len(grid.xs) * len(grid.hues) + 1.4)
     if ncols == 1:
         width = max(width, 5.0)
     fig = Figure(figsize=(width * ncols, 3.6 * nrows + 0.6), layout="constrained")
@@ -188,13 +188,13 @@ def _figure(layout: _Layout):
     return fig, flat[:n]
 
 
-def _legend(fig, layout: _Layout, note: str) -> None:
+def _legend(fig, grid: _FigureGrid, note: str) -> None:
     from matplotlib.patches import Patch
 
     handles = []
-    if layout.hue or layout.default_hue:
-        handles = [Patch(facecolor=layout.colour(h, i), alpha=0.6, label=_label(h) or "all")
-                   for i, h in enumerate(layout.hues)]
+    if grid.hue or grid.default_hue:
+        handles = [Patch(facecolor=grid.colour(h, i), alpha=0.6, label=_label(h) or "all")
+                   for i, h in enumerate(grid.hues)]
     if handles:
         fig.legend(handles=handles, loc="outside lower center", ncols=len(handles) + 1, frameon=False,
                    title=note, title_fontsize=7, fontsize=8)
@@ -202,22 +202,22 @@ def _legend(fig, layout: _Layout, note: str) -> None:
         fig.text(0.5, 0.005, note, ha="center", va="bottom", fontsize=7)
 
 
-def _draw(layout: _Layout, rows: list[dict], value_of, annotate, ylabel: str, title: str, note: str,
+def _draw(grid: _FigureGrid, rows: list[dict], value_of, annotate, ylabel: str, title: str, note: str,
           fmt: str = "png", truth_of=None) -> bytes:
-    fig, axes = _figure(layout)
+    fig, axes = _figure(grid)
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
-        groups.setdefault(layout.key_of(r), []).append(r)
-    pos, width = layout.positions()
-    for ax, panel in zip(axes, layout.panels, strict=True):
-        for hi, hv in enumerate(layout.hues):
-            for xv in layout.xs:
+        groups.setdefault(grid.key_of(r), []).append(r)
+    pos, width = grid.positions()
+    for ax, panel in zip(axes, grid.panels, strict=True):
+        for hi, hv in enumerate(grid.hues):
+            for xv in grid.xs:
                 group = groups.get((panel, xv, hv), [])
                 if not group:
                     continue
                 p = pos[(xv, hv)]
                 values = [v for v in (value_of(r) for r in group) if v is not None]
-                colour = layout.colour(hv, hi)
+                colour = grid.colour(hv, hi)
                 if values:
                     box = ax.boxplot(values, positions=[p], widths=width, patch_artist=True,
                                      manage_ticks=False, showfliers=True,
@@ -234,18 +234,18 @@ def _draw(layout: _Layout, rows: list[dict], value_of, annotate, ylabel: str, ti
                                 linestyle=":", linewidth=1.4, zorder=5)
                 ax.text(p, 1.0, annotate(group, values), transform=ax.get_xaxis_transform(),
                         ha="center", va="bottom", fontsize=6, linespacing=1.0, clip_on=False)
-        ax.set_xticks(range(len(layout.xs)), [_label(x or layout.default_x) for x in layout.xs])
-        ax.set_xlim(-0.6, len(layout.xs) - 0.4)
-        if layout.panel_keys:
-            ax.set_title(layout.panel_title(panel), fontsize=9, pad=22)
+        ax.set_xticks(range(len(grid.xs)), [_label(x or grid.default_x) for x in grid.xs])
+        ax.set_xlim(-0.6, len(grid.xs) - 0.4)
+        if grid.panel_keys:
+            ax.set_title(grid.panel_title(panel), fontsize=9, pad=22)
         else:
-            ax.set_title(_label(layout.default_panel) or " ", fontsize=9, pad=22)
+            ax.set_title(_label(grid.default_panel) or " ", fontsize=9, pad=22)
         ax.grid(axis="y", alpha=0.3)
     for i, ax in enumerate(axes):
         if i % 4 == 0:
             ax.set_ylabel(ylabel)
     fig.suptitle(title, fontsize=10)
-    _legend(fig, layout, note)
+    _legend(fig, grid, note)
     buf = io.BytesIO()
     fig.savefig(buf, format=fmt, dpi=150)
     return buf.getvalue()
@@ -253,7 +253,7 @@ def _draw(layout: _Layout, rows: list[dict], value_of, annotate, ylabel: str, ti
 
 def consensus_figure(rows: list[dict], manifest: dict, title: str, fmt: str = "png") -> bytes:
     """Box plots of time to consensus over the correct replicates, as image bytes."""
-    layout = _Layout(rows, manifest)
+    grid = _FigureGrid(rows, manifest)
 
     def value(r):
         return _float(r.get("consensus_step")) if r.get("outcome") == "correct" else None
@@ -265,13 +265,13 @@ def consensus_figure(rows: list[dict], manifest: dict, title: str, fmt: str = "p
             text += f"\n{c['error']} err"
         return text
 
-    return _draw(layout, rows, value, annotate, "time to consensus (timesteps)", f"{title}: time to consensus",
+    return _draw(grid, rows, value, annotate, "time to consensus (timesteps)", f"{title}: time to consensus",
                    "boxes: correct replicates; above each box: incorrect and no-consensus replicates", fmt)
 
 
 def estimates_figure(rows: list[dict], manifest: dict, title: str, fmt: str = "png") -> bytes:
     """Box plots of the swarm's mean estimate against the ground truth (dotted), as image bytes."""
-    layout = _Layout(rows, manifest)
+    grid = _FigureGrid(rows, manifest)
 
     def value(r):
         return _float(r.get("mean_estimate")) if r.get("outcome") != "error" else None
@@ -280,7 +280,7 @@ def estimates_figure(rows: list[dict], manifest: dict, title: str, fmt: str = "p
         errors = sorted(e for e in (_float(r.get("estimate_error")) for r in group) if e is not None)
         return f"err {errors[len(errors) // 2]:.2f}" if errors else ""
 
-    return _draw(layout, rows, value, annotate, "mean estimate of the feature-1 ratio",
+    return _draw(grid, rows, value, annotate, "mean estimate of the feature-1 ratio",
                  f"{title}: estimates of the feature-1 ratio",
                    "dotted: ground truth; above each box: median relative estimate error", fmt,
                    truth_of=lambda r: _float(r.get("true_fill_ratio")))

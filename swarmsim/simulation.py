@@ -131,7 +131,7 @@ class Simulation:
         self.store = ObservationStore(n, sc.gp.capacity, sc.gp.max_age)
         self.gp = make_backend(sc.gp, n)
         self.planner = PLANNERS[sc.planner.movement](sc.planner)
-        self.layout = self.planner.window
+        self.window_geometry = self.planner.window_geometry
         self.waypoints = self.positions.copy()
         self.has_waypoint = np.zeros(n, dtype=bool)
         self.since_plan = np.zeros(n, dtype=np.int64)
@@ -250,14 +250,15 @@ class Simulation:
         rewards = None
         if self.planner.needs_rewards:
             exploring = self.decisions.state[idx] != DISSEMINATION
-            rewards, valid = self.gp.window_rewards(self.store, idx, here, exploring, self.layout, sc.arena.size,
-                                                    sc.planner.include_centre, sc.planner.explore_reward)
+            rewards, valid = self.gp.window_rewards(self.store, idx, here, exploring, self.window_geometry,
+                                                    sc.arena.size, sc.planner.include_centre,
+                                                    sc.planner.explore_reward)
         else:
-            centre = -1 if sc.planner.include_centre else self.layout.centre
-            valid = kmotion.candidate_flags(here, self.layout.centroids, float(sc.arena.size), centre)
+            centre = -1 if sc.planner.include_centre else self.window_geometry.centre
+            valid = kmotion.candidate_flags(here, self.window_geometry.centroids, float(sc.arena.size), centre)
         choice = self.planner.choose(rewards, valid, self.streams.planner)
         r = sc.robot.radius
-        kmotion.set_waypoints(idx, here, self.layout.centroids, arg(choice, np.int64), valid, float(r),
+        kmotion.set_waypoints(idx, here, self.window_geometry.centroids, arg(choice, np.int64), valid, float(r),
                               float(sc.arena.size - r), self.waypoints, self.has_waypoint, self.since_plan)
 
     def _check_consensus(self) -> None:

@@ -26,7 +26,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 CORE_NAMES = ("config", "registry", "layouts", "loss_models", "world", "dynamics", "physics", "radio", "decision",
-              "strategies", "commsmap", "forgetting", "sklearn_kernel", "planners", "simulation", "outcomes", "diagnostics", "kernels")
+              "strategies", "commsmap", "forgetting", "sklearn_covariance", "planners", "simulation", "outcomes", "diagnostics", "kernels")
 CORE = sorted(
     p for name in CORE_NAMES
     for p in ([ROOT / "swarmsim" / f"{name}.py"] if (ROOT / "swarmsim" / f"{name}.py").exists()

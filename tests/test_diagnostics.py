@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from swarmsim import Simulation
-from swarmsim.kernels.decision import DISSEMINATION
 from swarmsim.diagnostics import DIAGNOSTIC_FIELDS, Diagnostics, largest_component
+from swarmsim.kernels.decision import DISSEMINATION
 from swarmsim.outcomes import TRACE_COLUMNS
 from swarmsim.world import cells_of
 

@@ -13,7 +13,7 @@ from sklearn.gaussian_process.kernels import ConstantKernel, Matern
 
 from swarmsim.commsmap import ObservationStore, SklearnGP
 from swarmsim.forgetting import expired, oldest_expired, time_factor
-from swarmsim.sklearn_kernel import OnColumns, oracle_kernel
+from swarmsim.sklearn_covariance import OnColumns, oracle_covariance
 
 pytestmark = pytest.mark.usefixtures("one_blas_thread")
 
@@ -82,11 +82,11 @@ def test_on_columns_applies_its_kernel_to_its_columns_only(rng):
     assert np.array_equal(on.theta, base.theta)
 
 
-def test_oracle_kernel_without_a_time_scale_is_the_paper_kernel(make_scenario, rng):
+def test_oracle_covariance_without_a_time_scale_is_the_paper_kernel(make_scenario, rng):
     cfg = _gp(make_scenario)
     paper = ConstantKernel(cfg.variance, constant_value_bounds="fixed") * Matern(
         length_scale=cfg.length_scale, length_scale_bounds="fixed", nu=cfg.nu)
-    assert oracle_kernel(cfg) == paper
+    assert oracle_covariance(cfg) == paper
 
 
 @pytest.mark.parametrize("nu", [0.5, 1.5, 2.5])
@@ -136,7 +136,7 @@ def test_expired_observations_are_left_out_of_the_oracle_fit(make_scenario, rng)
         if not keep.any():
             assert np.all(mean == 0.0) and np.all(std == np.sqrt(cfg.variance))  # all forgotten: the prior
             continue
-        fresh = GaussianProcessRegressor(oracle_kernel(cfg), alpha=cfg.noise, optimizer=None)
+        fresh = GaussianProcessRegressor(oracle_covariance(cfg), alpha=cfg.noise, optimizer=None)
         fresh.fit(pos[keep], values[keep])
         want_mean, want_std = fresh.predict(queries[0], return_std=True)
         assert np.array_equal(mean[0], want_mean) and np.array_equal(std[0], want_std)

@@ -11,12 +11,13 @@ import math
 
 import numpy as np
 import pytest
+from planning_definition import window_rewards
 from scipy.spatial import cKDTree
 
 from swarmsim import Simulation
 from swarmsim.commsmap import BatchedGP, GPBackend, ObservationStore, SklearnGP, matern
 from swarmsim.physics import Arena, steer
-from swarmsim.planners.base import WindowLayout
+from swarmsim.planners.base import WindowGeometry
 from swarmsim.radio import delivery_probabilities, exchange, neighbour_pairs
 from swarmsim.scenario import GpConfig, PlannerConfig
 
@@ -212,30 +213,34 @@ def test_a_read_leaves_the_gp_as_it_was_and_agrees_with_the_step():
 
 @pytest.mark.parametrize("explore_reward", ["certainty", "uncertainty"])
 @pytest.mark.parametrize("include_centre", [False, True])
-def test_fused_window_rewards_equal_their_definition(explore_reward, include_centre):
+@pytest.mark.parametrize("backend", [BatchedGP, SklearnGP])
+def test_window_rewards_equal_their_definition(explore_reward, include_centre, backend):
+    """Both backends' rewards (the one compiled path, over each one's predictions) against the
+    numpy definition over the oracle's predictions."""
     store = walk_store(6, 40, 150, seed=12, spread=1.5)
-    gp = BatchedGP(GpConfig(), 6, 40)
-    layout = WindowLayout.from_config(PlannerConfig())
+    gp = backend(GpConfig(), 6, 40)
+    geometry = WindowGeometry.from_config(PlannerConfig())
     gen = np.random.default_rng(13)
     idx = np.array([0, 2, 3, 5])
     here = np.vstack([[0.5, 63.0], gen.uniform(0, 64, (3, 2))])  # one at a corner
     exploring = np.array([True, False, True, False])
-    want = GPBackend.window_rewards(SklearnGP(GpConfig(), 6, 40), store, idx, here, exploring, layout, 64,
-                                    include_centre, explore_reward)
-    got = gp.window_rewards(store, idx, here, exploring, layout, 64, include_centre, explore_reward)
+    want = window_rewards(SklearnGP(GpConfig(), 6, 40), store, idx, here, exploring, geometry, 64,
+                          include_centre, explore_reward)
+    got = gp.window_rewards(store, idx, here, exploring, geometry, 64, include_centre, explore_reward)
     assert np.array_equal(got[1], want[1])
     assert np.abs(got[0] - want[0]).max() < 1e-8
     assert (got[0][~got[1]] == 0).all()
 
 
 def test_a_short_ca_run_is_the_same_with_either_planning_path(make_scenario):
-    """The simulation's fused path and the definition (over predict) choose the same areas."""
+    """The batched backend's one compiled call and the robot-by-robot predictions over
+    :meth:`predict` (the oracle's way) choose the same areas."""
     results = []
     for generic in (False, True):
         sim = Simulation(make_scenario({"arena.size": 32, "swarm.count": 12, "planner.movement": "cag",
                                         "run.max_steps": 200}), seed=3)
         if generic:
-            sim.gp.window_rewards = lambda *a, gp=sim.gp: GPBackend.window_rewards(gp, *a)
+            sim.gp.predict_lattice = lambda *a, gp=sim.gp: GPBackend.predict_lattice(gp, *a)
         sim.run()
         results.append(sim.trajectory_hash)
     assert results[0] == results[1]

@@ -1,14 +1,19 @@
-"""Planning (docs/model.md): window geometry, candidates, rewards, and the RB / CA-G / CA-Co choice."""
+"""Planning (docs/model.md): window geometry, candidates, rewards, and the RB / CA-G / CA-Co choice.
+
+Candidates and rewards are checked by hand on their numpy definition (tests/planning_definition.py),
+which tests/test_kernels.py holds the compiled path to.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from planning_definition import area_rewards, candidates
 from scipy.stats import chisquare
 
 from swarmsim import Simulation
 from swarmsim.planners import PLANNERS
-from swarmsim.planners.base import Planner, WindowLayout, area_rewards, candidates, pick_among
+from swarmsim.planners.base import Planner, WindowGeometry, pick_among
 from swarmsim.planners.caco import CoordinatedCommsAware
 from swarmsim.planners.cag import GreedyCommsAware
 from swarmsim.planners.rb import RandomBaseline
@@ -42,53 +47,53 @@ def test_registry():
 
 
 def test_default_lattice_geometry():
-    layout = WindowLayout.from_config(PlannerConfig())
+    geometry = WindowGeometry.from_config(PlannerConfig())
     # 3 x 3 areas of side 10/3; centroids at -10/3, 0, 10/3 on each axis
-    assert layout.centroids.shape == (9, 2)
+    assert geometry.centroids.shape == (9, 2)
     expected = sorted((x, y) for x in OFFSETS for y in OFFSETS)
-    assert sorted(map(tuple, layout.centroids.round(12).tolist())) == sorted(
+    assert sorted(map(tuple, geometry.centroids.round(12).tolist())) == sorted(
         tuple(round(v, 12) for v in c) for c in expected
     )
-    assert layout.centre == 4 and layout.centroids[4].tolist() == [0.0, 0.0]
+    assert geometry.centre == 4 and geometry.centroids[4].tolist() == [0.0, 0.0]
     # 16 points per area: the centres of a 4 x 4 subdivision, spacing 10/12 = 0.8333
-    assert layout.points.shape == (9, 16, 2)
+    assert geometry.points.shape == (9, 16, 2)
     for area in range(9):
-        rel = layout.points[area] - layout.centroids[area]
+        rel = geometry.points[area] - geometry.centroids[area]
         ticks = np.unique(rel[:, 0].round(12))
         assert ticks == pytest.approx([-1.25, -5 / 12, 5 / 12, 1.25])  # (k + 0.5) * 5/6 - 5/3
         assert np.all(np.abs(rel) < SIDE / 2)
         assert rel.mean(axis=0) == pytest.approx([0.0, 0.0], abs=1e-12)
     # the whole window: 12 x 12 distinct points covering [-5, 5]^2
-    flat = layout.points.reshape(-1, 2)
+    flat = geometry.points.reshape(-1, 2)
     assert len(np.unique(flat.round(9), axis=0)) == 144
     assert flat.min() == pytest.approx(-5 + 5 / 12) and flat.max() == pytest.approx(5 - 5 / 12)
 
 
 def test_other_lattices():
-    layout = WindowLayout.from_config(PlannerConfig(window=8.0, areas=4, samples=2))
+    geometry = WindowGeometry.from_config(PlannerConfig(window=8.0, areas=4, samples=2))
     # 2 x 2 areas of side 4: centroids at +-2; no area contains the robot's exact position,
     # the nearest (first at distance sqrt 8) counts as the centre
-    assert layout.points.shape == (4, 4, 2)
-    assert sorted(map(tuple, layout.centroids.tolist())) == [(-2.0, -2.0), (-2.0, 2.0), (2.0, -2.0), (2.0, 2.0)]
-    layout = WindowLayout.from_config(PlannerConfig(areas=25, samples=1))
-    assert layout.points.shape == (25, 1, 2) and layout.centroids[layout.centre].tolist() == [0.0, 0.0]
+    assert geometry.points.shape == (4, 4, 2)
+    assert sorted(map(tuple, geometry.centroids.tolist())) == [(-2.0, -2.0), (-2.0, 2.0), (2.0, -2.0), (2.0, 2.0)]
+    geometry = WindowGeometry.from_config(PlannerConfig(areas=25, samples=1))
+    assert geometry.points.shape == (25, 1, 2) and geometry.centroids[geometry.centre].tolist() == [0.0, 0.0]
 
 
 def test_candidates_in_the_middle_exclude_only_the_centre():
-    layout = WindowLayout.from_config(PlannerConfig())
-    cand = candidates(np.array([[32.0, 32.0]]), layout, 64, include_centre=False)
+    geometry = WindowGeometry.from_config(PlannerConfig())
+    cand = candidates(np.array([[32.0, 32.0]]), geometry, 64, include_centre=False)
     assert cand.valid[0].tolist() == [True] * 4 + [False] + [True] * 4
     assert cand.point_valid.all()
     assert cand.centroids[0, 4].tolist() == [32.0, 32.0]
-    with_centre = candidates(np.array([[32.0, 32.0]]), layout, 64, include_centre=True)
+    with_centre = candidates(np.array([[32.0, 32.0]]), geometry, 64, include_centre=True)
     assert with_centre.valid.all()
 
 
 def test_candidates_at_a_corner():
     # robot at (1, 1): centroid coordinates 1 - 10/3 < 0, 1, 1 + 10/3. Valid: both coordinates
     # in {1, 4.33}, i.e. 4 areas, minus the centre (1, 1): 3 candidates.
-    layout = WindowLayout.from_config(PlannerConfig())
-    cand = candidates(np.array([[1.0, 1.0]]), layout, 64, include_centre=False)
+    geometry = WindowGeometry.from_config(PlannerConfig())
+    cand = candidates(np.array([[1.0, 1.0]]), geometry, 64, include_centre=False)
     valid = {tuple(np.round(c - 1.0, 9)) for c in cand.centroids[0, cand.valid[0]]}
     assert valid == {(0.0, round(SIDE, 9)), (round(SIDE, 9), 0.0), (round(SIDE, 9), round(SIDE, 9))}
     # points outside the arena are dropped: of the window's 12 columns, those with
@@ -99,8 +104,8 @@ def test_candidates_at_a_corner():
 
 
 def test_candidates_at_the_far_wall():
-    layout = WindowLayout.from_config(PlannerConfig())
-    cand = candidates(np.array([[64.0, 32.0]]), layout, 64, include_centre=True)
+    geometry = WindowGeometry.from_config(PlannerConfig())
+    cand = candidates(np.array([[64.0, 32.0]]), geometry, 64, include_centre=True)
     # centroids at x = 64 - 10/3, 64 (on the wall: inside), 64 + 10/3 (outside)
     assert cand.valid[0].sum() == 6
 
@@ -245,7 +250,7 @@ def test_centre_is_never_chosen_over_a_run(make_scenario):
 
     sim.planner.choose = spy
     sim.run()
-    centre = sim.layout.centre
+    centre = sim.window_geometry.centre
     assert len(picks) > 10
     for choice, valid in picks:
         assert np.all(valid[np.arange(len(choice)), choice] | ~valid.any(axis=1))
@@ -254,11 +259,11 @@ def test_centre_is_never_chosen_over_a_run(make_scenario):
 
 @pytest.mark.parametrize(("areas", "centre"), [(1, 0), (4, -1), (9, 4), (16, -1), (25, 12)])
 def test_centre_area_is_the_one_containing_the_robot(areas, centre):
-    layout = WindowLayout.from_config(PlannerConfig(areas=areas))
-    assert layout.centre == centre
+    geometry = WindowGeometry.from_config(PlannerConfig(areas=areas))
+    assert geometry.centre == centre
     if centre >= 0:  # its centroid is the robot's own position
-        assert np.allclose(layout.centroids[centre], 0.0)
-    cand = candidates(np.array([[32.0, 32.0]]), layout, 64.0, include_centre=False)
+        assert np.allclose(geometry.centroids[centre], 0.0)
+    cand = candidates(np.array([[32.0, 32.0]]), geometry, 64.0, include_centre=False)
     assert cand.valid[0].sum() == areas - (centre >= 0)
     if areas > 1:  # away from the walls the candidates are symmetric: random moves do not drift
         assert np.allclose(cand.centroids[0][cand.valid[0]].mean(axis=0), [32.0, 32.0])

@@ -21,11 +21,11 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
+from planning_definition import area_rewards, candidates
 
-from swarmsim.kernels.decision import DISSEMINATION, EXPLORATION
 from swarmsim.errors import ScenarioError
+from swarmsim.kernels.decision import DISSEMINATION, EXPLORATION
 from swarmsim.physics import COLLISION_SLOP
-from swarmsim.planners.base import area_rewards, candidates
 from swarmsim.radio import Neighbours, delivery_probabilities, exchange, neighbour_pairs
 from swarmsim.scenario import RobotConfig, scenario_from_dict
 from swarmsim.simulation import Simulation
@@ -163,7 +163,7 @@ def check_gp_and_rewards(sim: Simulation) -> None:
     """GP predictions finite, sigma in [0, sqrt(variance)], planning rewards per point in [0, 1]."""
     sc = sim.scenario
     robots = np.arange(sim.count)
-    cand = candidates(sim.positions, sim.layout, sc.arena.size, sc.planner.include_centre)
+    cand = candidates(sim.positions, sim.window_geometry, sc.arena.size, sc.planner.include_centre)
     k, a, s, _ = cand.points.shape
     mean, std = sim.gp.predict(sim.store, robots, cand.points.reshape(k, a * s, 2))
     assert np.all(np.isfinite(mean)) and np.all(np.isfinite(std)), "GP prediction not finite"

@@ -88,7 +88,7 @@ def test_streams_refuse_an_unknown_name():
     streams = Streams(3)
     assert all(isinstance(getattr(streams, name), np.random.Generator) for name in STREAMS)
     with pytest.raises(AttributeError, match="no random stream named 'planer'; the streams are maps, "):
-        streams.planer
+        _ = streams.planer
 
 
 # -- reading the run --------------------------------------------------------------------------

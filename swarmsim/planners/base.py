@@ -10,7 +10,9 @@ is not a candidate unless ``planner.include_centre``.
 
 Rewards: in D, the sum of the GP mean (clipped to [0, 1]); in E, the sum of
 ``1 - sigma / sqrt(variance)`` (``certainty``) or ``sigma / sqrt(variance)``
-(``uncertainty``). A planner only turns rewards into a choice.
+(``uncertainty``), computed by :meth:`swarmsim.commsmap.GPBackend.window_rewards` over the
+compiled :mod:`swarmsim.kernels.planning` for either GP backend. A planner only turns
+rewards into a choice.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ TIE_TOLERANCE = 1e-9
 
 
 @dataclass(frozen=True)
-class WindowLayout:
+class WindowGeometry:
     """Offsets, relative to the robot, of each area's centroid and of its lattice points."""
 
     centroids: np.ndarray  # (A, 2)
@@ -39,7 +41,7 @@ class WindowLayout:
     centre: int  # index of the area that contains the robot; -1 for an even side count
 
     @classmethod
-    def from_config(cls, cfg: PlannerConfig) -> WindowLayout:
+    def from_config(cls, cfg: PlannerConfig) -> WindowGeometry:
         side_n = math.isqrt(cfg.areas)
         side = cfg.window / side_n
         ticks = (np.arange(side_n) + 0.5) * side - cfg.window / 2
@@ -55,45 +57,6 @@ class WindowLayout:
         return cls(centroids=centroids, points=points, centre=centre)
 
 
-@dataclass(frozen=True)
-class Candidates:
-    """The areas around each planning robot: centroids, which may be chosen, and lattice points."""
-
-    centroids: np.ndarray  # (k, A, 2) absolute
-    valid: np.ndarray  # (k, A) bool
-    points: np.ndarray | None  # (k, A, S*S, 2) absolute; None unless asked for
-    point_valid: np.ndarray | None  # (k, A, S*S) bool; None unless asked for
-
-
-def candidates(
-    positions: np.ndarray, layout: WindowLayout, size: float, include_centre: bool, with_points: bool = True
-) -> Candidates:
-    """The candidate areas of robots at ``positions`` in a ``size x size`` arena.
-
-    ``with_points=False`` skips the lattice points (a planner without rewards needs none).
-    """
-    centroids = positions[:, None, :] + layout.centroids[None]
-    inside = np.all((centroids >= 0) & (centroids <= size), axis=2)
-    if not include_centre and layout.centre >= 0:
-        inside[:, layout.centre] = False
-    points = point_valid = None
-    if with_points:
-        points = positions[:, None, None, :] + layout.points[None]
-        point_valid = np.all((points >= 0) & (points <= size), axis=3)
-    return Candidates(centroids=centroids, valid=inside, points=points, point_valid=point_valid)
-
-
-def area_rewards(
-    mean: np.ndarray, std: np.ndarray, point_valid: np.ndarray, exploring: np.ndarray, explore_reward: str, variance: float
-) -> np.ndarray:
-    """Per-area rewards from GP predictions at the lattice points, shape ``(k, A)``."""
-    sd = std / math.sqrt(variance)
-    e_term = 1.0 - sd if explore_reward == "certainty" else sd
-    d_term = np.clip(mean, 0.0, 1.0)
-    per_point = np.where(exploring[:, None, None], e_term, d_term)
-    return np.where(point_valid, per_point, 0.0).sum(axis=2)
-
-
 def pick_among(mask: np.ndarray, u: np.ndarray) -> np.ndarray:
     """For each row, the ``floor(u * count)``-th True entry of ``mask`` (uniform among them)."""
     return kchoice.pick_among(arg(mask, bool), arg(u, np.float64))
@@ -103,7 +66,7 @@ class Planner:
     """Turns per-area rewards into one chosen area per robot.
 
     A planner is made from its ``planner`` section (``cfg``) and owns the window's
-    geometry (``window``). ``needs_rewards = False`` lets the simulation skip the GP
+    geometry (``window_geometry``). ``needs_rewards = False`` lets the simulation skip the GP
     prediction entirely. Every planner draws exactly one uniform per planning robot.
     ``label`` and ``colour`` are how the plots show it.
     """
@@ -115,7 +78,7 @@ class Planner:
 
     def __init__(self, cfg: PlannerConfig):
         self.cfg = cfg
-        self.window = WindowLayout.from_config(cfg)
+        self.window_geometry = WindowGeometry.from_config(cfg)
 
     def choose(self, rewards: np.ndarray | None, valid: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         raise NotImplementedError

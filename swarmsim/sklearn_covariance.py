@@ -1,4 +1,4 @@
-"""The scikit-learn kernel of the ``sklearn`` GP backend (the oracle), forgetting included.
+"""The GP covariance of the ``sklearn`` backend (the oracle), as a scikit-learn kernel, forgetting included.
 
 Without ``gp.time_scale`` it is ``ConstantKernel(variance) * Matern(length_scale, nu)`` on
 positions ``(x, y)``. With it the inputs are ``(x, y, t)`` and the kernel is the product
@@ -69,8 +69,8 @@ class OnColumns(Kernel):
         return f"{self.kernel!r} on columns {tuple(self.columns)}"
 
 
-def oracle_kernel(cfg) -> Kernel:
-    """The fixed-hyperparameter kernel of the ``gp`` config ``cfg`` (see the module docstring)."""
+def oracle_covariance(cfg) -> Kernel:
+    """The fixed-hyperparameter covariance (a scikit-learn kernel) of the ``gp`` config ``cfg`` (see the module docstring)."""
     space = Matern(length_scale=cfg.length_scale, length_scale_bounds="fixed", nu=cfg.nu)
     scale = ConstantKernel(cfg.variance, constant_value_bounds="fixed")
     if cfg.time_scale is None:
