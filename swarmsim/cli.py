@@ -13,6 +13,7 @@ from pathlib import Path
 
 from swarmsim import __version__
 from swarmsim.errors import EngineUnavailable, ScenarioError, UsageError
+from swarmsim.process import one_blas_thread
 
 EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -278,7 +279,8 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``swarmsim`` console script."""
     try:
         args = build_parser().parse_args(argv)
-        return COMMANDS[args.command](args)
+        with one_blas_thread():  # every command, as its workers (swarmsim/process.py)
+            return COMMANDS[args.command](args)
     except (ScenarioError, UsageError) as exc:
         print(f"error: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}", file=sys.stderr)
         return EXIT_BAD_INPUT

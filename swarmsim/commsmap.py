@@ -30,6 +30,7 @@ from swarmsim.kernels import matern as kmatern
 from swarmsim.kernels import planning as kplanning
 from swarmsim.kernels import store as kstore
 from swarmsim.kernels.matern import nu_code, scale_of
+from swarmsim.process import OneThread
 
 
 class ObservationStore:
@@ -280,6 +281,7 @@ class SklearnGP(GPBackend):
             for _ in range(count)
         ]
         self._fitted = [None] * count  # (store version, observations kept) of each robot's fit
+        self._one_thread = OneThread()  # fits and predictions on one BLAS thread, whatever the caller's
 
     def forget(self, idx: np.ndarray) -> None:
         super().forget(idx)
@@ -292,6 +294,10 @@ class SklearnGP(GPBackend):
         return np.column_stack([pos, np.broadcast_to(np.asarray(times, dtype=np.float64), len(pos))])
 
     def _predict(self, store, idx, points, with_std: bool, update: bool):
+        with self._one_thread:
+            return self._fit_and_predict(store, idx, points, with_std)
+
+    def _fit_and_predict(self, store, idx, points, with_std: bool):
         # A refit is a fresh fit of the current store, whatever came before: ``update`` changes nothing.
         cfg = self.cfg
         mean = np.zeros(points.shape[:2])

@@ -96,9 +96,8 @@ class InlineExecutor:
     def run(self, tasks: Iterable[Task], on_result: OnResult) -> None:
         """Run the tasks in order, here."""
         execute = self.execute or execute_task
-        with one_blas_thread():
-            for task in tasks:
-                on_result(task, execute(task))
+        for task in tasks:  # on the caller's BLAS threads (the command line's one: swarmsim/process.py)
+            on_result(task, execute(task))
 
     def close(self) -> None:
         """Nothing to release."""

@@ -38,7 +38,7 @@ else:
     _IMPORT_ERROR = None
     # numba loads scipy's BLAS when its first kernel compiles or loads (for its np.linalg
     # support). Loading it at import instead means that a BLAS thread limit set later (the
-    # runner's and the benchmarks' threadpoolctl limits) covers it too.
+    # command line's, the workers' and the benchmarks' threadpoolctl limits) covers it too.
     try:
         import scipy.linalg.cython_blas  # noqa: F401
     except ImportError:

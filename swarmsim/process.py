@@ -3,13 +3,18 @@ the package version, the cores it may use.
 
 One BLAS thread. The GP's matrices are small (``gp.capacity`` squared): threaded
 BLAS only adds overhead, and OpenBLAS's idle threads spin after every call and take
-the CPU that the simulation (and, in the viewer, viser's event loop) needs. So
-``swarmsim run``, every batch replicate (inline, pool worker or Ray task), the
-viewer and the Python API (:class:`swarmsim.Simulation`) all run on one BLAS
-thread, through :func:`one_blas_thread`; a notebook run is then the CLI's run in
-speed as in trajectory. The trajectory does not depend on the thread count.
-Worker processes are also spawned with the thread variables of :data:`BLAS_ENV` set
-(:func:`blas_env_for_children`), so that no thread pool starts before the limit.
+the CPU that the simulation (and, in the viewer, viser's event loop) needs. So the
+command line (:func:`swarmsim.cli.main`: ``run``, ``batch``/``sweep`` with one worker,
+``serve``, ``check``) and every worker process (a pool worker, a Ray task) run on one
+BLAS thread, through :func:`one_blas_thread`; worker processes are also spawned with the
+thread variables of :data:`BLAS_ENV` set (:func:`blas_env_for_children`), so that no
+thread pool starts before the limit. The Python API (:class:`swarmsim.Simulation`, a
+batch run inline, ``ViewerApp``) leaves the caller's thread limits as it finds them: a
+caller gets its BLAS's own threads (``with one_blas_thread():`` gives the command line's).
+The trajectory does not depend on them: the batched GP backend's kernels call no BLAS,
+and the sklearn oracle fits and predicts under one thread (:class:`OneThread`, cheap
+enough to enter at every prediction; a limit around every step would cost more than 2 %
+of a 36-robot step, so there is none).
 
 SIGTERM. ``swarmsim batch`` / ``sweep`` and ``swarmsim serve`` treat SIGTERM as
 Ctrl-C (:func:`sigterm_as_interrupt`), so a ``kill`` stops them as cleanly.
@@ -27,7 +32,7 @@ import signal
 import threading
 from collections.abc import Iterator
 
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController, threadpool_limits
 
 #: The environment variables that size the BLAS/OpenMP thread pools when a process starts.
 BLAS_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS",
@@ -41,6 +46,24 @@ def one_blas_thread() -> threadpool_limits:
     ``restore_original_limits()``, or drop it to keep the limit for the process.
     """
     return threadpool_limits(limits=1)
+
+
+class OneThread:
+    """One BLAS thread within a ``with`` block, limits restored after it; cheap to enter often.
+
+    It inspects the loaded libraries once (when made; make it after importing what loads
+    them), not at every entry as :func:`one_blas_thread` does (about 1 ms).
+    """
+
+    def __init__(self):
+        self._controller = ThreadpoolController()
+
+    def __enter__(self) -> OneThread:
+        self._limiter = self._controller.limit(limits=1)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._limiter.restore_original_limits()
 
 
 @contextlib.contextmanager

@@ -9,7 +9,6 @@ import numpy as np
 
 from swarmsim import make_simulation
 from swarmsim.outcomes import Trace
-from swarmsim.process import one_blas_thread
 from swarmsim.results import RESULT_FIELDS
 from swarmsim.scenario import Scenario
 
@@ -23,12 +22,11 @@ def run_once(
 ) -> tuple[dict, Trace | None]:
     """Run to the end; return the result row (``run --json`` fields) and the trace if asked."""
     start = time.perf_counter()
-    with one_blas_thread():  # swarmsim/process.py says why
-        sim = make_simulation(scenario, seed=seed, record_trace=record_trace)
-        while not sim.done:
-            sim.step()
-            if on_step is not None:
-                on_step(sim.t)
+    sim = make_simulation(scenario, seed=seed, record_trace=record_trace)
+    while not sim.done:
+        sim.step()
+        if on_step is not None:
+            on_step(sim.t)
     row = sim.result().as_dict()
     row["replicate"] = replicate
     row["wall_s"] = round(time.perf_counter() - start, 4)

@@ -39,7 +39,6 @@ from swarmsim.outcomes import (
 )
 from swarmsim.physics import Arena, place_robots, steer, substeps_for
 from swarmsim.planners import PLANNERS
-from swarmsim.process import one_blas_thread
 from swarmsim.radio import exchange, neighbour_pairs
 from swarmsim.rng import Streams, as_seed_sequence
 from swarmsim.strategies import STRATEGIES
@@ -102,7 +101,6 @@ class Simulation:
             raise ValueError("scenario sets comms.map_file: load it with swarmsim.mapfile.load_quality_map "
                              "and pass it as quality_map (or use swarmsim.make_simulation)")
         jit.load()  # the compiled kernels (EngineUnavailable, one line, if they cannot be had)
-        one_blas_thread()  # kept for the process, as the command line runs (swarmsim/process.py)
         self.scenario = scenario
         self.seed_sequence = as_seed_sequence(scenario.run.seed if seed is None else seed)
         self.seed = int(self.seed_sequence.entropy)

@@ -6,6 +6,7 @@ import re
 
 import numpy as np
 import pytest
+from threadpoolctl import threadpool_info, threadpool_limits
 
 from swarmsim import Simulation
 from swarmsim.outcomes import TRACE_COLUMNS
@@ -82,6 +83,18 @@ def test_named_streams_keep_the_world_when_the_planner_changes(make_scenario):
     assert np.array_equal(rb.positions, caco.positions)
     assert np.array_equal(rb.decisions.belief, caco.decisions.belief)
     assert np.array_equal(rb.decisions.phase_t, caco.decisions.phase_t)
+
+
+@pytest.mark.parametrize("backend", ["batched", "sklearn"])
+def test_a_simulation_leaves_the_thread_limits_as_it_found_them(make_scenario, backend):
+    scenario = make_scenario({"planner.movement": "caco", "gp.backend": backend})
+    Simulation(scenario, seed=1)  # every library loaded (scikit-learn brings OpenMP)
+    with threadpool_limits(limits=2):  # not the one thread of the command line (and of this module)
+        before = threadpool_info()
+        sim = Simulation(scenario, seed=2)
+        sim.run(max_steps=5)
+        sim.predict_map([0, 1], np.array([[1.0, 1.0], [3.0, 2.0]]))
+        assert threadpool_info() == before
 
 
 def test_streams_refuse_an_unknown_name():

@@ -29,7 +29,7 @@ import warnings
 
 from swarmsim import Scenario
 from swarmsim.errors import UsageError
-from swarmsim.process import one_blas_thread, sigterm_as_interrupt
+from swarmsim.process import sigterm_as_interrupt
 from viewer.runspec import RunSpec, from_scenario, print_warnings
 from viewer.session import Session
 
@@ -209,7 +209,6 @@ class ViewerApp:
             spec = from_scenario(spec, scenario_source, seed=seed)
         self.spec = spec
         self._verbose = verbose
-        self._blas = one_blas_thread()  # swarmsim/process.py says why
         self.server = None
         try:
             self.session = Session(spec, wait_for_browser=wait_for_browser,
@@ -249,8 +248,6 @@ class ViewerApp:
         except BaseException:
             if self.server is not None:
                 self.server.stop()
-            if self._blas is not None:
-                self._blas.restore_original_limits()
             raise
         self._closed = False
 
@@ -274,8 +271,6 @@ class ViewerApp:
         self.thread.join(5.0)
         with _quiet_stdout(self._verbose):
             self.server.stop()
-        if self._blas is not None:
-            self._blas.restore_original_limits()
 
     def __enter__(self) -> ViewerApp:
         return self

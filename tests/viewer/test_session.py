@@ -51,7 +51,7 @@ def test_watched_run_is_the_cli_run():
     steps, seed = 90, 4  # the scenario's caco planner reads the GP maps every step (BLAS at work)
     overrides = [f"run.max_steps={steps}", "run.stop_at_consensus=false"]
     s = session(overrides, seed, steps_per_frame=7, gallery_fraction=0.25, layer_fraction=0.5)
-    blas = one_blas_thread()  # as ViewerApp does
+    blas = one_blas_thread()  # as `swarmsim serve` runs (swarmsim/process.py)
     script = {2: [("layer", "gp_mean"), ("select", 5)], 4: [("pause", None), ("step", None), ("step", None)],
               5: [("play", None), ("layer", "gp_std"), ("links", False), ("edit", ("swarm.count", "12"))],
               7: [("full_speed", True), ("edit", ("comms.layout", "uniform"))],
