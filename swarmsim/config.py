@@ -5,7 +5,7 @@ a default, so ``Scenario()`` is the default scenario. Single keys are checked by
 fields and validators; :func:`check_patches` and :func:`check_dynamics` check keys that
 depend on others, with messages that name the key (``SECTION.NAME: reason``).
 
-Names that pick an extension (a strategy, a planner, a layout, a loss model) are
+Names that pick an extension (a strategy, a planner, a layout, a loss model, a dynamics kind) are
 checked against their registries, which import nothing of this module. Reading YAML, ``--set`` and the
 one-line error messages live in :mod:`swarmsim.scenario`.
 """
@@ -18,6 +18,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from swarmsim.dynamics import DYNAMICS
 from swarmsim.layouts import LAYOUTS
 from swarmsim.loss_models import LOSS_MODELS
 from swarmsim.planners import PLANNERS
@@ -32,6 +33,7 @@ _STRICT = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=Fal
 #: one is "expected 'continuous', 'distributed' or 'uniform', got ...").
 LayoutName = Literal[tuple(LAYOUTS)]
 LossModelName = Literal[tuple(LOSS_MODELS)]
+DynamicsKind = Literal[tuple(DYNAMICS)]
 
 
 class _Section(BaseModel):
@@ -161,7 +163,7 @@ class GpConfig(_Section):
 class DynamicsConfig(_Section):
     """How the communication map changes during a run (docs/model.md, "Dynamic maps")."""
 
-    kind: Literal["static", "drift", "grow", "redraw", "schedule"] = "static"
+    kind: DynamicsKind = "static"
     velocity: tuple[float, float] = (0.01, 0.0)  # drift: cells per step along x and y
     edges: Literal["wrap", "reflect"] = "wrap"  # drift: what the walls do to the region
     ratio_min: float = Field(0.25, ge=0, le=1)  # grow: the denied ratio's lower bound
@@ -290,39 +292,15 @@ def check_patches(scenario: Scenario) -> None:
         LAYOUTS[scenario.comms.layout].check(scenario.comms, scenario.arena.size)
 
 
-#: The dynamics keys each kind uses; giving another one a value other than its default is an error.
-DYNAMICS_KEYS = {
-    "static": (),
-    "drift": ("velocity", "edges", "update_every"),
-    "grow": ("ratio_min", "ratio_max", "period", "update_every"),
-    "redraw": ("every",),
-    "schedule": ("schedule",),
-}
-
-
 def check_dynamics(scenario: Scenario) -> None:
-    """The checks of the ``dynamics`` section that need other keys; messages name their key."""
-    dyn, comms = scenario.dynamics, scenario.comms
-    kind = dyn.kind
+    """The checks of the ``dynamics`` section that need other keys (the kind's own,
+    :meth:`swarmsim.dynamics.base.MapDynamics.check`); messages name their key."""
+    dyn = scenario.dynamics
+    kind = DYNAMICS[dyn.kind]
     defaults = DynamicsConfig()
     for key in DynamicsConfig.model_fields:
         # A key at its default is harmless, and must be: a resolved scenario (to_dict) lists every key.
-        if key != "kind" and key not in DYNAMICS_KEYS[kind] and getattr(dyn, key) != getattr(defaults, key):
-            users = [k for k, keys in DYNAMICS_KEYS.items() if key in keys]
-            raise ValueError(f"dynamics.{key}: not used by kind '{kind}' (only by {', '.join(users)})")
-    if kind in ("drift", "grow", "redraw"):
-        if comms.map_file:
-            raise ValueError(f"dynamics.kind: '{kind}' changes a generated layout, but comms.map_file is set "
-                             "(a changing map from files is kind 'schedule')")
-        if not LAYOUTS[comms.layout].denies:
-            raise ValueError(f"dynamics.kind: '{kind}' needs denied cells; layout '{comms.layout}' has none")
-    if kind == "grow":
-        if dyn.ratio_min > dyn.ratio_max:
-            raise ValueError(f"dynamics.ratio_min: {dyn.ratio_min} is greater than dynamics.ratio_max "
-                             f"{dyn.ratio_max}")
-        if not dyn.ratio_min <= comms.denied_ratio <= dyn.ratio_max:
-            raise ValueError(f"comms.denied_ratio: {comms.denied_ratio} lies outside [dynamics.ratio_min, "
-                             f"dynamics.ratio_max] = [{dyn.ratio_min}, {dyn.ratio_max}]; the grow schedule "
-                             "starts from it")
-    if kind == "schedule" and not dyn.schedule:
-        raise ValueError("dynamics.schedule: kind 'schedule' needs at least one [step, map_file] pair")
+        if key != "kind" and key not in kind.keys and getattr(dyn, key) != getattr(defaults, key):
+            users = [name for name, other in DYNAMICS.items() if key in other.keys]
+            raise ValueError(f"dynamics.{key}: not used by kind '{dyn.kind}' (only by {', '.join(users)})")
+    kind.check(scenario)

@@ -8,15 +8,18 @@ Everything here is a pure function of a scenario and a random generator.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from swarmsim.config import CommsConfig, Scenario
 from swarmsim.jit import arg
 from swarmsim.kernels import world as kworld
 from swarmsim.layouts import LAYOUTS
 from swarmsim.layouts.continuous import continuous_mask, expand_region
 from swarmsim.layouts.distributed import add_patches, distributed_mask, patch_offsets
+
+if TYPE_CHECKING:  # the scenario model imports the dynamics registry, which draws its maps here
+    from swarmsim.config import CommsConfig, Scenario
 
 __all__ = [
     "WorldMaps", "add_patches", "cells_of", "checked_quality", "continuous_mask", "denied_mask", "distributed_mask",

@@ -8,18 +8,12 @@ import pytest
 from scipy import ndimage
 
 from swarmsim import Simulation
-from swarmsim.dynamics import (
-    Drift,
-    Grow,
-    grow_ratio,
-    grow_region,
-    make_dynamics,
-    reflect_position,
-    remove_patches,
-    shrink_region,
-    whole_cells,
-)
-from swarmsim.layouts.continuous import _REMOVABLE
+from swarmsim.dynamics import DYNAMICS, make_dynamics
+from swarmsim.dynamics.base import MapDynamics
+from swarmsim.dynamics.drift import Drift, reflect_position, whole_cells
+from swarmsim.dynamics.grow import Grow, grow_ratio
+from swarmsim.layouts.continuous import _REMOVABLE, grow_region, shrink_region
+from swarmsim.layouts.distributed import remove_patches
 from swarmsim.world import add_patches, continuous_mask, quality_from_mask
 
 pytestmark = pytest.mark.usefixtures("one_blas_thread")
@@ -38,6 +32,13 @@ def _changes(dyn, steps: int, rng) -> list[tuple[int, np.ndarray, np.ndarray]]:
         if new is not None:
             out.append((t, *new))
     return out
+
+
+def test_registry():
+    # the kinds of dynamics.kind, in the order its error message lists them
+    assert list(DYNAMICS) == ["static", "drift", "grow", "redraw", "schedule"]
+    for name, cls in DYNAMICS.items():
+        assert issubclass(cls, MapDynamics) and cls.name == name
 
 
 # -- hand-computed cases ----------------------------------------------------------------------
