@@ -17,7 +17,7 @@ from swarmsim.errors import EngineUnavailable, ScenarioError, UsageError
 from swarmsim.files import write_trace_csv
 from swarmsim.mapfile import check_map_files
 from swarmsim.plots import plot_results
-from swarmsim.process import package_version
+from swarmsim.process import one_blas_thread, package_version
 from swarmsim.rng import replicate_seed
 from swarmsim.row import jsonable, run_once
 from swarmsim.scenario import load_scenario
@@ -264,7 +264,8 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``swarmsim`` console script."""
     try:
         args = build_parser().parse_args(argv)
-        return COMMANDS[args.command](args)
+        with one_blas_thread():  # every command, as its workers (swarmsim/process.py)
+            return COMMANDS[args.command](args)
     except (ScenarioError, UsageError) as exc:
         print(f"error: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -22,17 +22,12 @@ import numpy as np
 from swarmsim import jit
 from swarmsim.commsmap import ObservationStore, make_backend
 from swarmsim.config import Scenario
-from swarmsim.decision import (
-    DISSEMINATION,
-    DecisionLoop,
-    DecisionState,
-    initial_beliefs,
-    initial_phases,
-)
+from swarmsim.decision import DecisionLoop, DecisionState, initial_beliefs, initial_phases
 from swarmsim.diagnostics import Diagnostics, MapError
 from swarmsim.dynamics import make_dynamics
 from swarmsim.jit import arg
 from swarmsim.kernels import motion as kmotion
+from swarmsim.kernels.decision import DISSEMINATION
 from swarmsim.outcomes import (
     MapHistory,
     RunResult,
@@ -44,7 +39,6 @@ from swarmsim.outcomes import (
 )
 from swarmsim.physics import Arena, place_robots, steer, substeps_for
 from swarmsim.planners import PLANNERS
-from swarmsim.process import one_blas_thread
 from swarmsim.radio import exchange, neighbour_pairs
 from swarmsim.rng import Streams, as_seed_sequence
 from swarmsim.strategies import STRATEGIES
@@ -107,7 +101,6 @@ class Simulation:
             raise ValueError("scenario sets comms.map_file: load it with swarmsim.mapfile.load_quality_map "
                              "and pass it as quality_map (or use swarmsim.make_simulation)")
         jit.load()  # the compiled kernels (EngineUnavailable, one line, if they cannot be had)
-        one_blas_thread()  # kept for the process, as the command line runs (swarmsim/process.py)
         self.scenario = scenario
         self.seed_sequence = as_seed_sequence(scenario.run.seed if seed is None else seed)
         self.seed = int(self.seed_sequence.entropy)
@@ -136,7 +129,7 @@ class Simulation:
         self.store = ObservationStore(n, sc.gp.capacity, sc.gp.max_age)
         self.gp = make_backend(sc.gp, n)
         self.planner = PLANNERS[sc.planner.movement](sc.planner)
-        self.layout = self.planner.window
+        self.window_geometry = self.planner.window_geometry
         self.waypoints = self.positions.copy()
         self.has_waypoint = np.zeros(n, dtype=bool)
         self.since_plan = np.zeros(n, dtype=np.int64)
@@ -255,14 +248,15 @@ class Simulation:
         rewards = None
         if self.planner.needs_rewards:
             exploring = self.decisions.state[idx] != DISSEMINATION
-            rewards, valid = self.gp.window_rewards(self.store, idx, here, exploring, self.layout, sc.arena.size,
-                                                    sc.planner.include_centre, sc.planner.explore_reward)
+            rewards, valid = self.gp.window_rewards(self.store, idx, here, exploring, self.window_geometry,
+                                                    sc.arena.size, sc.planner.include_centre,
+                                                    sc.planner.explore_reward)
         else:
-            centre = -1 if sc.planner.include_centre else self.layout.centre
-            valid = kmotion.candidate_flags(here, self.layout.centroids, float(sc.arena.size), centre)
+            centre = -1 if sc.planner.include_centre else self.window_geometry.centre
+            valid = kmotion.candidate_flags(here, self.window_geometry.centroids, float(sc.arena.size), centre)
         choice = self.planner.choose(rewards, valid, self.streams.planner)
         r = sc.robot.radius
-        kmotion.set_waypoints(idx, here, self.layout.centroids, arg(choice, np.int64), valid, float(r),
+        kmotion.set_waypoints(idx, here, self.window_geometry.centroids, arg(choice, np.int64), valid, float(r),
                               float(sc.arena.size - r), self.waypoints, self.has_waypoint, self.since_plan)
 
     def _check_consensus(self) -> None:

@@ -8,13 +8,16 @@ Everything here is a pure function of a scenario and a random generator.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from swarmsim.config import CommsConfig, Scenario
 from swarmsim.jit import arg
 from swarmsim.kernels import world as kworld
 from swarmsim.layouts import LAYOUTS
+
+if TYPE_CHECKING:  # the scenario model imports the dynamics registry, which draws its maps here
+    from swarmsim.config import CommsConfig, Scenario
 
 __all__ = [
     "WorldMaps", "cells_of", "checked_quality", "denied_mask", "feature_map", "make_world", "quality_from_mask",

@@ -29,7 +29,7 @@ import warnings
 
 from swarmsim.config import Scenario
 from swarmsim.errors import UsageError
-from swarmsim.process import one_blas_thread, sigterm_as_interrupt
+from swarmsim.process import sigterm_as_interrupt
 from swarmsim.viewer import camera
 from swarmsim.viewer.camera import ORBIT_OFF_JS
 from swarmsim.viewer.panel import Panel
@@ -211,7 +211,6 @@ class ViewerApp:
             spec = from_scenario(spec, scenario_source, seed=seed)
         self.spec = spec
         self._verbose = verbose
-        self._blas = one_blas_thread()  # swarmsim/process.py says why
         self.server = None
         try:
             self.session = Session(spec, wait_for_browser=wait_for_browser,
@@ -248,8 +247,6 @@ class ViewerApp:
         except BaseException:
             if self.server is not None:
                 self.server.stop()
-            if self._blas is not None:
-                self._blas.restore_original_limits()
             raise
         self._closed = False
 
@@ -273,8 +270,6 @@ class ViewerApp:
         self.thread.join(5.0)
         with _quiet_stdout(self._verbose):
             self.server.stop()
-        if self._blas is not None:
-            self._blas.restore_original_limits()
 
     def __enter__(self) -> ViewerApp:
         return self
