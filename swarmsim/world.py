@@ -8,21 +8,50 @@ Everything here is a pure function of a scenario and a random generator.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
 from swarmsim.jit import arg
 from swarmsim.kernels import world as kworld
 from swarmsim.layouts import LAYOUTS
-
-if TYPE_CHECKING:  # the scenario model imports the dynamics registry, which draws its maps here
-    from swarmsim.config import CommsConfig, Scenario
+from swarmsim.layouts.base import CommsKeys
 
 __all__ = [
-    "WorldMaps", "cells_of", "checked_quality", "denied_mask", "feature_map", "make_world", "quality_from_mask",
-    "sample_maps",
+    "ArenaKeys", "FeatureKeys", "MapKeys", "WorldMaps", "WorldScenario", "cells_of", "checked_quality",
+    "denied_mask", "feature_map", "make_world", "quality_from_mask", "sample_maps",
 ]
+
+# The keys the maps read, as Protocols: the scenario model (swarmsim.config) imports the
+# dynamics registry, which draws its maps here, so the maps do not import the model.
+
+
+class MapKeys(CommsKeys, Protocol):
+    """The keys of the ``comms`` section the maps read (:class:`swarmsim.config.CommsConfig`)."""
+
+    edge_quality: float
+    falloff: float
+    map_file: str | None
+
+
+class ArenaKeys(Protocol):
+    """The key of the ``arena`` section the maps read (:class:`swarmsim.config.ArenaConfig`)."""
+
+    size: int
+
+
+class FeatureKeys(Protocol):
+    """The key of the ``features`` section the maps read (:class:`swarmsim.config.FeaturesConfig`)."""
+
+    fill_ratio: float
+
+
+class WorldScenario(Protocol):
+    """The sections of a scenario (:class:`swarmsim.config.Scenario`) :func:`make_world` reads."""
+
+    arena: ArenaKeys
+    features: FeatureKeys
+    comms: MapKeys
 
 
 @dataclass(frozen=True)
@@ -74,7 +103,7 @@ def quality_from_mask(mask: np.ndarray, edge_quality: float, falloff: float) -> 
     return quality
 
 
-def denied_mask(comms: CommsConfig, size: int, rng: np.random.Generator) -> np.ndarray:
+def denied_mask(comms: CommsKeys, size: int, rng: np.random.Generator) -> np.ndarray:
     """The denied cells of a generated layout (:data:`swarmsim.layouts.LAYOUTS`), exactly ``round(denied_ratio * size**2)`` of them."""
     target = int(round(comms.denied_ratio * size * size))
     if target == 0:
@@ -92,7 +121,7 @@ def checked_quality(quality: np.ndarray, size: int) -> np.ndarray:
     return quality
 
 
-def make_world(scenario: Scenario, rng: np.random.Generator, quality: np.ndarray | None = None) -> WorldMaps:
+def make_world(scenario: WorldScenario, rng: np.random.Generator, quality: np.ndarray | None = None) -> WorldMaps:
     """Build the maps of a run. ``quality`` replaces the generated q_c (a loaded map file)."""
     size = scenario.arena.size
     features = feature_map(size, scenario.features.fill_ratio, rng)

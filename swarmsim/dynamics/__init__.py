@@ -25,7 +25,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from swarmsim.dynamics.base import MapDynamics
+from swarmsim.dynamics.base import DynamicsScenario, MapDynamics
 from swarmsim.dynamics.drift import Drift
 from swarmsim.dynamics.grow import Grow
 from swarmsim.dynamics.redraw import Redraw
@@ -42,7 +42,7 @@ DYNAMICS: dict[str, type[MapDynamics]] = {
 }
 
 
-def make_dynamics(scenario, denied: np.ndarray,
+def make_dynamics(scenario: DynamicsScenario, denied: np.ndarray,
                   schedule_maps: Sequence[np.ndarray] | None = None) -> MapDynamics | None:
     """The dynamics of ``scenario`` starting from the run's initial denied mask; None if static.
 

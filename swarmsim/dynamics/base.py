@@ -10,15 +10,34 @@ the maps after every step (:meth:`MapDynamics.change`).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
 from swarmsim.layouts import LAYOUTS
-from swarmsim.world import quality_from_mask
+from swarmsim.world import MapKeys, quality_from_mask
 
-if TYPE_CHECKING:  # the scenario model imports the dynamics registry
-    from swarmsim.config import Scenario
+
+class DynamicsKeys(Protocol):
+    """The keys of the ``dynamics`` section (:class:`swarmsim.config.DynamicsConfig`; the scenario
+    model imports this registry, so the kinds do not import the model)."""
+
+    kind: str
+    velocity: tuple[float, float]
+    edges: str
+    ratio_min: float
+    ratio_max: float
+    period: int
+    every: int
+    update_every: int
+    schedule: tuple[tuple[int, str], ...]
+
+
+class DynamicsScenario(Protocol):
+    """The sections of a scenario (:class:`swarmsim.config.Scenario`) a kind reads."""
+
+    comms: MapKeys
+    dynamics: DynamicsKeys
 
 
 class MapDynamics:
@@ -32,16 +51,16 @@ class MapDynamics:
     keys: tuple[str, ...] = ()
 
     @classmethod
-    def check(cls, scenario: Scenario) -> None:
+    def check(cls, scenario: DynamicsScenario) -> None:
         """Raise ValueError (``SECTION.NAME: reason``) when the keys do not make this kind's run."""
 
     @classmethod
-    def make(cls, scenario: Scenario, denied: np.ndarray,
+    def make(cls, scenario: DynamicsScenario, denied: np.ndarray,
              schedule_maps: Sequence[np.ndarray] | None = None) -> MapDynamics | None:
         """The dynamics of a run from its initial denied mask (None: nothing ever changes)."""
         return cls(scenario, denied)
 
-    def __init__(self, scenario: Scenario, denied: np.ndarray):
+    def __init__(self, scenario: DynamicsScenario, denied: np.ndarray):
         self.mask = np.array(denied, dtype=bool)
         self.edge_quality = scenario.comms.edge_quality
         self.falloff = scenario.comms.falloff
@@ -62,7 +81,7 @@ class LayoutChange(MapDynamics):
     """A kind that moves the denied cells of a generated layout (drift, grow, redraw)."""
 
     @classmethod
-    def check(cls, scenario: Scenario) -> None:
+    def check(cls, scenario: DynamicsScenario) -> None:
         comms = scenario.comms
         if comms.map_file:
             raise ValueError(f"dynamics.kind: '{cls.name}' changes a generated layout, but comms.map_file is set "

@@ -5,14 +5,10 @@ bounding box stays inside)."""
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from swarmsim.dynamics.base import LayoutChange
-
-if TYPE_CHECKING:  # the scenario model imports the dynamics registry
-    from swarmsim.config import Scenario
+from swarmsim.dynamics.base import DynamicsScenario, LayoutChange
 
 
 def whole_cells(offset: float) -> int:
@@ -34,7 +30,7 @@ class Drift(LayoutChange):
     name = "drift"
     keys = ("velocity", "edges", "update_every")
 
-    def __init__(self, scenario: Scenario, denied: np.ndarray):
+    def __init__(self, scenario: DynamicsScenario, denied: np.ndarray):
         super().__init__(scenario, denied)
         cfg = scenario.dynamics
         self.base = self.mask.copy()

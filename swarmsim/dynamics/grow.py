@@ -5,15 +5,10 @@ patches appear and vanish (the layout's own ``grow`` and ``shrink``)."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
-from swarmsim.dynamics.base import LayoutChange
+from swarmsim.dynamics.base import DynamicsScenario, LayoutChange
 from swarmsim.layouts import LAYOUTS
-
-if TYPE_CHECKING:  # the scenario model imports the dynamics registry
-    from swarmsim.config import Scenario
 
 
 def grow_ratio(t: int, start: float, low: float, high: float, period: int) -> float:
@@ -35,7 +30,7 @@ class Grow(LayoutChange):
     keys = ("ratio_min", "ratio_max", "period", "update_every")
 
     @classmethod
-    def check(cls, scenario: Scenario) -> None:
+    def check(cls, scenario: DynamicsScenario) -> None:
         super().check(scenario)
         dyn, comms = scenario.dynamics, scenario.comms
         if dyn.ratio_min > dyn.ratio_max:
@@ -46,7 +41,7 @@ class Grow(LayoutChange):
                              f"dynamics.ratio_max] = [{dyn.ratio_min}, {dyn.ratio_max}]; the grow schedule "
                              "starts from it")
 
-    def __init__(self, scenario: Scenario, denied: np.ndarray):
+    def __init__(self, scenario: DynamicsScenario, denied: np.ndarray):
         super().__init__(scenario, denied)
         self.cfg = scenario.dynamics
         self.comms = scenario.comms

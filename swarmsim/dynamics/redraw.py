@@ -2,15 +2,10 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
-from swarmsim.dynamics.base import LayoutChange
+from swarmsim.dynamics.base import DynamicsScenario, LayoutChange
 from swarmsim.world import denied_mask
-
-if TYPE_CHECKING:  # the scenario model imports the dynamics registry
-    from swarmsim.config import Scenario
 
 
 class Redraw(LayoutChange):
@@ -19,7 +14,7 @@ class Redraw(LayoutChange):
     name = "redraw"
     keys = ("every",)
 
-    def __init__(self, scenario: Scenario, denied: np.ndarray):
+    def __init__(self, scenario: DynamicsScenario, denied: np.ndarray):
         super().__init__(scenario, denied)
         self.every = scenario.dynamics.every
         self.comms = scenario.comms

@@ -4,15 +4,11 @@ map file); the maps arrive as arrays (:func:`swarmsim.mapfile.load_schedule_maps
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from swarmsim.dynamics.base import MapDynamics
+from swarmsim.dynamics.base import DynamicsScenario, MapDynamics
 from swarmsim.world import checked_quality
-
-if TYPE_CHECKING:  # the scenario model imports the dynamics registry
-    from swarmsim.config import Scenario
 
 
 class Schedule(MapDynamics):
@@ -22,12 +18,12 @@ class Schedule(MapDynamics):
     keys = ("schedule",)
 
     @classmethod
-    def check(cls, scenario: Scenario) -> None:
+    def check(cls, scenario: DynamicsScenario) -> None:
         if not scenario.dynamics.schedule:
             raise ValueError("dynamics.schedule: kind 'schedule' needs at least one [step, map_file] pair")
 
     @classmethod
-    def make(cls, scenario: Scenario, denied: np.ndarray,
+    def make(cls, scenario: DynamicsScenario, denied: np.ndarray,
              schedule_maps: Sequence[np.ndarray] | None = None) -> Schedule:
         if schedule_maps is None:
             raise ValueError("scenario sets dynamics.schedule: load its maps with "
@@ -35,7 +31,7 @@ class Schedule(MapDynamics):
                              "(or use swarmsim.make_simulation)")
         return cls(scenario, denied, schedule_maps)
 
-    def __init__(self, scenario: Scenario, denied: np.ndarray, maps: Sequence[np.ndarray]):
+    def __init__(self, scenario: DynamicsScenario, denied: np.ndarray, maps: Sequence[np.ndarray]):
         super().__init__(scenario, denied)
         steps = [step for step, _ in scenario.dynamics.schedule]
         if len(maps) != len(steps):
