@@ -108,6 +108,28 @@ def build_parser() -> argparse.ArgumentParser:
                    help="no progress bar (default: on a terminal; SWARMSIM_PROGRESS=always forces it)")
     p.add_argument("--retry-errors", action="store_true", help="on resume, run failed (error) replicates again")
 
+    p = sub.add_parser("tune", help="a parameter search over a study file (Optuna), resumable",
+                       description="Search the keys of a study file's 'search' for its objectives "
+                                   "(docs/tuning.md): swarmsim tune STUDY.yaml --out DIR, then "
+                                   "swarmsim tune --validate DIR on held-out seeds.")
+    p.add_argument("study_file", type=Path, nargs="?", default=None, help="study YAML file")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR", help="the study's folder (study.db, trials.csv, ...)")
+    p.add_argument("--trials", type=_pos_int, default=None, help="the total number of trials (default: the file's)")
+    p.add_argument("--workers", type=_pos_int, default=None, help="worker processes (default: one per core)")
+    p.add_argument("--storage", default=None, metavar="URL",
+                   help="an Optuna storage URL shared by several machines (default: sqlite:///DIR/study.db)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="fix a dotted scenario key for every trial and cell (repeatable)")
+    p.add_argument("--backend", choices=("local", "ray"), default="local")
+    p.add_argument("--ray-address", default=None, help="Ray cluster address (default: start a local Ray)")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress bar (default: on a terminal; SWARMSIM_PROGRESS=always forces it)")
+    p.add_argument("--validate", type=Path, default=None, metavar="DIR",
+                   help="instead: rerun the best trial (or each Pareto point) and the defaults on held-out seeds")
+    p.add_argument("--replicates", type=_pos_int, default=20, help="with --validate: replicates per cell (default 20)")
+    p.add_argument("--trial", dest="trial_numbers", type=_nonneg_int, action="append", default=None, metavar="N",
+                   help="with --validate: validate trial N instead of the best (repeatable)")
+
     p = sub.add_parser("plot", help="paper-style figures from batch or sweep results")
     p.add_argument("results", type=Path, metavar="DIR")
     p.add_argument("--out", type=Path, default=None, metavar="FILE",
@@ -218,6 +240,26 @@ def cmd_sweep(args) -> int:
     )
 
 
+def cmd_tune(args) -> int:
+    if args.validate is not None:
+        given = [n for n, v in (("STUDY", args.study_file), ("--out", args.out), ("--set", args.overrides or None),
+                                ("--trials", args.trials)) if v is not None]
+        if given:
+            raise UsageError(f"--validate DIR reads the study from DIR; drop {', '.join(given)}")
+        from swarmsim.tunevalidate import run_validation
+
+        return run_validation(args.validate, args.replicates, args.trial_numbers, args.workers, args.storage,
+                              progress=not args.no_progress)
+    if args.study_file is None or args.out is None:
+        raise UsageError("swarmsim tune: give STUDY.yaml --out DIR (or --validate DIR)")
+    if args.trial_numbers:
+        raise UsageError("--trial needs --validate DIR")
+    from swarmsim.tune import run_tune
+
+    return run_tune(args.study_file, args.out, args.trials, args.workers, args.storage, args.overrides,
+                    args.backend, args.ray_address, progress=not args.no_progress)
+
+
 def cmd_plot(args) -> int:
     if args.against is not None:
         print(plot_trend(args.results, args.against, args.out, args.title))
@@ -257,7 +299,7 @@ def cmd_check(args) -> int:
     return EXIT_OK if report.ok else EXIT_FAIL
 
 
-COMMANDS = {"run": cmd_run, "batch": cmd_batch, "sweep": cmd_sweep, "plot": cmd_plot, "serve": cmd_serve, "check": cmd_check}
+COMMANDS = {"run": cmd_run, "batch": cmd_batch, "sweep": cmd_sweep, "tune": cmd_tune, "plot": cmd_plot, "serve": cmd_serve, "check": cmd_check}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -35,6 +35,9 @@ class Layout:
     label = "base"
     colour = "tab:grey"
     denies = True
+    #: ``comms`` keys this layout never reads: runs that differ only in them are the same
+    #: run (``swarmsim tune`` reuses them; tests/test_reads.py checks every claim).
+    ignores: tuple[str, ...] = ()
 
     def draw(self, comms: CommsKeys, size: int, target: int, rng: np.random.Generator) -> np.ndarray:
         """A ``size x size`` bool mask of exactly ``target`` (> 0) denied cells."""

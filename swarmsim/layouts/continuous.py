@@ -16,6 +16,7 @@ class Continuous(Layout):
 
     name = "continuous"
     label = "continuous"
+    ignores = ("patch_size", "patch_shape")
     colour = "tab:blue"
 
     def draw(self, comms, size, target, rng):

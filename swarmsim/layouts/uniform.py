@@ -14,6 +14,7 @@ class Uniform(Layout):
     label = "uniform"
     colour = "tab:green"
     denies = False
+    ignores = ("patch_size", "patch_shape", "edge_quality", "falloff")
 
     def draw(self, comms, size, target, rng):
         return np.zeros((size, size), dtype=bool)

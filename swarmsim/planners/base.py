@@ -82,6 +82,9 @@ class Planner:
     label = "base"
     colour = "tab:grey"
     needs_rewards = True
+    #: ``planner`` keys it never reads: runs that differ only in them are the same run
+    #: (``swarmsim tune`` reuses them; tests/test_reads.py checks every claim).
+    ignores: tuple[str, ...] = ()
 
     def __init__(self, cfg: PlannerKeys):
         self.cfg = cfg

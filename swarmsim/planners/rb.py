@@ -12,6 +12,7 @@ class RandomBaseline(Planner):
     label = "RB"
     colour = "tab:grey"
     needs_rewards = False
+    ignores = ("samples", "explore_reward")
 
     def choose(self, rewards, valid, rng):
         return pick_among(valid, rng.random(len(valid)))

@@ -24,6 +24,9 @@ class Strategy:
     name = "base"
     label = "base"  # as the plots name it
     hears_beliefs = False
+    #: The strategy-specific sections (``dmmd``, ``mfdm``) it reads; runs that differ only
+    #: in another one are the same run (``swarmsim tune`` reuses them; tests/test_reads.py).
+    reads_sections: tuple[str, ...] = ("dmmd", "mfdm")
 
     def __init__(self, scenario):
         self.scenario = scenario

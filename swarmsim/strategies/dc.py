@@ -19,6 +19,7 @@ class DirectComparison(Strategy):
 
     name = "dc"
     label = "DC"
+    reads_sections = ()
 
     def end_dissemination(self, d: DecisionState, idx: np.ndarray, rng: np.random.Generator) -> None:
         chosen = pick_random_sender(d, idx, rng)

@@ -20,6 +20,7 @@ class DirectModulationMajority(Strategy):
 
     name = "dmmd"
     label = "DMMD"
+    reads_sections = ("dmmd",)
 
     def end_exploration(self, d: DecisionState, idx: np.ndarray) -> np.ndarray:
         self.update_estimate_last_period(d, idx)

@@ -18,6 +18,7 @@ class DirectModulationVoter(Strategy):
 
     name = "dmvd"
     label = "DMVD"
+    reads_sections = ()
 
     def end_exploration(self, d: DecisionState, idx: np.ndarray) -> np.ndarray:
         self.update_estimate_last_period(d, idx)

@@ -42,6 +42,7 @@ class MultiFeature(Strategy):
     name = "mfdm"
     label = "MFDM"
     hears_beliefs = True  # the concentration follows every vote taken
+    reads_sections = ("dmmd", "mfdm")
 
     def setup(self, d: DecisionState) -> None:
         n = len(d.belief)

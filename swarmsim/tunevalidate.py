@@ -1,0 +1,173 @@
+"""``swarmsim tune --validate DIR``: the best trial (or each Pareto point) against the defaults, on fresh seeds.
+
+Searching and reporting on the same seeds overfits: the search picked the trial that
+did best on *those* replicates. Validation reruns every cell of the study for the
+study's defaults (its ``set`` alone) and for each chosen trial, on replicates of a
+root seed the search never used (:func:`held_out_seed`), as one resumable batch in
+``DIR/validation/`` (a sweep-like results folder: ``swarmsim plot`` draws it). The
+report (``report.md``, ``report.csv``) gives per configuration and cell the outcome
+counts, the median time, the speed-up over the baseline cell and the Mann-Whitney
+(times) and Fisher (correct counts) p-values against it, and each objective's value
+on the validation rows.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from swarmsim.batch import Cell, Plan, run_plan
+from swarmsim.errors import ScenarioError, UsageError
+from swarmsim.metrics import cell_stats
+from swarmsim.process import package_version
+from swarmsim.results import FORMAT, ROW_FIELDS, read_rows
+from swarmsim.scenario import load_scenario
+from swarmsim.study import Study, load_study
+from swarmsim.summary import compare_reliability, compare_speed, summary_csv, summary_markdown
+from swarmsim.sweep import override_text, scenario_digest
+from swarmsim.tune import import_optuna, open_storage, study_name
+from swarmsim.tuneio import best_trials, cell_label
+
+VALIDATION = "validation"
+DEFAULTS = "defaults"
+
+
+def held_out_seed(seed: int) -> int:
+    """The root seed of the validation replicates: derived from the study's, never the study's own."""
+    return int(np.random.SeedSequence([int(seed), 0x5EED]).generate_state(1, dtype=np.uint64)[0] >> 1)
+
+
+def read_study(out_dir: Path) -> tuple[Study, dict]:
+    """The study of a tune folder, from its ``study.json`` (one line if there is none)."""
+    manifest_path = out_dir / "study.json"
+    if not out_dir.is_dir():
+        raise UsageError(f"--validate {out_dir}: no such folder")
+    if not manifest_path.is_file():
+        raise UsageError(f"--validate {out_dir}: not a tune folder (no study.json)")
+    manifest = json.loads(manifest_path.read_text())
+    spec = load_study(manifest["study_file"], manifest.get("overrides") or ())
+    return spec, manifest
+
+
+def configurations(spec: Study, study, trials: list[int] | None) -> list[tuple[str, dict[str, Any]]]:
+    """(label, parameters): the defaults, then the chosen trials (default: the best or the Pareto set)."""
+    states = import_optuna().trial.TrialState
+    if trials:
+        by_number = {t.number: t for t in study.get_trials(deepcopy=False)}
+        chosen = []
+        for n in trials:
+            if n not in by_number or by_number[n].state != states.COMPLETE:
+                raise UsageError(f"--trial {n}: no complete trial {n} in the study")
+            chosen.append(by_number[n])
+    else:
+        chosen = best_trials(spec, study)
+        if not chosen:
+            raise UsageError("--validate: the study has no complete trial yet")
+    return [(DEFAULTS, {})] + [(f"trial {t.number}", dict(t.params)) for t in chosen]
+
+
+def validation_plan(spec: Study, configs: list[tuple[str, dict]], replicates: int) -> Plan:
+    """Every configuration x cell, replicates of the held-out root seed."""
+    root = held_out_seed(spec.seed)
+    keys = list(spec.cells)
+    searched = list(spec.search)
+    columns = ["cell", *ROW_FIELDS, "variant", *keys, *searched]
+    cells, described = [], []
+    fixed = [override_text(k, v) for k, v in spec.fixed.items()]
+    for label, params in configs:
+        for point in spec.grid():
+            over = fixed + [override_text(k, v) for k, v in {**params, **point}.items()]
+            try:
+                scenario = load_scenario(spec.scenario, over)
+            except ScenarioError as exc:
+                raise ScenarioError(f"{label}: {exc}") from None
+            resolved = scenario.to_dict()
+            cols = {"variant": label, **point, **{k: _dotted(resolved, k) for k in searched}}
+            index = len(cells)
+            name = ", ".join([label, *(f"{k}={v}" for k, v in point.items())])
+            cells.append(Cell(index, resolved, tuple(over), cols, name))
+            described.append({"cell": index, "label": name, "overrides": over, "columns": cols,
+                              "scenario_sha256": scenario_digest(resolved)})
+    manifest = {"format": FORMAT, "kind": "tune-validation", "version": package_version(),
+                "study_file": str(spec.path), "configurations": [{"label": l, "params": p} for l, p in configs],
+                "root_seed": root, "replicates": replicates, "columns": columns, "cells": described}
+    identity = {"kind": "tune-validation", "root_seed": root, "columns": columns,
+                "cells": [{k: c[k] for k in ("overrides", "scenario_sha256")} for c in described]}
+    return Plan("sweep", cells, root, replicates, columns, manifest, identity, f"{spec.path.stem} validation")
+
+
+def _dotted(data: dict, key: str) -> Any:
+    section, _, name = key.partition(".")
+    return data.get(section, {}).get(name)
+
+
+def report(spec: Study, configs: list[tuple[str, dict]], plan: Plan, out: Path) -> list[dict]:
+    """The per configuration and cell table of the validation rows."""
+    rows = read_rows(out)
+    by_cell: dict[int, list[dict]] = {}
+    for (cell, _), row in rows.items():
+        by_cell.setdefault(cell, []).append(row)
+    grid = spec.grid()
+    ref = next((o for o in (*spec.objectives, *spec.constraints) if o.baseline), None)
+    table = []
+    for k, (label, _) in enumerate(configs):
+        offset = k * len(grid)
+        stats = [cell_stats(by_cell.get(offset + i, []), plan.cells[offset + i].scenario["run"]["max_steps"])
+                 for i in range(len(grid))]
+        for i, point in enumerate(grid):
+            s = stats[i]
+            entry: dict[str, Any] = {"configuration": label, "cell": cell_label(point), "n": s.n, **s.counts,
+                                     "median_steps": s.median_steps, "speedup": math.nan, "p_mannwhitney": math.nan,
+                                     "p_fisher": math.nan}
+            b = ref.baseline_of(grid, i) if ref is not None and i in ref.selected(grid) else None
+            if b is not None:
+                group = by_cell.get(offset + i, []) + by_cell.get(offset + b, [])
+                here = {id(r) for r in by_cell.get(offset + i, [])}
+                speed = compare_speed(group, lambda r, h=here: id(r) in h, lambda r, h=here: id(r) not in h)
+                rel = compare_reliability(group, lambda r, h=here: id(r) in h, lambda r, h=here: id(r) not in h)
+                entry.update(speedup=stats[b].median_steps / max(s.median_steps, 1.0), p_mannwhitney=speed["p"],
+                             p_fisher=rel["p"])
+            table.append(entry)
+        for o in spec.objectives:
+            if o.function is None:
+                table.append({"configuration": label, "cell": f"objective {o.name}",
+                              "median_steps": o.value(grid, stats, lambda: None)})
+    return table
+
+
+def run_validation(out_dir: str | Path, replicates: int = 20, trials: list[int] | None = None,
+                   workers: int | None = None, storage: str | None = None, progress: bool = True) -> int:
+    """``swarmsim tune --validate DIR``: run (or resume) the validation batch and write its report."""
+    out_dir = Path(out_dir)
+    spec, manifest = read_study(out_dir)
+    store = open_storage(storage or manifest.get("storage"), out_dir)
+    optuna = import_optuna()
+    try:
+        study = optuna.load_study(study_name=manifest.get("study_name") or study_name(spec), storage=store)
+    except KeyError:
+        raise UsageError(f"--validate {out_dir}: no study {study_name(spec)!r} in its storage") from None
+    configs = configurations(spec, study, trials)
+    plan = validation_plan(spec, configs, replicates)
+    out = out_dir / VALIDATION
+    status = run_plan(plan, out, workers=workers, progress=progress)
+    if status not in (0, 1):
+        return status
+    table = report(spec, configs, plan, out)
+    from swarmsim.io import write_atomic
+
+    columns = list(dict.fromkeys(k for row in table for k in row))
+    full = [{c: row.get(c, math.nan) for c in columns} for row in table]
+    write_atomic(out / "report.csv", summary_csv(full))
+    text = (f"# Validation of {spec.path.name}\n\n{replicates} replicates per cell, root seed {plan.root_seed} "
+            f"(held out: the search used seed {spec.seed}). Speed-up: the baseline cell's median time over the "
+            f"cell's; p-values against the baseline cell.\n\n" + summary_markdown(full))
+    write_atomic(out / "report.md", text)
+    print(text)
+    return status
+
+
+__all__ = ["held_out_seed", "report", "run_validation", "validation_plan"]
