@@ -1,4 +1,4 @@
-"""The ``swarmsim`` command line: run, batch, sweep, plot, serve, check.
+"""The ``swarmsim`` command line: run, batch, sweep, tune, plot, serve, check.
 
 Exit status: 0 success, 2 bad input (one line on stderr, no traceback), 1 anything else
 (the compiled engine unavailable on this machine: one line too).
@@ -23,6 +23,9 @@ from swarmsim.row import jsonable, run_once
 from swarmsim.scenario import load_scenario
 from swarmsim.sweep import run_sweep
 from swarmsim.trends import plot_trend
+from swarmsim.tune import run_tune
+from swarmsim.tuneplots import is_tune_folder, plot_study
+from swarmsim.tunevalidate import run_validation
 from swarmsim.viewer.runspec import from_results, from_scenario
 from swarmsim.viewer.server import serve
 
@@ -246,16 +249,12 @@ def cmd_tune(args) -> int:
                                 ("--trials", args.trials)) if v is not None]
         if given:
             raise UsageError(f"--validate DIR reads the study from DIR; drop {', '.join(given)}")
-        from swarmsim.tunevalidate import run_validation
-
         return run_validation(args.validate, args.replicates, args.trial_numbers, args.workers, args.storage,
                               progress=not args.no_progress)
     if args.study_file is None or args.out is None:
         raise UsageError("swarmsim tune: give STUDY.yaml --out DIR (or --validate DIR)")
     if args.trial_numbers:
         raise UsageError("--trial needs --validate DIR")
-    from swarmsim.tune import run_tune
-
     return run_tune(args.study_file, args.out, args.trials, args.workers, args.storage, args.overrides,
                     args.backend, args.ray_address, progress=not args.no_progress)
 
@@ -263,6 +262,10 @@ def cmd_tune(args) -> int:
 def cmd_plot(args) -> int:
     if args.against is not None:
         print(plot_trend(args.results, args.against, args.out, args.title))
+        return EXIT_OK
+    if is_tune_folder(args.results):
+        for path in plot_study(args.results, args.out):
+            print(path)
         return EXIT_OK
     written = plot_results(args.results, args.out, args.title)
     for path in written:

@@ -22,6 +22,7 @@ from __future__ import annotations
 import importlib
 import math
 import statistics
+import sys
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -61,8 +62,10 @@ def cell_stats(rows: Sequence[Mapping], max_steps: int) -> CellStats:
     return CellStats(len(rows), {o: counts[o] for o in OUTCOMES}, float(median), fraction)
 
 
-def _load_function(where: str, name: str) -> Callable:
+def _load_function(where: str, name: str, folder: str | None = None) -> Callable:
     module, _, attr = name.partition(":")
+    if folder is not None and folder not in sys.path:
+        sys.path.insert(0, folder)  # a metric module beside the study file is found
     try:
         fn = getattr(importlib.import_module(module), attr)
     except Exception as exc:  # ImportError, AttributeError, or the module's own failure
@@ -103,8 +106,9 @@ class Objective:
         return 1.0 if self.direction == "maximize" else -1.0
 
     @classmethod
-    def parse(cls, where: str, spec: Any, grid_keys: Sequence[str], constraint: bool = False) -> Objective:
-        """Validate one entry of ``objectives`` (or ``constraints``)."""
+    def parse(cls, where: str, spec: Any, grid_keys: Sequence[str], constraint: bool = False,
+              folder: str | None = None) -> Objective:
+        """Validate one entry of ``objectives`` (or ``constraints``); ``folder``: the study file's."""
         allowed = _CONSTRAINT_KEYS if constraint else _OBJECTIVE_KEYS
         if not isinstance(spec, Mapping):
             shape = "{metric: M, at_least: X}" if constraint else "{maximize: METRIC} or {minimize: METRIC}"
@@ -126,7 +130,7 @@ class Objective:
         if not isinstance(metric, str) or not (metric in BUILTIN_METRICS or ":" in metric):
             raise ScenarioError(f"{where}: unknown metric {metric!r}; choose one of "
                                 f"{', '.join(BUILTIN_METRICS)} or module:function")
-        function = _load_function(where, metric) if ":" in metric else None
+        function = _load_function(where, metric, folder) if ":" in metric else None
         aggregate = spec.get("aggregate", "median")
         if aggregate not in AGGREGATES:
             raise ScenarioError(f"{where}: aggregate {aggregate!r}: choose one of {', '.join(AGGREGATES)}")

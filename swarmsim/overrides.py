@@ -25,6 +25,11 @@ def is_sweep_file(data: Any) -> bool:
     return isinstance(data, Mapping) and "scenario" in data and all(key in SWEEP_KEYS for key in data)
 
 
+def is_study_file(data: Any) -> bool:
+    """Whether a mapping read as a scenario or sweep is a ``swarmsim tune`` study file (it has a ``search``)."""
+    return isinstance(data, Mapping) and isinstance(data.get("search"), Mapping)
+
+
 def parse_override(text: str) -> tuple[list[str], Any]:
     """Split ``KEY=VALUE`` into a dotted key path and a YAML-parsed value."""
     if "=" not in text:

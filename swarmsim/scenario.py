@@ -24,7 +24,7 @@ from pydantic import BaseModel, ValidationError
 
 from swarmsim.config import Scenario
 from swarmsim.errors import ScenarioError
-from swarmsim.overrides import is_sweep_file, merge_overrides
+from swarmsim.overrides import is_study_file, is_sweep_file, merge_overrides
 
 __all__ = ["load_scenario", "read_yaml", "scenario_from_dict"]
 
@@ -197,6 +197,8 @@ def load_scenario(path: str | Path | None = None, overrides: Iterable[str] = ())
     data = read_yaml(path) if path is not None else {}
     if data is not None and not isinstance(data, Mapping):
         raise ScenarioError(f"{source}: a scenario must be a mapping of sections, got {type(data).__name__}")
+    if is_study_file(data):
+        raise ScenarioError(f"{source}: this is a study file, not a scenario: use swarmsim tune {source} --out DIR")
     if is_sweep_file(data):
         raise ScenarioError(f"{source}: this is a sweep file, not a scenario: use swarmsim sweep {source} --out DIR")
     if overrides:

@@ -39,8 +39,8 @@ from typing import Any
 from swarmsim.config import Scenario
 from swarmsim.errors import ScenarioError
 from swarmsim.metrics import Objective, check_baseline
-from swarmsim.scenario import load_scenario, parse_override, read_yaml
-from swarmsim.sweep import override_text
+from swarmsim.overrides import override_text, parse_override
+from swarmsim.scenario import load_scenario, read_yaml
 
 STUDY_KEYS = ("description", "scenario", "set", "cells", "search", "objective", "objectives", "constraints",
               "replicates", "trials", "seed", "race")
@@ -292,11 +292,13 @@ def load_study(path: str | Path, overrides: list[str] | tuple = (), trials: int 
     if not isinstance(raw, list) or not raw:
         raise ScenarioError(f"{path}: objectives: expected a non-empty list")
     grid_keys = list(cells)
-    objectives = tuple(Objective.parse(f"{path}: objectives[{i}]", o, grid_keys) for i, o in enumerate(raw))
+    folder = str(path.parent.resolve())
+    objectives = tuple(Objective.parse(f"{path}: objectives[{i}]", o, grid_keys, folder=folder)
+                       for i, o in enumerate(raw))
     raw_constraints = data.get("constraints") or []
     if not isinstance(raw_constraints, list):
         raise ScenarioError(f"{path}: constraints: expected a list")
-    constraints = tuple(Objective.parse(f"{path}: constraints[{i}]", c, grid_keys, constraint=True)
+    constraints = tuple(Objective.parse(f"{path}: constraints[{i}]", c, grid_keys, constraint=True, folder=folder)
                         for i, c in enumerate(raw_constraints))
     replicates = _int(f"{path}: replicates", data.get("replicates", 6), 1, HELD_OUT - 1)
     total = _int(f"{path}: trials", data.get("trials", 50), 1) if trials is None else trials

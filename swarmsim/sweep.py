@@ -41,7 +41,7 @@ from typing import Any
 from swarmsim.batch import run_plan
 from swarmsim.errors import ScenarioError, UsageError
 from swarmsim.mapfile import check_map_files
-from swarmsim.overrides import SWEEP_KEYS, get_dotted, override_text, parse_override
+from swarmsim.overrides import SWEEP_KEYS, get_dotted, is_study_file, override_text, parse_override
 from swarmsim.plan import Cell, Plan
 from swarmsim.process import package_version
 from swarmsim.results import FORMAT
@@ -106,6 +106,8 @@ def load_sweep(path: str | Path) -> Sweep:
     data = read_yaml(path)
     if not isinstance(data, Mapping):
         raise ScenarioError(f"{path}: a sweep file must be a mapping with at least 'scenario' and 'replicates'")
+    if is_study_file(data):
+        raise ScenarioError(f"{path}: this is a study file, not a sweep: use swarmsim tune {path} --out DIR")
     for key in data:
         if key not in SWEEP_KEYS:
             close = difflib.get_close_matches(str(key), SWEEP_KEYS, n=1)

@@ -32,14 +32,15 @@ from typing import Any
 import numpy as np
 
 from swarmsim.errors import ScenarioError, UsageError
-from swarmsim.executors import Task, make_executor
-from swarmsim.io import write_atomic
+from swarmsim.executors import make_executor
+from swarmsim.files import write_atomic
 from swarmsim.metrics import CellStats, cell_stats, finite
+from swarmsim.overrides import override_text
+from swarmsim.plan import Task
 from swarmsim.process import default_workers, sigterm_as_interrupt
 from swarmsim.runcache import RunCache, run_key
 from swarmsim.scenario import load_scenario
 from swarmsim.study import Param, Study, load_study
-from swarmsim.sweep import override_text
 from swarmsim.tuneio import trial_rows_frame, write_outputs
 
 STUDY_DB = "study.db"

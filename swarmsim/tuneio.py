@@ -22,7 +22,7 @@ from typing import Any
 
 import yaml
 
-from swarmsim.io import write_atomic
+from swarmsim.files import write_atomic
 from swarmsim.outcomes import OUTCOMES
 from swarmsim.study import Study
 

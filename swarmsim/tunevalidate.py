@@ -20,15 +20,18 @@ from typing import Any
 
 import numpy as np
 
-from swarmsim.batch import Cell, Plan, run_plan
+from swarmsim.batch import run_plan
 from swarmsim.errors import ScenarioError, UsageError
 from swarmsim.metrics import cell_stats
+from swarmsim.overrides import override_text
+from swarmsim.plan import Cell, Plan
 from swarmsim.process import package_version
-from swarmsim.results import FORMAT, ROW_FIELDS, read_rows
+from swarmsim.results import FORMAT, read_rows
+from swarmsim.row import ROW_FIELDS
 from swarmsim.scenario import load_scenario
 from swarmsim.study import Study, load_study
 from swarmsim.summary import compare_reliability, compare_speed, summary_csv, summary_markdown
-from swarmsim.sweep import override_text, scenario_digest
+from swarmsim.sweep import scenario_digest
 from swarmsim.tune import import_optuna, open_storage, study_name
 from swarmsim.tuneio import best_trials, cell_label
 
@@ -93,7 +96,7 @@ def validation_plan(spec: Study, configs: list[tuple[str, dict]], replicates: in
             described.append({"cell": index, "label": name, "overrides": over, "columns": cols,
                               "scenario_sha256": scenario_digest(resolved)})
     manifest = {"format": FORMAT, "kind": "tune-validation", "version": package_version(),
-                "study_file": str(spec.path), "configurations": [{"label": l, "params": p} for l, p in configs],
+                "study_file": str(spec.path), "configurations": [{"label": name, "params": p} for name, p in configs],
                 "root_seed": root, "replicates": replicates, "columns": columns, "cells": described}
     identity = {"kind": "tune-validation", "root_seed": root, "columns": columns,
                 "cells": [{k: c[k] for k in ("overrides", "scenario_sha256")} for c in described]}
@@ -105,15 +108,15 @@ def _dotted(data: dict, key: str) -> Any:
     return data.get(section, {}).get(name)
 
 
-def report(spec: Study, configs: list[tuple[str, dict]], plan: Plan, out: Path) -> list[dict]:
-    """The per configuration and cell table of the validation rows."""
+def report(spec: Study, configs: list[tuple[str, dict]], plan: Plan, out: Path) -> tuple[list[dict], list[dict]]:
+    """The validation rows as two tables: per configuration and cell, and the objectives per configuration."""
     rows = read_rows(out)
     by_cell: dict[int, list[dict]] = {}
     for (cell, _), row in rows.items():
         by_cell.setdefault(cell, []).append(row)
     grid = spec.grid()
     ref = next((o for o in (*spec.objectives, *spec.constraints) if o.baseline), None)
-    table = []
+    table, objectives = [], []
     for k, (label, _) in enumerate(configs):
         offset = k * len(grid)
         stats = [cell_stats(by_cell.get(offset + i, []), plan.cells[offset + i].scenario["run"]["max_steps"])
@@ -132,11 +135,19 @@ def report(spec: Study, configs: list[tuple[str, dict]], plan: Plan, out: Path) 
                 entry.update(speedup=stats[b].median_steps / max(s.median_steps, 1.0), p_mannwhitney=speed["p"],
                              p_fisher=rel["p"])
             table.append(entry)
-        for o in spec.objectives:
-            if o.function is None:
-                table.append({"configuration": label, "cell": f"objective {o.name}",
-                              "median_steps": o.value(grid, stats, lambda: None)})
-    return table
+        frame = _frame(grid, by_cell, offset)
+        used = {k: plan.cells[offset].columns.get(k) for k in spec.search}  # the defaults' values too
+        objectives.append({"configuration": label, **{o.name: o.value(grid, stats, lambda f=frame: f)
+                                                      for o in spec.objectives}, **used})
+    return table, objectives
+
+
+def _frame(grid, by_cell: dict[int, list[dict]], offset: int):
+    """One configuration's validation rows as the DataFrame a user's metric takes."""
+    import pandas as pd
+
+    records = [{"cell": i, **point, **row} for i, point in enumerate(grid) for row in by_cell.get(offset + i, [])]
+    return pd.DataFrame.from_records(records)
 
 
 def run_validation(out_dir: str | Path, replicates: int = 20, trials: list[int] | None = None,
@@ -152,19 +163,20 @@ def run_validation(out_dir: str | Path, replicates: int = 20, trials: list[int] 
         raise UsageError(f"--validate {out_dir}: no study {study_name(spec)!r} in its storage") from None
     configs = configurations(spec, study, trials)
     plan = validation_plan(spec, configs, replicates)
-    out = out_dir / VALIDATION
+    out = out_dir / (VALIDATION if not trials else f"{VALIDATION}-trial-" + "-".join(map(str, trials)))
     status = run_plan(plan, out, workers=workers, progress=progress)
     if status not in (0, 1):
         return status
-    table = report(spec, configs, plan, out)
-    from swarmsim.io import write_atomic
+    table, objectives = report(spec, configs, plan, out)
+    from swarmsim.files import write_atomic
 
-    columns = list(dict.fromkeys(k for row in table for k in row))
-    full = [{c: row.get(c, math.nan) for c in columns} for row in table]
-    write_atomic(out / "report.csv", summary_csv(full))
+    write_atomic(out / "report.csv", summary_csv(table))
+    write_atomic(out / "objectives.csv", summary_csv(objectives))
     text = (f"# Validation of {spec.path.name}\n\n{replicates} replicates per cell, root seed {plan.root_seed} "
             f"(held out: the search used seed {spec.seed}). Speed-up: the baseline cell's median time over the "
-            f"cell's; p-values against the baseline cell.\n\n" + summary_markdown(full))
+            f"cell's (a cell without a correct replicate counts as run.max_steps); p-values against the baseline "
+            f"cell (Mann-Whitney on the correct replicates' times, Fisher on correct counts).\n\n"
+            + summary_markdown(table) + "\n## Objectives on the validation rows\n\n" + summary_markdown(objectives))
     write_atomic(out / "report.md", text)
     print(text)
     return status

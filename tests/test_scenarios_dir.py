@@ -47,7 +47,8 @@ def test_scenario_loads_and_runs_300_steps(path):
     assert result.trajectory_hash == sim.trajectory_hash
 
 
-SWEEPS = sorted(p for p in ROOT.rglob("*.yaml") if p not in SCENARIOS)
+STUDIES = sorted(p for p in ROOT.rglob("*.yaml") if p not in SCENARIOS and "search" in read_yaml(p))
+SWEEPS = sorted(p for p in ROOT.rglob("*.yaml") if p not in SCENARIOS and p not in STUDIES)
 
 
 def test_every_other_file_is_a_sweep():
@@ -67,5 +68,22 @@ def test_sweep_cells_load_and_the_first_and_last_run_200_steps(path):
     plan = sweep_plan(load_sweep(path))  # validates every cell's scenario
     for cell in {plan.cells[0].index: plan.cells[0], plan.cells[-1].index: plan.cells[-1]}.values():
         sim = make_simulation(scenario_from_dict(cell.scenario), seed=replicate_seed(plan.root_seed, 0))
+        sim.run(max_steps=200)
+        assert sim.t == 200 or sim.done
+
+
+@pytest.mark.parametrize("path", STUDIES, ids=[f"{p.parent.name}/{p.stem}" for p in STUDIES])
+def test_study_files_validate_and_their_extreme_cells_run_200_steps(path):
+    from swarmsim.rng import replicate_seed
+    from swarmsim.study import load_study
+    from swarmsim.sweep import override_text
+
+    study = load_study(path)  # validates every cell, every bound and every choice
+    for end in (0, -1):
+        params = {k: (p.choices[end] if p.kind == "categorical" else (p.low, p.high)[end])
+                  for k, p in study.search.items()}
+        cell = study.grid()[end]
+        over = [override_text(k, v) for k, v in {**study.fixed, **params, **cell}.items()]
+        sim = make_simulation(load_scenario(study.scenario, over), seed=replicate_seed(study.seed, 0))
         sim.run(max_steps=200)
         assert sim.t == 200 or sim.done
