@@ -41,44 +41,11 @@ from swarmsim.process import default_workers, sigterm_as_interrupt
 from swarmsim.runcache import RunCache, run_key
 from swarmsim.scenario import load_scenario
 from swarmsim.study import Param, Study, load_study
-from swarmsim.tuneio import trial_rows_frame, write_outputs
+from swarmsim.tuneio import import_optuna, open_storage, study_name, trial_rows_frame, write_outputs
 
-STUDY_DB = "study.db"
 RUNS_DB = "runs.db"
 GRACE_S = 900  # a trial of another host whose heartbeat is older than this is stale
 HEARTBEAT_S = 30
-
-
-def import_optuna():
-    """The ``optuna`` module, quiet."""
-    import optuna
-
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    return optuna
-
-
-def open_storage(url: str | None, out_dir: Path):
-    """The Optuna storage of ``--storage`` (default: SQLite in ``DIR``); a bad URL is one line, exit 2."""
-    optuna = import_optuna()
-    if url is None:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        url = f"sqlite:///{(out_dir / STUDY_DB).resolve()}"
-    try:
-        if url.startswith("journal:") or url.endswith((".log", ".journal")):
-            from optuna.storages.journal import JournalFileBackend
-
-            path = url.removeprefix("journal:").removeprefix("//")
-            return optuna.storages.JournalStorage(JournalFileBackend(path))
-        return optuna.storages.RDBStorage(url, engine_kwargs={"connect_args": {"timeout": 60}}
-                                          if url.startswith("sqlite") else None)
-    except Exception as exc:
-        reason = " ".join(str(exc).split())[:200] or type(exc).__name__
-        raise UsageError(f"--storage {url}: cannot open it ({reason})") from None
-
-
-def study_name(study: Study) -> str:
-    """The Optuna study's name: the study file's stem."""
-    return study.path.stem
 
 
 def _seed(root: int, n: int) -> int:
@@ -408,4 +375,4 @@ def _manifest(spec: Study, storage: str | None, overrides: Sequence[str]) -> str
                        "study": spec.raw}, indent=2, default=str) + "\n"
 
 
-__all__ = ["GRACE_S", "RUNS_DB", "STUDY_DB", "Tuner", "dominated", "make_sampler", "open_storage", "run_tune"]
+__all__ = ["GRACE_S", "RUNS_DB", "Tuner", "dominated", "make_sampler", "run_tune"]

@@ -1,4 +1,7 @@
-"""What a tuning study leaves beside its storage: ``trials.csv``, ``best.yaml`` and ``pareto/``.
+"""A tuning study's storage, and what it leaves beside it: ``trials.csv``, ``best.yaml`` and ``pareto/``.
+
+The storage is ``DIR/study.db`` (SQLite) unless ``--storage`` names another Optuna
+storage: an RDB URL or a journal file (:func:`open_storage`).
 
 - ``trials.csv``: one row per trial: ``number``, ``state``, the searched keys, the
   objective values, each cell's median time (``median:CELL``) and outcome counts
@@ -22,9 +25,44 @@ from typing import Any
 
 import yaml
 
+from swarmsim.errors import UsageError
 from swarmsim.files import write_atomic
 from swarmsim.outcomes import OUTCOMES
 from swarmsim.study import Study
+
+STUDY_DB = "study.db"
+
+
+def import_optuna():
+    """The ``optuna`` module, quiet."""
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    return optuna
+
+
+def open_storage(url: str | None, out_dir: Path):
+    """The Optuna storage of ``--storage`` (default: SQLite in ``DIR``); a bad URL is one line, exit 2."""
+    optuna = import_optuna()
+    if url is None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        url = f"sqlite:///{(out_dir / STUDY_DB).resolve()}"
+    try:
+        if url.startswith("journal:") or url.endswith((".log", ".journal")):
+            from optuna.storages.journal import JournalFileBackend
+
+            path = url.removeprefix("journal:").removeprefix("//")
+            return optuna.storages.JournalStorage(JournalFileBackend(path))
+        return optuna.storages.RDBStorage(url, engine_kwargs={"connect_args": {"timeout": 60}}
+                                          if url.startswith("sqlite") else None)
+    except Exception as exc:
+        reason = " ".join(str(exc).split())[:200] or type(exc).__name__
+        raise UsageError(f"--storage {url}: cannot open it ({reason})") from None
+
+
+def study_name(study: Study) -> str:
+    """The Optuna study's name: the study file's stem."""
+    return study.path.stem
 
 
 def cell_label(cell: Mapping[str, Any]) -> str:
@@ -122,4 +160,4 @@ def write_outputs(spec: Study, study, out_dir: Path) -> None:
                 old.unlink()
 
 
-__all__ = ["best_trials", "cell_label", "sweep_text", "trial_rows_frame", "trials_table", "write_outputs"]
+__all__ = ["STUDY_DB", "best_trials", "import_optuna", "open_storage", "study_name", "cell_label", "sweep_text", "trial_rows_frame", "trials_table", "write_outputs"]

@@ -11,15 +11,18 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import matplotlib
+from swarmsim.errors import UsageError
+from swarmsim.files import write_atomic
+from swarmsim.tuneio import import_optuna, open_storage, study_name
+from swarmsim.tunevalidate import read_study
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
 
-from swarmsim.errors import UsageError  # noqa: E402
-from swarmsim.files import write_atomic  # noqa: E402
-from swarmsim.tune import import_optuna, open_storage, study_name  # noqa: E402
-from swarmsim.tunevalidate import read_study  # noqa: E402
+def _figure(figsize, rows: int = 1, cols: int = 1):
+    """A figure on matplotlib's Agg canvas (no display, no pyplot state) and its axes grid."""
+    from matplotlib.figure import Figure  # matplotlib only to draw a figure
+
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(rows, cols, squeeze=False)
 
 
 def is_tune_folder(path: Path) -> bool:
@@ -32,7 +35,6 @@ def _save(fig, path: Path) -> Path:
 
     buf = io.BytesIO()
     fig.savefig(buf, format=path.suffix.lstrip(".") or "png", dpi=130, bbox_inches="tight")
-    plt.close(fig)
     write_atomic(path, buf.getvalue())
     return path
 
@@ -41,7 +43,7 @@ def history_figure(spec, study):
     """Objective values against the trial number."""
     states = import_optuna().trial.TrialState
     n = len(spec.objectives)
-    fig, axes = plt.subplots(n, 1, figsize=(7, 2.6 * n), squeeze=False)
+    fig, axes = _figure((7, 2.6 * n), n, 1)
     complete = study.get_trials(deepcopy=False, states=(states.COMPLETE,))
     pruned = study.get_trials(deepcopy=False, states=(states.PRUNED,))
     for i, (ax, o) in enumerate(zip(axes[:, 0], spec.objectives, strict=True)):
@@ -69,7 +71,8 @@ def pareto_figure(spec, study):
     states = import_optuna().trial.TrialState
     complete = study.get_trials(deepcopy=False, states=(states.COMPLETE,))
     front = sorted(study.best_trials, key=lambda t: t.values[0])
-    fig, ax = plt.subplots(figsize=(5.5, 4.2))
+    fig, axes = _figure((5.5, 4.2))
+    ax = axes[0, 0]
     ax.plot([t.values[0] for t in complete], [t.values[1] for t in complete], "o", ms=4, color="tab:grey",
             alpha=0.6, label="trials")
     ax.plot([t.values[0] for t in front], [t.values[1] for t in front], "o-", ms=5, color="tab:blue",
@@ -101,7 +104,7 @@ def importances(spec, study) -> list[dict[str, float]]:
 def importances_figure(spec, values: list[dict[str, float]]):
     """One horizontal bar chart of importances per objective."""
     n = len(spec.objectives)
-    fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 0.3 * len(spec.search) + 1.5), squeeze=False)
+    fig, axes = _figure((4.2 * n, 0.3 * len(spec.search) + 1.5), 1, n)
     for ax, o, imp in zip(axes[0], spec.objectives, values, strict=True):
         keys = sorted(spec.search, key=lambda k: imp.get(k, 0.0))
         ax.barh(keys, [imp.get(k, 0.0) for k in keys], color="tab:blue")

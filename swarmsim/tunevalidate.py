@@ -32,8 +32,7 @@ from swarmsim.scenario import load_scenario
 from swarmsim.study import Study, load_study
 from swarmsim.summary import compare_reliability, compare_speed, summary_csv, summary_markdown
 from swarmsim.sweep import scenario_digest
-from swarmsim.tune import import_optuna, open_storage, study_name
-from swarmsim.tuneio import best_trials, cell_label
+from swarmsim.tuneio import best_trials, cell_label, import_optuna, open_storage, study_name
 
 VALIDATION = "validation"
 DEFAULTS = "defaults"

@@ -228,7 +228,7 @@ def test_a_journal_file_storage_is_one_study(tmp_path, write_tiny):
     """The same command with --storage on a journal file: what several machines would share."""
     import optuna
 
-    from swarmsim.tune import open_storage
+    from swarmsim.tuneio import open_storage
 
     storage = open_storage(f"journal:{tmp_path / 'study.log'}", tmp_path)
     optuna.create_study(study_name="s", storage=storage).enqueue_trial({"x": 1})
