@@ -89,6 +89,16 @@ def dominated(values: Sequence[float], others: Sequence[Sequence[float]], signs:
     return False
 
 
+def trial_cells(spec: Study, params: dict[str, Any]) -> list[tuple[dict, int]]:
+    """Each cell's resolved scenario and ``run.max_steps`` under a trial's ``params``."""
+    base = [override_text(k, v) for k, v in {**spec.fixed, **params}.items()]
+    out = []
+    for cell in spec.grid():
+        scenario = load_scenario(spec.scenario, base + [override_text(k, v) for k, v in cell.items()])
+        out.append((scenario.to_dict(), scenario.run.max_steps))
+    return out
+
+
 class Pruned(Exception):
     """The trial lost the race (or its parameters make no valid scenario)."""
 
@@ -159,16 +169,10 @@ class Tuner:
 
     def cells_of(self, params: dict[str, Any]) -> list[tuple[dict, int]]:
         """Each cell's resolved scenario and ``run.max_steps`` under ``params``; invalid: :class:`Pruned`."""
-        spec = self.spec
-        base = [override_text(k, v) for k, v in {**spec.fixed, **params}.items()]
-        out = []
-        for cell in spec.grid():
-            try:
-                scenario = load_scenario(spec.scenario, base + [override_text(k, v) for k, v in cell.items()])
-            except ScenarioError as exc:
-                raise Pruned(f"invalid: {exc}") from None
-            out.append((scenario.to_dict(), scenario.run.max_steps))
-        return out
+        try:
+            return trial_cells(self.spec, params)
+        except ScenarioError as exc:
+            raise Pruned(f"invalid: {exc}") from None
 
     def run_block(self, trial, cells, replicates: range, rows: dict) -> None:
         """Every cell's replicates of one block: from the cache, or run (and cached)."""
@@ -375,4 +379,4 @@ def _manifest(spec: Study, storage: str | None, overrides: Sequence[str]) -> str
                        "study": spec.raw}, indent=2, default=str) + "\n"
 
 
-__all__ = ["GRACE_S", "RUNS_DB", "Tuner", "dominated", "make_sampler", "run_tune"]
+__all__ = ["GRACE_S", "RUNS_DB", "Tuner", "dominated", "make_sampler", "run_tune", "trial_cells"]

@@ -85,6 +85,10 @@ def test_tiny_study_end_to_end_through_the_cli(tmp_path, write_tiny, cli):
     assert {r["variant"] for r in rows} >= {"defaults"}
     assert {r["seed"] for r in rows} != {"4"}  # held-out seeds
     assert "p_mannwhitney" in (out / "validation" / "report.md").read_text()
+    script = Path(__file__).parents[1] / "scripts" / "tuning_report.py"
+    report = subprocess.run([sys.executable, str(script), str(out)], capture_output=True, text=True, timeout=300)
+    assert report.returncode == 0, report.stderr
+    assert "## Pareto front" in report.stdout and "## Validation" in report.stdout
 
 
 def _trials(out: Path) -> list[tuple]:
