@@ -39,6 +39,7 @@ from swarmsim.mapfile import check_map_files
 from swarmsim.outcomes import OUTCOMES, count_outcomes
 from swarmsim.overrides import get_dotted, overridden_keys
 from swarmsim.plan import Cell, Plan
+from swarmsim.plugins import loaded
 from swarmsim.process import default_workers, package_version, sigterm_as_interrupt
 from swarmsim.results import FORMAT, RESULTS, ResultStore, check_out_dir, locked, pending
 from swarmsim.row import ROW_FIELDS
@@ -66,7 +67,7 @@ def batch_plan(scenario_path: str | Path, overrides: Sequence[str], replicates: 
     }
     identity = {"kind": "batch", "scenario": resolved, "root_seed": root, "columns": manifest["columns"]}
     cell = Cell(0, resolved, tuple(overrides), {k: columns[k] for k in extra}, "")
-    return Plan("batch", [cell], root, replicates, manifest["columns"], manifest, identity, "batch")
+    return Plan("batch", [cell], root, replicates, manifest["columns"], manifest, identity, "batch", loaded())
 
 
 # ------------------------------------------------------------------------ progress

@@ -41,6 +41,8 @@ import numpy as np
 
 from swarmsim import make_simulation
 from swarmsim.mapfile import check_map_files
+from swarmsim.plugins import load as load_plugins
+from swarmsim.plugins import loaded
 from swarmsim.scenario import load_scenario
 
 #: PYTHONHASHSEED of the two child processes: fixed (so the checker is itself
@@ -208,6 +210,7 @@ def record_run(
 def _child_main(argv: Sequence[str]) -> int:
     """Entry of ``python -m swarmsim.check JSON``: one recorded run, its digests as JSON on stdout."""
     job = json.loads(argv[0])
+    load_plugins(job.get("plugins", []))  # the parent's, however it loaded them
     scenario = load_scenario(job["scenario"], job["overrides"])
     run = record_run(scenario, int(job["seed"]), int(job["steps"]), job["label"])
     sys.stdout.write(json.dumps(run.to_json()))
@@ -217,7 +220,7 @@ def _child_main(argv: Sequence[str]) -> int:
 
 def _start_child(scenario_path, overrides, seed, steps, label, hash_seed) -> subprocess.Popen:
     job = json.dumps({"scenario": str(scenario_path), "overrides": list(overrides), "seed": int(seed),
-                      "steps": int(steps), "label": label})
+                      "steps": int(steps), "label": label, "plugins": list(loaded())})
     env = dict(os.environ, PYTHONHASHSEED=hash_seed)
     return subprocess.Popen(
         [sys.executable, "-m", "swarmsim.check", job],

@@ -17,6 +17,8 @@ from swarmsim.errors import EngineUnavailable, ScenarioError, UsageError
 from swarmsim.files import write_trace_csv
 from swarmsim.mapfile import check_map_files
 from swarmsim.plots import plot_results
+from swarmsim.plugins import load as load_plugins
+from swarmsim.plugins import load_installed
 from swarmsim.process import one_blas_thread, package_version
 from swarmsim.rng import replicate_seed
 from swarmsim.row import jsonable, run_once
@@ -66,6 +68,14 @@ def _port(text: str) -> int:
     return value
 
 
+def add_plugin_option(p: argparse.ArgumentParser) -> None:
+    """``--plugin MODULE`` (repeatable): the one definition every command that reads a scenario shares;
+    :func:`main` loads the modules before the command runs."""
+    p.add_argument("--plugin", dest="plugins", action="append", default=[], metavar="MODULE",
+                   help="import a plug-in module that registers strategies, planners, ... (repeatable; "
+                        "installed plug-ins and a scenario's 'plugins' key load without it)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="swarmsim", description="Collective decision making in communication-constrained environments.")
     parser.add_argument("--version", action="version", version=f"swarmsim {package_version()}")
@@ -76,6 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                        help="override a dotted scenario key, e.g. decision.strategy=dmmd (repeatable)")
         p.add_argument("--seed", type=_nonneg_int, default=None, help=seed_help)
+        add_plugin_option(p)
 
     p = sub.add_parser("run", help="one headless run")
     scenario_args(p)
@@ -104,6 +115,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "radio.empty_observation=skip (repeatable; not an axis or variant of the file)")
     p.add_argument("--out", type=Path, required=True, metavar="DIR")
     p.add_argument("--workers", type=_pos_int, default=None)
+    add_plugin_option(p)
     p.add_argument("--replicates", type=_pos_int, default=None, help="override the sweep file's replicates")
     p.add_argument("--backend", choices=("local", "ray"), default="local")
     p.add_argument("--ray-address", default=None, help="Ray cluster address (default: start a local Ray)")
@@ -138,6 +150,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=None, metavar="FILE",
                    help="figure file (.png/.pdf/.svg); the estimates figure goes beside it as FILE-estimates "
                         "(default: DIR/consensus.png and DIR/estimates.png)")
+    add_plugin_option(p)  # a plug-in layout's or planner's label and colour
     p.add_argument("--title", default=None, help="title of the figures (default: the sweep's description)")
     p.add_argument("--against", default=None, metavar="KEY",
                    help="instead: one figure against a numeric swept key (e.g. comms.patch_size): time to "
@@ -165,6 +178,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="address to bind (default 127.0.0.1, this machine only; any other prints a warning)")
     p.add_argument("--port", type=_port, default=8080, help="port to bind (default 8080; a busy port is an error)")
     p.add_argument("--share", action="store_true", help="show viser's share button (off by default)")
+    add_plugin_option(p)
 
     p = sub.add_parser("check", help="determinism checker: same scenario + seed = identical run")
     scenario_args(p)
@@ -309,6 +323,8 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``swarmsim`` console script."""
     try:
         args = build_parser().parse_args(argv)
+        load_installed()  # installed plug-ins first, then --plugin: a clash names the --plugin module
+        load_plugins(getattr(args, "plugins", []))
         with one_blas_thread():  # every command, as its workers (swarmsim/process.py)
             return COMMANDS[args.command](args)
     except (ScenarioError, UsageError) as exc:

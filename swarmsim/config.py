@@ -6,8 +6,12 @@ fields and validators; :func:`check_patches` and :func:`check_dynamics` check ke
 depend on others, with messages that name the key (``SECTION.NAME: reason``).
 
 Names that pick an extension (a strategy, a planner, a layout, a loss model, a dynamics kind) are
-checked against their registries, which import nothing of this module. Reading YAML, ``--set`` and the
-one-line error messages live in :mod:`swarmsim.scenario`.
+checked against their registries, which import nothing of this module, when a scenario is validated (not
+when this module is imported), so that a name a plug-in registers later is accepted
+(:mod:`swarmsim.plugins`). A plug-in's own section (:data:`SECTIONS`) is validated with the
+scenario, as strictly as a built-in one, and read as ``scenario.NAME``; the ``plugins`` key lists the
+plug-in modules a scenario needs (the loader imports them). Reading YAML, ``--set`` and the one-line
+error messages live in :mod:`swarmsim.scenario`.
 """
 
 from __future__ import annotations
@@ -16,37 +20,41 @@ import math
 from collections.abc import Mapping
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    PrivateAttr,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from swarmsim.dynamics import DYNAMICS
 from swarmsim.layouts import LAYOUTS
 from swarmsim.loss_models import LOSS_MODELS
 from swarmsim.planners import PLANNERS
-from swarmsim.registry import check_registered
+from swarmsim.registry import check_choice, check_registered
 from swarmsim.strategies import STRATEGIES
 
 # Strict: YAML `true` is not a number and "5" is not 5; an int is still accepted for a float.
 _STRICT = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
 
 
-#: The registered layouts and loss models, as the allowed values of their keys (so a wrong
-#: one is "expected 'continuous', 'distributed' or 'uniform', got ...").
-LayoutName = Literal[tuple(LAYOUTS)]
-LossModelName = Literal[tuple(LOSS_MODELS)]
-DynamicsKind = Literal[tuple(DYNAMICS)]
+class Section(BaseModel):
+    """Base of every scenario section, built-in or a plug-in's: strict, frozen, no unknown keys."""
 
-
-class _Section(BaseModel):
     model_config = _STRICT
 
 
-class ArenaConfig(_Section):
+class ArenaConfig(Section):
     """The square arena, ``size x size`` units, one grid cell per unit."""
 
     size: int = Field(64, ge=4, le=4096)
 
 
-class SwarmConfig(_Section):
+class SwarmConfig(Section):
     """The robots as a group: how many, and how they start."""
 
     count: int = Field(36, ge=1, le=20000)
@@ -54,7 +62,7 @@ class SwarmConfig(_Section):
     initial_phase: Literal["random", "zero"] = "random"
 
 
-class RobotConfig(_Section):
+class RobotConfig(Section):
     """One robot's body and motion."""
 
     radius: float = Field(0.5, gt=0, le=10)
@@ -73,32 +81,42 @@ class RobotConfig(_Section):
         return value
 
 
-class RadioConfig(_Section):
+class RadioConfig(Section):
     """Heartbeats and acknowledgements within a fixed range."""
 
     range: float = Field(5.0, gt=0, le=1000)
-    loss_model: LossModelName = "sender"
+    loss_model: str = "sender"
     # What a robot records in a step in which it heard nobody and nobody answered it:
     # "zero" stores obs_c = 0 (its broadcast went unanswered); "skip" stores nothing.
     empty_observation: Literal["zero", "skip"] = "zero"
 
+    @field_validator("loss_model", mode="before")
+    @classmethod
+    def _known_loss_model(cls, value: Any) -> str:
+        return check_choice(value, LOSS_MODELS)
 
-class FeaturesConfig(_Section):
+
+class FeaturesConfig(Section):
     """The floor features the swarm must judge."""
 
     fill_ratio: float = Field(0.65, ge=0, le=1)
 
 
-class CommsConfig(_Section):
+class CommsConfig(Section):
     """The communication-quality map q_c."""
 
     denied_ratio: float = Field(0.5, ge=0, le=1)
-    layout: LayoutName = "continuous"
+    layout: str = "continuous"
     patch_size: int = Field(4, ge=1, le=4096)
     patch_shape: Literal["square", "disc"] = "square"
     edge_quality: float = Field(0.3, ge=0, le=1)
     falloff: float = Field(8.0, gt=0, le=10000)
     map_file: str | None = None
+
+    @field_validator("layout", mode="before")
+    @classmethod
+    def _known_layout(cls, value: Any) -> str:
+        return check_choice(value, LAYOUTS)
 
     @model_validator(mode="before")
     @classmethod
@@ -113,7 +131,7 @@ class CommsConfig(_Section):
         return data
 
 
-class DecisionConfig(_Section):
+class DecisionConfig(Section):
     """The exploration/dissemination loop and the decision strategy."""
 
     strategy: str = "dc"
@@ -126,13 +144,13 @@ class DecisionConfig(_Section):
         return check_registered(value, STRATEGIES, "strategy")
 
 
-class DmmdConfig(_Section):
+class DmmdConfig(Section):
     """DMMD's majority rule."""
 
     tie: Literal["keep", "one"] = "keep"
 
 
-class MfdmConfig(_Section):
+class MfdmConfig(Section):
     """MFDM's concentration, contact memory and lock-in."""
 
     memory: int = Field(180, ge=0, le=1_000_000)
@@ -145,7 +163,7 @@ class MfdmConfig(_Section):
     vote: Literal["estimate", "belief"] = "estimate"
 
 
-class GpConfig(_Section):
+class GpConfig(Section):
     """Each robot's Gaussian-process map of communication quality."""
 
     capacity: int = Field(100, ge=1, le=2000)
@@ -160,10 +178,10 @@ class GpConfig(_Section):
     time_scale: float | None = Field(None, gt=0, le=1e9)
 
 
-class DynamicsConfig(_Section):
+class DynamicsConfig(Section):
     """How the communication map changes during a run (docs/model.md, "Dynamic maps")."""
 
-    kind: DynamicsKind = "static"
+    kind: str = "static"
     velocity: tuple[float, float] = (0.01, 0.0)  # drift: cells per step along x and y
     edges: Literal["wrap", "reflect"] = "wrap"  # drift: what the walls do to the region
     ratio_min: float = Field(0.25, ge=0, le=1)  # grow: the denied ratio's lower bound
@@ -172,6 +190,11 @@ class DynamicsConfig(_Section):
     every: int = Field(1000, ge=1, le=100_000_000)  # redraw: steps between fresh maps
     update_every: int = Field(1, ge=1, le=100_000_000)  # drift, grow: steps between map updates
     schedule: tuple[tuple[int, str], ...] = ()  # schedule: [step, map_file] pairs
+
+    @field_validator("kind", mode="before")
+    @classmethod
+    def _known_kind(cls, value: Any) -> str:
+        return check_choice(value, DYNAMICS)
 
     @field_validator("velocity", mode="before")
     @classmethod
@@ -208,7 +231,7 @@ class DynamicsConfig(_Section):
         return tuple(pairs)
 
 
-class PlannerConfig(_Section):
+class PlannerConfig(Section):
     """Where a robot moves next: the window, its areas and the choice rule."""
 
     movement: str = "rb"
@@ -233,7 +256,7 @@ class PlannerConfig(_Section):
         return value
 
 
-class RunConfig(_Section):
+class RunConfig(Section):
     """How long a run lasts and how it is seeded."""
 
     max_steps: int = Field(9000, ge=1, le=100_000_000)
@@ -241,7 +264,7 @@ class RunConfig(_Section):
     seed: int = Field(0, ge=0, le=2**63 - 1)
 
 
-class Scenario(_Section):
+class Scenario(Section):
     """A complete, validated, immutable scenario. ``Scenario()`` is the default scenario."""
 
     arena: ArenaConfig = ArenaConfig()
@@ -281,9 +304,78 @@ class Scenario(_Section):
         check_dynamics(self)
         return self
 
+    # The plug-ins' part: the modules of the ``plugins`` key and every registered plug-in
+    # section (defaults included), outside the fields so that a built-in scenario is unchanged.
+    _plugins: tuple[str, ...] = PrivateAttr(default=())
+    _sections: dict[str, Section] = PrivateAttr(default_factory=dict)
+
+    @model_validator(mode="wrap")
+    @classmethod
+    def _plugin_parts(cls, data: Any, handler) -> Scenario:
+        if not isinstance(data, Mapping) or not (set(data) & {"plugins", *SECTIONS}) and not SECTIONS:
+            return handler(data)
+        errors: list[InitErrorDetails] = []
+        plugins = data.get("plugins", ())
+        if not (isinstance(plugins, list | tuple) and all(isinstance(m, str) and m.strip() for m in plugins)):
+            errors.append(_error(("plugins",), plugins, "value_error",
+                                 f"expected a list of module names, got {plugins!r}"[:200]))
+            plugins = ()
+        sections = {}
+        for name, model in SECTIONS.items():
+            try:
+                sections[name] = model.model_validate(data.get(name, {}))
+            except ValidationError as exc:
+                errors += [_error((name, *e["loc"]), e.get("input"), e["type"], e["msg"]) for e in exc.errors()]
+        try:
+            scenario = handler({k: v for k, v in data.items() if k != "plugins" and k not in SECTIONS})
+        except ValidationError as exc:
+            if not errors:
+                raise
+            errors = [_error(tuple(e["loc"]), e.get("input"), e["type"], e["msg"]) for e in exc.errors()] + errors
+        if errors:
+            raise ValidationError.from_exception_data(cls.__name__, errors)
+        scenario._plugins, scenario._sections = tuple(plugins), sections
+        return scenario
+
+    def __getattr__(self, name: str) -> Any:
+        # A plug-in's section reads like a built-in one (scenario.NAME), with its defaults
+        # in a scenario made before the plug-in registered it.
+        if not name.startswith("_"):
+            sections = self.__pydantic_private__ or {}
+            if name in sections.get("_sections", {}):
+                return sections["_sections"][name]
+            if name in SECTIONS:
+                return SECTIONS[name]()
+        return super().__getattr__(name)
+
+    @property
+    def plugins(self) -> tuple[str, ...]:
+        """The plug-in modules the scenario's ``plugins`` key names (the loader imports them)."""
+        return self._plugins
+
     def to_dict(self) -> dict[str, Any]:
-        """The scenario as a plain nested dict (every key, defaults included)."""
-        return self.model_dump(mode="json")
+        """The scenario as a plain nested dict (every key, defaults included; plug-in sections and
+        the ``plugins`` key only where there are some)."""
+        out = self.model_dump(mode="json")
+        if self._plugins:
+            out["plugins"] = list(self._plugins)
+        for name in SECTIONS:
+            out[name] = getattr(self, name).model_dump(mode="json")
+        return out
+
+
+#: The plug-ins' scenario sections by name (:func:`swarmsim.plugins.register_section` fills it).
+SECTIONS: dict[str, type[Section]] = {}
+
+
+def section_models() -> dict[str, type[BaseModel]]:
+    """Every section a scenario may have, built-in and registered, with its model."""
+    return {**{name: field.annotation for name, field in Scenario.model_fields.items()}, **SECTIONS}
+
+
+def _error(loc: tuple, value: Any, kind: str, message: str) -> InitErrorDetails:
+    """One error of a section validated apart, as the scenario's own (same type, message and key)."""
+    return InitErrorDetails(type=PydanticCustomError(kind, "{message}", {"message": message}), loc=loc, input=value)
 
 
 def check_patches(scenario: Scenario) -> None:

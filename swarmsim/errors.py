@@ -9,6 +9,10 @@ class UsageError(ValueError):
     """A command-line request cannot be carried out as given (bad directory, busy port, ...)."""
 
 
+class PluginError(UsageError):
+    """A plug-in does not import, does not implement its interface, or takes a name already taken."""
+
+
 class EngineUnavailable(RuntimeError):
     """The compiled engine cannot run on this machine (numba missing, a kernel that does not
     compile). The message is one line naming the platform and the package versions."""

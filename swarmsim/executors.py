@@ -18,6 +18,7 @@ durability and resume do not depend on the executor.
 
 from __future__ import annotations
 
+import ast
 import contextlib
 import logging
 import multiprocessing
@@ -30,10 +31,12 @@ import time
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
 from typing import Protocol
 
 from swarmsim.errors import UsageError
 from swarmsim.plan import Task
+from swarmsim.plugins import load as load_plugins
 from swarmsim.process import blas_env_for_children, one_blas_thread
 from swarmsim.rng import replicate_seed
 from swarmsim.row import ROW_FIELDS, jsonable, run_once
@@ -48,6 +51,7 @@ def execute_task(task: Task) -> dict:
     This is the function every executor runs (here, in a worker process or as a Ray task).
     """
     try:
+        load_plugins(task.plugins)  # a spawned process or Ray worker starts with the built-ins only
         scenario = scenario_from_dict(task.scenario, f"cell {task.cell}")
         row, _ = run_once(scenario, replicate_seed(task.root_seed, task.replicate), replicate=task.replicate)
         row["seed"] = task.root_seed
@@ -126,6 +130,44 @@ def _terminate(executor) -> None:
             proc.join(timeout=5)
 
 
+def _is_main_guard(node: ast.AST) -> bool:
+    test = getattr(node, "test", None)
+    if not (isinstance(node, ast.If) and isinstance(test, ast.Compare) and len(test.comparators) == 1):
+        return False
+    sides = [test.left, test.comparators[0]]
+    return (isinstance(test.ops[0], ast.Eq) and any(isinstance(x, ast.Name) and x.id == "__name__" for x in sides)
+            and any(isinstance(x, ast.Constant) and x.value == "__main__" for x in sides))
+
+
+def unguarded_main() -> str | None:
+    """Where the main script starts this batch outside ``if __name__ == "__main__":``, or None.
+
+    A spawned worker imports the main script again (as ``__mp_main__``), which runs its top
+    level: a batch started there would start again in every worker, which multiprocessing
+    refuses, and the pool would only see its workers die.
+    """
+    main = sys.modules.get("__main__")
+    path = getattr(main, "__file__", None)
+    spec_name = getattr(getattr(main, "__spec__", None), "name", "") or ""
+    if spec_name == "__main__" or spec_name.endswith(".__main__"):
+        return None  # python -m package: multiprocessing does not run a package's __main__ again
+    frame = sys._getframe(1)
+    while frame is not None and frame.f_globals is not getattr(main, "__dict__", None):
+        frame = frame.f_back
+    if not path or frame is None or frame.f_code.co_name != "<module>":
+        return None  # not started from a script's top level (a function, the console script, -c)
+    try:
+        tree = ast.parse(Path(path).read_text(encoding="utf-8"))
+    except (OSError, SyntaxError, ValueError):
+        return None
+    line = frame.f_lineno
+    if any(_is_main_guard(node) and node.lineno <= line <= (node.end_lineno or line) for node in ast.walk(tree)):
+        return None
+    return (f"{path}, line {line}, starts a batch of worker processes outside `if __name__ == \"__main__\":`; "
+            f"each spawned worker runs the script's top level again, so put the batch under that guard "
+            f"(or run it with one worker)")
+
+
 class PoolExecutor:
     """A pool of ``workers`` spawned processes (``--backend local``).
 
@@ -135,6 +177,9 @@ class PoolExecutor:
     """
 
     def __init__(self, workers: int, max_restarts: int = 2, execute: Callable[[Task], dict] | None = None):
+        unguarded = unguarded_main()  # here: before a results folder is written
+        if unguarded:
+            raise UsageError(unguarded)
         self.workers, self.max_restarts, self.execute = workers, max_restarts, execute
 
     def run(self, tasks: Iterable[Task], on_result: OnResult) -> None:

@@ -20,6 +20,7 @@ class Task:
     replicate: int
     root_seed: int
     scenario: dict
+    plugins: tuple[str, ...] = ()  # the plug-in modules the worker loads first (swarmsim.plugins.load)
 
 
 @dataclass(frozen=True)
@@ -45,10 +46,11 @@ class Plan:
     manifest: dict
     identity: dict
     label: str = "batch"
+    plugins: tuple[str, ...] = ()  # the plug-in modules loaded when the plan was made, in order
 
     def tasks(self, replicates: int | None = None) -> Iterator[Task]:
         """Every (cell, replicate) task, cell-major."""
         n = self.replicates if replicates is None else replicates
         for cell in self.cells:
             for i in range(n):
-                yield Task(cell.index, i, self.root_seed, cell.scenario)
+                yield Task(cell.index, i, self.root_seed, cell.scenario, self.plugins)

@@ -4,8 +4,9 @@ Every finished replicate is one small JSON file under ``DIR/rows/``, written
 atomically (temp file, fsync, rename, directory fsync) by the parent process only.
 ``DIR/results.csv`` is regenerated atomically from the rows, sorted by (cell,
 replicate). Resuming = the set of row files present (:func:`pending`).
-``DIR/manifest.json`` records what was asked; a folder that holds something else is
-refused (:func:`check_out_dir`) before anything is written.
+``DIR/manifest.json`` records what was asked, and the plug-ins loaded with their versions; a
+folder that holds something else, or was made with other plug-ins, is refused
+(:func:`check_out_dir`) before anything is written.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ except ImportError:  # pragma: no cover - Windows: no lock
 from swarmsim.errors import UsageError
 from swarmsim.files import write_atomic
 from swarmsim.plan import Plan, Task
+from swarmsim.plugins import describe
 
 FORMAT = "swarmsim-results/1"
 MANIFEST = "manifest.json"
@@ -181,10 +183,34 @@ def check_out_dir(out_dir: Path, plan: Plan) -> dict | None:
             raise UsageError(f"--out {out_dir}: cannot create it ({parent} is not writable)")
         return None
     _check_identity(out_dir, manifest, plan)
+    _check_plugins(out_dir, manifest, plan)
     if manifest.get("version") != plan.manifest.get("version"):
         print(f"warning: {out_dir} was written by swarmsim {manifest.get('version')}, "
               f"this is {plan.manifest.get('version')}", file=sys.stderr)
     return manifest
+
+
+def plugin_records(manifest: Mapping) -> list[dict]:
+    """The plug-ins a results manifest records (module, distribution, version); none for a folder
+    made without plug-ins (whose manifest has no ``plugins`` key)."""
+    records = manifest.get("plugins") or []
+    return [r for r in records if isinstance(r, Mapping) and isinstance(r.get("module"), str)]
+
+
+def _check_plugins(out_dir: Path, manifest: Mapping, plan: Plan) -> None:
+    """Refuse a resume with another set of plug-in modules; warn about another version of one."""
+    before = {r["module"]: r.get("version") for r in plugin_records(manifest)}
+    if set(before) != set(plan.plugins):
+        def shown(modules):
+            return ", ".join(sorted(modules)) or "none"
+
+        raise UsageError(f"{out_dir} holds a {plan.kind} made with plug-ins {shown(before)}, this one has "
+                         f"{shown(plan.plugins)}; resume with the same --plugin options, plugins key and "
+                         f"installed plug-ins, or choose another --out folder")
+    for record in describe(plan.plugins):
+        if before[record["module"]] != record["version"]:
+            print(f"warning: {out_dir} was written with plug-in {record['module']} {before[record['module']]}, "
+                  f"this is {record['version']}", file=sys.stderr)
 
 
 @contextlib.contextmanager
@@ -243,6 +269,8 @@ class ResultStore:
                     tmp.unlink()
         if manifest is None or manifest.get("replicates") != plan.replicates:
             doc = dict(plan.manifest)
+            if plan.plugins:  # absent without plug-ins: such a folder's manifest is as it always was
+                doc["plugins"] = describe(plan.plugins)
             doc["identity"] = plan.identity
             doc["created"] = (manifest or {}).get("created") or time.strftime("%Y-%m-%dT%H:%M:%S%z")
             write_atomic(out_dir / MANIFEST, json.dumps(doc, indent=2, allow_nan=False) + "\n")

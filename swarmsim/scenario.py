@@ -7,7 +7,8 @@ errors that name the file, the dotted key and the reason, and suggest the closes
 key for a misspelling.
 
 `load_scenario` reads a file and applies ``--set KEY=VALUE`` strings on top (parsed by
-:mod:`swarmsim.overrides`); `scenario_from_dict` validates a mapping. Both raise
+:mod:`swarmsim.overrides`); `scenario_from_dict` validates a mapping, after loading the installed
+plug-ins and those of its ``plugins`` key (:mod:`swarmsim.plugins`). Both raise
 :class:`ScenarioError`, whose message is a single line.
 """
 
@@ -22,20 +23,24 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ValidationError
 
-from swarmsim.config import Scenario
-from swarmsim.errors import ScenarioError
+from swarmsim.config import Scenario, section_models
+from swarmsim.errors import PluginError, ScenarioError
 from swarmsim.overrides import is_study_file, is_sweep_file, merge_overrides
+from swarmsim.plugins import load, load_installed
 
 __all__ = ["load_scenario", "read_yaml", "scenario_from_dict"]
 
 
 def _section_fields(loc: tuple[Any, ...]) -> list[str]:
-    model: type[BaseModel] = Scenario
-    for part in loc[:-1]:
-        field = model.model_fields.get(str(part))
-        if field is None or not (isinstance(field.annotation, type) and issubclass(field.annotation, BaseModel)):
-            return []
-        model = field.annotation
+    """The keys beside the last one of ``loc``: the sections (plug-ins' too), or one section's keys."""
+    if len(loc) == 1:
+        return [*section_models(), "plugins"]
+    model = section_models().get(str(loc[0]))
+    for part in loc[1:-1]:
+        field = model.model_fields.get(str(part)) if model is not None else None
+        model = field.annotation if field is not None else None
+    if not (isinstance(model, type) and issubclass(model, BaseModel)):
+        return []
     return list(model.model_fields)
 
 
@@ -86,8 +91,6 @@ def _format_errors(error: ValidationError) -> str:
         key = ".".join(str(p) for p in loc) or "(top level)"
         if err["type"] == "extra_forbidden":
             close = difflib.get_close_matches(str(loc[-1]), _section_fields(loc), n=1)
-            if len(loc) == 1:
-                close = close or difflib.get_close_matches(str(loc[-1]), list(Scenario.model_fields), n=1)
             hint = f" (did you mean '{'.'.join([*map(str, loc[:-1]), close[0]])}'?)" if close else ""
             if key in RETIRED_KEYS:
                 hint = f" (replaced by '{RETIRED_KEYS[key]}')"
@@ -121,6 +124,13 @@ def scenario_from_dict(data: Any, source: str = "<scenario>") -> Scenario:
             raise ScenarioError(f"{source}: section names must be strings, got {name!r}")
         if section is None:
             raise ScenarioError(f"{source}: {name}: empty section (remove it or give it keys)")
+    load_installed()  # before validating: the names and sections plug-ins register
+    modules = data.get("plugins", ())
+    if isinstance(modules, list | tuple):  # anything else: the model's one-line "plugins:" error
+        try:
+            load(m for m in modules if isinstance(m, str) and m.strip())
+        except PluginError as exc:
+            raise ScenarioError(f"{source}: plugins: {exc}") from None
     try:
         return Scenario.model_validate(data)
     except ValidationError as exc:

@@ -129,6 +129,7 @@ class Simulation:
         self.store = ObservationStore(n, sc.gp.capacity, sc.gp.max_age)
         self.gp = make_backend(sc.gp, n)
         self.planner = PLANNERS[sc.planner.movement](sc.planner)
+        self.planner.setup(sc, n)
         self.window_geometry = self.planner.window_geometry
         self.waypoints = self.positions.copy()
         self.has_waypoint = np.zeros(n, dtype=bool)
@@ -186,6 +187,8 @@ class Simulation:
         self.messages_delivered = ex.messages_delivered
         self.total_messages += self.messages_delivered
         self.loop.step(d, self.t, ex.delivered_sender, ex.delivered_receiver, features, self.streams.strategy)
+        if self.planner.hears_links:
+            self.planner.on_links(self.t, ex.delivered_sender, ex.delivered_receiver, pos)
 
         self._plan(pos)
         velocity = steer(pos, self.waypoints, near.i, near.j, near.distance, sc.robot.max_speed, sc.robot.avoid_distance)
@@ -254,7 +257,7 @@ class Simulation:
         else:
             centre = -1 if sc.planner.include_centre else self.window_geometry.centre
             valid = kmotion.candidate_flags(here, self.window_geometry.centroids, float(sc.arena.size), centre)
-        choice = self.planner.choose(rewards, valid, self.streams.planner)
+        choice = self.planner.plan(idx, here, rewards, valid, self.streams.planner)
         r = sc.robot.radius
         kmotion.set_waypoints(idx, here, self.window_geometry.centroids, arg(choice, np.int64), valid, float(r),
                               float(sc.arena.size - r), self.waypoints, self.has_waypoint, self.since_plan)

@@ -43,6 +43,7 @@ from swarmsim.errors import ScenarioError, UsageError
 from swarmsim.mapfile import check_map_files
 from swarmsim.overrides import SWEEP_KEYS, get_dotted, is_study_file, override_text, parse_override
 from swarmsim.plan import Cell, Plan
+from swarmsim.plugins import loaded
 from swarmsim.process import package_version
 from swarmsim.results import FORMAT
 from swarmsim.row import ROW_FIELDS
@@ -243,7 +244,7 @@ def sweep_plan(sweep: Sweep, replicates: int | None = None, overrides: list[str]
         "cells": [{k: c[k] for k in ("overrides", "scenario_sha256")} for c in described],
     }
     label = sweep.path.stem
-    return Plan("sweep", cells, root, n, columns, manifest, identity, label)
+    return Plan("sweep", cells, root, n, columns, manifest, identity, label, loaded())
 
 
 def run_sweep(sweep_file: str | Path, out_dir: str | Path, workers: int | None = None,

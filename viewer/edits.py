@@ -1,7 +1,7 @@
 """Scenario keys the viewer lets the user change, validated exactly as ``--set`` validates them.
 
 No viser here. :data:`EDITABLE` lists the keys; :func:`editable_fields` describes
-each from the scenario model itself (a ``Literal`` key or a registry is a choice, any
+each from the scenario model itself (a ``Literal`` key or a registry, plug-ins' names included, is a choice, any
 other key is text written as after ``--set KEY=``), and leaves out keys the model does
 not have. :class:`ScenarioEdits` holds the pending values as ``KEY=VALUE`` strings and
 validates them the way ``swarmsim run --set`` does: :func:`swarmsim.overrides.merge_overrides`
@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 from swarmsim.config import Scenario
 from swarmsim.errors import ScenarioError
+from swarmsim.layouts import LAYOUTS
 from swarmsim.overrides import merge_overrides, override_text
 from swarmsim.planners import PLANNERS
 from swarmsim.scenario import scenario_from_dict
@@ -56,7 +57,7 @@ def _model_field(key: str):
 
 def editable_fields() -> list[EditableField]:
     """The fields of :data:`EDITABLE` that the scenario model has, in order."""
-    registries = {"decision.strategy": STRATEGIES, "planner.movement": PLANNERS}
+    registries = {"decision.strategy": STRATEGIES, "planner.movement": PLANNERS, "comms.layout": LAYOUTS}
     fields = []
     for key, label in EDITABLE.items():
         field = _model_field(key)

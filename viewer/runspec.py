@@ -8,9 +8,9 @@ No viser here. :class:`SeedChoice` is a seed as the command line spells it
 the run gets from it (:func:`swarmsim.rng.replicate_seed` for a replicate, as
 ``swarmsim run --replicate`` and every batch replicate use). :func:`from_results`
 turns row K of a batch or sweep folder (``results.csv`` plus ``manifest.json``, see
-``docs/batch.md``) into the :class:`RunSpec` of that very replicate: the cell's
-resolved scenario from the manifest and the replicate's seed, so the viewer's run
-has the row's ``trajectory_hash``.
+``docs/batch.md``) into the :class:`RunSpec` of that very replicate: the plug-ins the
+manifest records, the cell's resolved scenario from the manifest and the replicate's seed,
+so the viewer's run has the row's ``trajectory_hash``.
 """
 
 from __future__ import annotations
@@ -27,10 +27,11 @@ import numpy as np
 
 from swarmsim import make_simulation
 from swarmsim.config import Scenario
-from swarmsim.errors import ScenarioError, UsageError
+from swarmsim.errors import PluginError, ScenarioError, UsageError
 from swarmsim.overrides import merge_overrides
+from swarmsim.plugins import load as load_plugins
 from swarmsim.process import package_version
-from swarmsim.results import FORMAT, MANIFEST, RESULTS, read_results_csv
+from swarmsim.results import FORMAT, MANIFEST, RESULTS, plugin_records, read_results_csv
 from swarmsim.rng import replicate_seed
 from swarmsim.scenario import load_scenario, scenario_from_dict
 from swarmsim.sweep import scenario_digest
@@ -232,6 +233,11 @@ def from_results(folder: str | Path, row: int) -> RunSpec:
         root = int(manifest["root_seed"])
     except (KeyError, TypeError, ValueError):
         _fail(folder, "manifest.json has no root_seed")
+    modules = [r["module"] for r in plugin_records(manifest)]
+    try:
+        load_plugins(modules)  # what the row's workers loaded, before its scenario is read
+    except PluginError as exc:
+        _fail(folder, f"its plug-ins do not load: {exc}")
     try:
         if manifest["kind"] == "batch":
             scenario = scenario_from_dict(manifest.get("scenario"), f"{folder}/manifest.json")
@@ -251,7 +257,7 @@ def from_results(folder: str | Path, row: int) -> RunSpec:
                         f"the trajectory may differ from the row's")
     if record.get("outcome") == "error":
         warnings.append(f"row {row} of {folder} is a failed replicate ({record.get('error') or 'no message'})")
-    sets = "".join(f" --set {o}" for o in overrides)
+    sets = "".join(f" --plugin {m}" for m in modules) + "".join(f" --set {o}" for o in overrides)
     return RunSpec(
         scenario, choice, f"{folder} row {row} ({where}replicate {replicate})", f"swarmsim run {base}{sets}",
         RowRef(str(folder), row, record.get("trajectory_hash") or None), tuple(warnings),

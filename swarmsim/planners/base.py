@@ -76,6 +76,10 @@ class Planner:
     geometry (``window_geometry``). ``needs_rewards = False`` lets the simulation skip the GP
     prediction entirely. Every planner draws exactly one uniform per planning robot.
     ``label`` and ``colour`` are how the plots show it.
+
+    A planner with per-robot state (a plug-in's, docs/plugins.md) gets it from three hooks the
+    built-in planners leave alone: :meth:`setup` once, :meth:`on_links` every step (only with
+    ``hears_links = True``) and :meth:`plan`, which knows which robots plan and where they are.
     """
 
     name = "base"
@@ -85,10 +89,26 @@ class Planner:
     #: ``planner`` keys it never reads: runs that differ only in them are the same run
     #: (``swarmsim tune`` reuses them; tests/test_reads.py checks every claim).
     ignores: tuple[str, ...] = ()
+    hears_links = False
 
     def __init__(self, cfg: PlannerKeys):
         self.cfg = cfg
         self.window_geometry = WindowGeometry.from_config(cfg)
 
+    def setup(self, scenario, count: int) -> None:
+        """Called once with the whole scenario (a plug-in's own section included) and the robot count."""
+
+    def on_links(self, t: int, senders: np.ndarray, receivers: np.ndarray, positions: np.ndarray) -> None:
+        """Called every step after the radio exchange with the heartbeats delivered (``senders[k]`` reached
+        ``receivers[k]``) and every robot's position, shape (N, 2) (only if :attr:`hears_links`)."""
+
+    def plan(self, robots: np.ndarray, here: np.ndarray, rewards: np.ndarray | None, valid: np.ndarray,
+             rng: np.random.Generator) -> np.ndarray:
+        """The chosen area of each planning robot ``robots`` (at ``here``, shape (R, 2)): an index into
+        the window's areas (``window_geometry.centroids``, offsets from the robot), valid where ``valid``
+        (R, A). The built-in planners need only the rewards: :meth:`choose`."""
+        return self.choose(rewards, valid, rng)
+
     def choose(self, rewards: np.ndarray | None, valid: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """The chosen area per row of ``rewards`` (R, A; None unless :attr:`needs_rewards`) among ``valid``."""
         raise NotImplementedError
