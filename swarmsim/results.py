@@ -182,8 +182,8 @@ def check_out_dir(out_dir: Path, plan: Plan) -> dict | None:
         if not os.access(parent, os.W_OK):
             raise UsageError(f"--out {out_dir}: cannot create it ({parent} is not writable)")
         return None
+    _check_plugins(out_dir, manifest, plan)  # first: other plug-ins' sections make another scenario too
     _check_identity(out_dir, manifest, plan)
-    _check_plugins(out_dir, manifest, plan)
     if manifest.get("version") != plan.manifest.get("version"):
         print(f"warning: {out_dir} was written by swarmsim {manifest.get('version')}, "
               f"this is {plan.manifest.get('version')}", file=sys.stderr)
