@@ -26,10 +26,16 @@ from hypothesis import strategies as st
 
 from swarmsim.cli import main
 from swarmsim.config import Scenario
+from swarmsim.dynamics import DYNAMICS
+from swarmsim.layouts import LAYOUTS
+from swarmsim.loss_models import LOSS_MODELS
+from swarmsim.planners import PLANNERS
 from swarmsim.scenario import load_scenario
+from swarmsim.strategies import STRATEGIES
 
 ROOT = Path(__file__).resolve().parents[1]
 SECTIONS = {name: f.annotation for name, f in Scenario.model_fields.items()}
+REGISTERED = {name for registry in (STRATEGIES, PLANNERS, LAYOUTS, LOSS_MODELS, DYNAMICS) for name in registry}
 DOTTED = {f"{s}.{k}" for s, model in SECTIONS.items() for k in model.model_fields}
 BOOL_WORDS = {"true", "false", "yes", "no", "on", "off", "1", "0", "t", "f", "y", "n"}
 FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
@@ -118,8 +124,8 @@ def bad_values(field) -> st.SearchStrategy:
         choices = get_args(ann)
         return st.one_of(containers, st.integers(3, 10**6), junk_text,
                          st.floats(allow_nan=False).filter(lambda x: x not in choices)).filter(lambda v: v not in choices)
-    if ann is str:  # registered names (strategy, movement)
-        return st.one_of(containers, st.integers(), st.none(), junk_text.filter(lambda s: s not in ("dc", "dmmd", "mfdm", "dmvd", "rb", "cag", "caco")))
+    if ann is str:  # registered names (strategy, movement, layout, loss model, dynamics kind)
+        return st.one_of(containers, st.integers(), st.none(), junk_text.filter(lambda s: s not in REGISTERED))
     if ann == (str | None):  # comms.map_file: any string is a path that does not exist here
         return st.one_of(containers, st.integers(), st.floats(allow_nan=False),
                          st.text(alphabet="abcxyz", min_size=1, max_size=8).map(lambda s: f"missing-{s}.npy"))
