@@ -144,6 +144,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--replicates", type=_pos_int, default=20, help="with --validate: replicates per cell (default 20)")
     p.add_argument("--trial", dest="trial_numbers", type=_nonneg_int, action="append", default=None, metavar="N",
                    help="with --validate: validate trial N instead of the best (repeatable)")
+    add_plugin_option(p)
 
     p = sub.add_parser("plot", help="paper-style figures from batch or sweep results")
     p.add_argument("results", type=Path, metavar="DIR")

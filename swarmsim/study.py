@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from swarmsim.config import Scenario
+from swarmsim.config import section_models
 from swarmsim.errors import ScenarioError
 from swarmsim.metrics import Objective, check_baseline
 from swarmsim.overrides import override_text, parse_override
@@ -109,8 +109,8 @@ class Study:
 def _fields() -> dict[str, Any]:
     """Every dotted scenario key -> its pydantic field."""
     out = {}
-    for section, info in Scenario.model_fields.items():
-        for name, sub in info.annotation.model_fields.items():
+    for section, model in section_models().items():  # plug-ins' sections too
+        for name, sub in model.model_fields.items():
             out[f"{section}.{name}"] = sub
     return out
 

@@ -37,6 +37,7 @@ from swarmsim.files import write_atomic
 from swarmsim.metrics import CellStats, cell_stats, finite
 from swarmsim.overrides import override_text
 from swarmsim.plan import Task
+from swarmsim.plugins import loaded
 from swarmsim.process import default_workers, sigterm_as_interrupt
 from swarmsim.runcache import RunCache, run_key
 from swarmsim.scenario import load_scenario
@@ -182,7 +183,7 @@ class Tuner:
                 key = run_key(resolved, self.spec.seed, r)
                 row = self.cache.get(key)
                 if row is None:
-                    task = Task(index, r, self.spec.seed, resolved)
+                    task = Task(index, r, self.spec.seed, resolved, loaded())
                     todo.append(task)
                     keys[(index, r)] = key
                 else:

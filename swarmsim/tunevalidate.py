@@ -25,6 +25,7 @@ from swarmsim.errors import ScenarioError, UsageError
 from swarmsim.metrics import cell_stats
 from swarmsim.overrides import override_text
 from swarmsim.plan import Cell, Plan
+from swarmsim.plugins import loaded
 from swarmsim.process import package_version
 from swarmsim.results import FORMAT, read_rows
 from swarmsim.row import ROW_FIELDS
@@ -99,7 +100,8 @@ def validation_plan(spec: Study, configs: list[tuple[str, dict]], replicates: in
                 "root_seed": root, "replicates": replicates, "columns": columns, "cells": described}
     identity = {"kind": "tune-validation", "root_seed": root, "columns": columns,
                 "cells": [{k: c[k] for k in ("overrides", "scenario_sha256")} for c in described]}
-    return Plan("sweep", cells, root, replicates, columns, manifest, identity, f"{spec.path.stem} validation")
+    return Plan("sweep", cells, root, replicates, columns, manifest, identity, f"{spec.path.stem} validation",
+                loaded())
 
 
 def _dotted(data: dict, key: str) -> Any:
