@@ -1,6 +1,9 @@
 """``--set KEY=VALUE`` overrides and the dotted keys they name: parsing, applying, formatting.
 
-Pure data, no file is read here: :mod:`swarmsim.scenario` applies overrides to a
+Pure data, no file is read here. A value is YAML flow syntax and may be anything the key
+takes in a scenario file (``dynamics.velocity=[0.05, 0.0]``, ``dynamics.schedule=[]``); a
+list or mapping given to a key that holds a single value is refused here, anything else
+is validated by the scenario model. :mod:`swarmsim.scenario` applies overrides to a
 scenario file, :mod:`swarmsim.batch` and :mod:`swarmsim.sweep` record them in their
 results, the viewer validates its edits with them. The keys of a sweep file
 (:data:`SWEEP_KEYS`) live here too, so that the loader can tell a sweep file from a
@@ -14,6 +17,7 @@ from typing import Any
 
 import yaml
 
+from swarmsim.config import takes_list
 from swarmsim.errors import ScenarioError
 
 #: The top-level keys of a sweep file (:func:`swarmsim.sweep.load_sweep`).
@@ -31,7 +35,12 @@ def is_study_file(data: Any) -> bool:
 
 
 def parse_override(text: str) -> tuple[list[str], Any]:
-    """Split ``KEY=VALUE`` into a dotted key path and a YAML-parsed value."""
+    """Split ``KEY=VALUE`` into a dotted key path and a YAML-parsed value.
+
+    A list or mapping is refused for a key of the model that holds a single value; for a
+    key that holds a list, and for a key the model lacks (its error is "unknown key"), it
+    is left to the model's validation, as in a scenario file.
+    """
     if "=" not in text:
         raise ScenarioError(f"--set {text!r}: expected KEY=VALUE, e.g. decision.strategy=dmmd")
     key, _, value_text = text.partition("=")
@@ -43,19 +52,26 @@ def parse_override(text: str) -> tuple[list[str], Any]:
         value = yaml.safe_load(value_text) if value_text.strip() else None
     except Exception:  # not YAML (or a constructor failed): validate the raw text as given
         value = value_text
-    if isinstance(value, Mapping | list):
+    if isinstance(value, Mapping | list) and takes_list(key) is False:
         raise ScenarioError(f"--set {key}: value must be a single scalar, got {value_text!r}")
     return parts, value
 
 
 def override_text(key: str, value: Any) -> str:
-    """``KEY=VALUE`` such that :func:`parse_override` gives back ``value`` exactly."""
-    text = yaml.safe_dump(value, default_flow_style=True).strip()
+    """``KEY=VALUE`` such that :func:`parse_override` gives back ``value`` exactly (a tuple as a list)."""
+    text = yaml.safe_dump(_plain(value), default_flow_style=True, width=float("inf")).strip()
     if text.endswith("\n..."):
         text = text[: -len("\n...")].strip()
     elif text == "...":
         text = ""
     return f"{key}={text}"
+
+
+def _plain(value: Any) -> Any:
+    """Tuples (a model's list values, such as a default ``(0.01, 0.0)``) as lists, for safe YAML."""
+    if isinstance(value, tuple | list):
+        return [_plain(v) for v in value]
+    return value
 
 
 def merge_overrides(data: Any, overrides: Iterable[str]) -> dict[str, Any]:

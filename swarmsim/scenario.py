@@ -106,8 +106,9 @@ def _format_errors(error: ValidationError) -> str:
                     # the branches of one union: "expected 'auto' or an integer, got 'x'"
                     first, _, got = parts[-1].removeprefix(f"{key}: expected ").rpartition(", got ")
                     this, _, got_too = msg.removeprefix("expected ").rpartition(", got ")
-                    if got == got_too:
-                        parts[-1] = f"{key}: expected {first} or {this}, got {got}"
+                    if got == got_too:  # (the same expectation twice: a pair's two entries, one message)
+                        if this != first:
+                            parts[-1] = f"{key}: expected {first} or {this}, got {got}"
                         continue
             parts.append(f"{key}: {msg}")
     return "; ".join(parts)

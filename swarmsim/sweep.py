@@ -9,6 +9,8 @@ A sweep file is YAML (read with :func:`swarmsim.scenario.read_yaml`; its keys ar
     seed: 1                                     # optional; default: the base's run.seed
     set:                                        # optional fixed overrides (dotted keys)
       features.fill_ratio: 0.65
+      dynamics.kind: drift
+      dynamics.velocity: [0.05, 0.0]            # a list-valued key: one list (in axes: a list of them)
     axes:                                       # optional: the full factorial grid
       comms.layout: [continuous, distributed]
       planner.movement: [rb, cag, caco]
@@ -39,6 +41,7 @@ from pathlib import Path
 from typing import Any
 
 from swarmsim.batch import run_plan
+from swarmsim.config import takes_list
 from swarmsim.errors import ScenarioError, UsageError
 from swarmsim.mapfile import check_map_files
 from swarmsim.overrides import SWEEP_KEYS, get_dotted, is_study_file, override_text, parse_override
@@ -68,7 +71,11 @@ class Sweep:
     raw: dict
 
 
-def _is_scalar(value: Any) -> bool:
+def _is_value(key: str, value: Any) -> bool:
+    """A single value, or a list or mapping for a key that is not one holding a single value
+    (``dynamics.velocity: [0.05, 0.0]``; the model validates it, as ``--set`` does)."""
+    if isinstance(value, list | Mapping):
+        return takes_list(key) is not False
     return value is None or isinstance(value, str | int | float | bool)
 
 
@@ -87,7 +94,7 @@ def _values(where: str, key: str, values: Any) -> list:
     if not isinstance(values, list) or not values:
         raise ScenarioError(f"{where}.{key}: expected a non-empty list of values, got {values!r}")
     for v in values:
-        if not _is_scalar(v):
+        if not _is_value(key, v):
             raise ScenarioError(f"{where}.{key}: values must be scalars, got {v!r}")
     seen = [json.dumps(v) for v in values]
     if len(set(seen)) != len(seen):
@@ -138,7 +145,7 @@ def load_sweep(path: str | Path) -> Sweep:
         sections[name] = {_check_key(f"{path}: {name}", k): v for k, v in section.items()}
     fixed = sections["set"]
     for key, value in fixed.items():
-        if not _is_scalar(value):
+        if not _is_value(key, value):
             raise ScenarioError(f"{path}: set.{key}: expected a single value, got {value!r}")
     axes = {k: _values(f"{path}: axes", k, v) for k, v in sections["axes"].items()}
     variants = {k: _values(f"{path}: variants", k, v) for k, v in sections["variants"].items()}

@@ -362,6 +362,8 @@ HOSTILE_SETS = [
     "gp.nu=1", "planner.areas=8", "run.seed=-1", "run.max_steps=0", "swarm.count=1000000",
     "comms.denied_ratio=0.5", "arena.size=!!int abc", "arena.size=2001-02-30",
     "comms.map_file=does-not-exist.npy", "comms.map_file=/dev/zero", "comms.map_file=/",
+    "dynamics.velocity=&a [*a, *a]", "dynamics.schedule=&a [*a]", "dynamics.velocity=[.nan, 0]",
+    "dynamics.velocity=" + "[" * 5000, "dynamics.schedule=[[1, /dev/zero]]", "dynamics.velocity={x: 1}",
 ]
 
 

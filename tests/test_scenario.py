@@ -308,6 +308,10 @@ def test_map_file_is_resolved_against_the_scenario_folder(tmp_path):
         ("comms.map_file=a=b.npy", ["comms", "map_file"], "a=b.npy"),  # only the first '=' splits
         (" arena.size =12", ["arena", "size"], 12),
         ("arena.size=", ["arena", "size"], None),
+        ("dynamics.velocity=[0.05, 0.0]", ["dynamics", "velocity"], [0.05, 0.0]),  # a list-valued key
+        ("dynamics.schedule=[]", ["dynamics", "schedule"], []),
+        ("dynamics.schedule=[[100, maps/a.npy]]", ["dynamics", "schedule"], [[100, "maps/a.npy"]]),
+        ("arena.sise=[1, 2]", ["arena", "sise"], [1, 2]),  # an unknown key: the model's "unknown key"
     ],
 )
 def test_parse_override(text, parts, value):

@@ -99,6 +99,47 @@ def test_sweep_files_are_validated_strictly(folder, doc, message):
     assert message in str(info.value) and "\n" not in str(info.value)
 
 
+def test_a_list_valued_key_takes_a_list_in_set_axes_variants_and_the_set_option(folder):
+    sweep = load_sweep(write_sweep(folder, {
+        "scenario": "../scenarios/tiny.yaml", "replicates": 1,
+        "set": {"dynamics.kind": "drift", "dynamics.velocity": [0.05, 0.0]},
+        "axes": {"comms.layout": ["continuous", "distributed"]}}))
+    plan = sweep_plan(sweep)
+    assert [c.scenario["dynamics"]["velocity"] for c in plan.cells] == [[0.05, 0.0]] * 2
+    assert plan.cells[0].overrides[:2] == ("dynamics.kind=drift", "dynamics.velocity=[0.05, 0.0]")
+    axes = load_sweep(write_sweep(folder, {
+        "scenario": "../scenarios/tiny.yaml", "replicates": 1, "set": {"dynamics.kind": "drift"},
+        "axes": {"dynamics.velocity": [[0.05, 0.0], [0.0, 0.1]]}}))
+    plan = sweep_plan(axes)
+    assert [c.columns["dynamics.velocity"] for c in plan.cells] == [[0.05, 0.0], [0.0, 0.1]]
+    variants = load_sweep(write_sweep(folder, {
+        "scenario": "../scenarios/tiny.yaml", "replicates": 1, "set": {"dynamics.kind": "drift"},
+        "variants": {"dynamics.velocity": [[0.0, 0.1]]}}))
+    assert [label for label, _ in sweep_cells(variants)] == ["baseline", "dynamics.velocity=[0.0, 0.1]"]
+    command_line = sweep_plan(load_sweep(write_sweep(folder, {"scenario": "../scenarios/tiny.yaml", "replicates": 1})),
+                              overrides=["dynamics.kind=drift", "dynamics.velocity=[0.0, 0.2]"])
+    assert command_line.cells[0].scenario["dynamics"]["velocity"] == [0.0, 0.2]
+    assert command_line.manifest["command_line_overrides"] == ["dynamics.kind=drift", "dynamics.velocity=[0.0, 0.2]"]
+
+
+@pytest.mark.parametrize(("section", "message"), [
+    ({"set": {"arena.size": [16, 16]}}, "set.arena.size: expected a single value, got [16, 16]"),
+    ({"axes": {"arena.size": [[16]]}}, "axes.arena.size: values must be scalars, got [16]"),
+    ({"set": {"dynamics.kind": "drift", "dynamics.velocity": [0.05]}},
+     "set: dynamics.velocity: expected [vx, vy] (cells per step), got [0.05]"),
+])
+def test_a_list_for_a_single_value_key_is_refused_in_a_sweep(folder, section, message):
+    with pytest.raises(ScenarioError) as info:
+        sweep_plan(load_sweep(write_sweep(folder, {"scenario": "../scenarios/tiny.yaml", "replicates": 1, **section})))
+    assert str(info.value).endswith(message) and "\n" not in str(info.value)
+
+
+def test_sweep_set_option_refuses_a_list_for_a_single_value_key(folder):
+    sweep = load_sweep(write_sweep(folder, {"scenario": "../scenarios/tiny.yaml", "replicates": 1}))
+    with pytest.raises(ScenarioError, match=r"^--set arena.size: value must be a single scalar, got '\[16\]'$"):
+        sweep_plan(sweep, overrides=["arena.size=[16]"])
+
+
 def test_every_cell_is_validated_before_anything_runs(folder, capsys):
     sweep = write_sweep(folder, {"scenario": "../scenarios/tiny.yaml", "replicates": 1,
                                  "axes": {"planner.movement": ["rb", "cagg"]}})

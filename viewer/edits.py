@@ -15,7 +15,7 @@ import re
 import typing
 from dataclasses import dataclass
 
-from swarmsim.config import Scenario
+from swarmsim.config import Scenario, key_field
 from swarmsim.errors import ScenarioError
 from swarmsim.layouts import LAYOUTS
 from swarmsim.overrides import merge_overrides, override_text
@@ -49,18 +49,12 @@ class EditableField:
     choices: tuple[str, ...] | None
 
 
-def _model_field(key: str):
-    section, name = key.split(".")
-    outer = Scenario.model_fields.get(section)
-    return None if outer is None else outer.annotation.model_fields.get(name)
-
-
 def editable_fields() -> list[EditableField]:
     """The fields of :data:`EDITABLE` that the scenario model has, in order."""
     registries = {"decision.strategy": STRATEGIES, "planner.movement": PLANNERS, "comms.layout": LAYOUTS}
     fields = []
     for key, label in EDITABLE.items():
-        field = _model_field(key)
+        field = key_field(key)
         if field is None:
             continue
         if key in registries:
