@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 
+from swarmsim.errors import ScenarioError
 from swarmsim.executors import execute_task
 from swarmsim.plan import Task
 from swarmsim.runcache import RunCache, run_key
@@ -278,3 +279,13 @@ def test_the_example_claims_metric_hand_computed():
                         + rows("distributed", "cag", [100, None], ["correct", "incorrect"])
                         + rows("distributed", "caco", [900, 900], ok))
     assert module.claims_held(data) == 1.0
+
+
+def test_a_list_valued_key_in_set_and_the_set_option(tmp_path, write_tiny):
+    text = STUDY.format(search=SEARCH, trials=2).replace(
+        "set: {run.max_steps: 250}", "set: {run.max_steps: 250, dynamics.kind: drift, dynamics.velocity: [0.05, 0.0]}")
+    study = write_study(tmp_path, write_tiny, text=text)
+    assert load_study(study).fixed["dynamics.velocity"] == [0.05, 0.0]
+    assert load_study(study, ["dynamics.velocity=[0.0, 0.1]"]).fixed["dynamics.velocity"] == [0.0, 0.1]
+    with pytest.raises(ScenarioError, match=r"^--set arena.size: value must be a single scalar, got '\[16\]'$"):
+        load_study(study, ["arena.size=[16]"])
