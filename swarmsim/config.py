@@ -17,8 +17,6 @@ error messages live in :mod:`swarmsim.scenario`.
 from __future__ import annotations
 
 import math
-import types
-import typing
 from collections.abc import Mapping
 from typing import Any, Literal
 
@@ -31,7 +29,6 @@ from pydantic import (
     field_validator,
     model_validator,
 )
-from pydantic.fields import FieldInfo
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from swarmsim.dynamics import DYNAMICS
@@ -379,24 +376,6 @@ def section_models() -> dict[str, type[BaseModel]]:
 def _error(loc: tuple, value: Any, kind: str, message: str) -> InitErrorDetails:
     """One error of a section validated apart, as the scenario's own (same type, message and key)."""
     return InitErrorDetails(type=PydanticCustomError(kind, "{message}", {"message": message}), loc=loc, input=value)
-
-
-def key_field(key: str) -> FieldInfo | None:
-    """The model's field of the dotted key ``SECTION.NAME`` (None when the model has no such key)."""
-    section, _, name = key.partition(".")
-    outer = Scenario.model_fields.get(section)
-    return None if outer is None else outer.annotation.model_fields.get(name)
-
-
-def takes_list(key: str) -> bool | None:
-    """Whether the key ``SECTION.NAME`` holds a list (``dynamics.velocity``, ``dynamics.schedule``)
-    rather than a single value; None when the model has no such key."""
-    field = key_field(key)
-    if field is None:
-        return None
-    annotation = field.annotation
-    union = typing.get_origin(annotation) in (typing.Union, types.UnionType)
-    return any(typing.get_origin(a) in (tuple, list) for a in (typing.get_args(annotation) if union else [annotation]))
 
 
 def check_patches(scenario: Scenario) -> None:

@@ -12,12 +12,15 @@ scenario without knowing how a sweep runs.
 
 from __future__ import annotations
 
+import types
+import typing
 from collections.abc import Iterable, Mapping
 from typing import Any
 
 import yaml
+from pydantic.fields import FieldInfo
 
-from swarmsim.config import takes_list
+from swarmsim.config import Scenario
 from swarmsim.errors import ScenarioError
 
 #: The top-level keys of a sweep file (:func:`swarmsim.sweep.load_sweep`).
@@ -27,6 +30,24 @@ SWEEP_KEYS = ("description", "scenario", "replicates", "seed", "set", "axes", "v
 def is_sweep_file(data: Any) -> bool:
     """Whether a mapping read as a scenario is a sweep file instead (:data:`SWEEP_KEYS` only)."""
     return isinstance(data, Mapping) and "scenario" in data and all(key in SWEEP_KEYS for key in data)
+
+
+def key_field(key: str) -> FieldInfo | None:
+    """The model's field of the dotted key ``SECTION.NAME`` (None when the model has no such key)."""
+    section, _, name = key.partition(".")
+    outer = Scenario.model_fields.get(section)
+    return None if outer is None else outer.annotation.model_fields.get(name)
+
+
+def takes_list(key: str) -> bool | None:
+    """Whether the key ``SECTION.NAME`` holds a list (``dynamics.velocity``, ``dynamics.schedule``)
+    rather than a single value; None when the model has no such key."""
+    field = key_field(key)
+    if field is None:
+        return None
+    annotation = field.annotation
+    union = typing.get_origin(annotation) in (typing.Union, types.UnionType)
+    return any(typing.get_origin(a) in (tuple, list) for a in (typing.get_args(annotation) if union else [annotation]))
 
 
 def is_study_file(data: Any) -> bool:

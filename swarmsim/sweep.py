@@ -41,10 +41,16 @@ from pathlib import Path
 from typing import Any
 
 from swarmsim.batch import run_plan
-from swarmsim.config import takes_list
 from swarmsim.errors import ScenarioError, UsageError
 from swarmsim.mapfile import check_map_files
-from swarmsim.overrides import SWEEP_KEYS, get_dotted, is_study_file, override_text, parse_override
+from swarmsim.overrides import (
+    SWEEP_KEYS,
+    get_dotted,
+    is_study_file,
+    override_text,
+    parse_override,
+    takes_list,
+)
 from swarmsim.plan import Cell, Plan
 from swarmsim.plugins import loaded
 from swarmsim.process import package_version

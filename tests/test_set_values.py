@@ -34,6 +34,9 @@ DEFAULTS = Scenario().to_dict()
 EXPLICIT = {
     "decision.strategy": "dmmd",
     "planner.movement": "cag",
+    "comms.layout": "distributed",
+    "radio.loss_model": "both",
+    "dynamics.kind": "drift",
     "comms.map_file": "maps/q.npy",
     "dynamics.schedule": [[100, "maps/a.npy"], [200, "maps/b.npy"]],
 }

@@ -15,10 +15,10 @@ import re
 import typing
 from dataclasses import dataclass
 
-from swarmsim.config import Scenario, key_field
+from swarmsim.config import Scenario
 from swarmsim.errors import ScenarioError
 from swarmsim.layouts import LAYOUTS
-from swarmsim.overrides import merge_overrides, override_text
+from swarmsim.overrides import key_field, merge_overrides, override_text
 from swarmsim.planners import PLANNERS
 from swarmsim.scenario import scenario_from_dict
 from swarmsim.strategies import STRATEGIES
