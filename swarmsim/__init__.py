@@ -1,7 +1,7 @@
 """swarmsim: collective decision making by robot swarms in communication-constrained environments.
 
 >>> import swarmsim
->>> scenario = swarmsim.load_scenario("scenarios/continuous.yaml", ["decision.strategy=dmmd"])
+>>> scenario = swarmsim.load_scenario("continuous", ["decision.strategy=dmmd"])  # a shipped name, or a path
 >>> sim = swarmsim.make_simulation(scenario, seed=7)
 >>> while not sim.done:
 ...     sim.step()

@@ -1,4 +1,4 @@
-"""The ``swarmsim`` command line: run, batch, sweep, tune, plot, serve, check.
+"""The ``swarmsim`` command line: run, batch, sweep, tune, plot, serve, check, scenarios.
 
 Exit status: 0 success, 2 bad input (one line on stderr, no traceback), 1 anything else
 (the compiled engine unavailable on this machine: one line too).
@@ -23,6 +23,7 @@ from swarmsim.process import one_blas_thread, package_version
 from swarmsim.rng import replicate_seed
 from swarmsim.row import jsonable, run_once
 from swarmsim.scenario import load_scenario
+from swarmsim.shipped import shipped_listing
 from swarmsim.sweep import run_sweep
 from swarmsim.trends import plot_trend
 from swarmsim.tune import run_tune
@@ -32,6 +33,7 @@ from swarmsim.viewer.runspec import from_results, from_scenario
 from swarmsim.viewer.server import serve
 
 EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT = 0, 1, 2
+SCENARIO_HELP = "scenario YAML file, or a shipped scenario's name such as continuous (swarmsim scenarios)"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -82,7 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     def scenario_args(p, seed_help="seed of the run (default: run.seed of the scenario)"):
-        p.add_argument("scenario", help="scenario YAML file")
+        p.add_argument("scenario", help=SCENARIO_HELP)
         p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                        help="override a dotted scenario key, e.g. decision.strategy=dmmd (repeatable)")
         p.add_argument("--seed", type=_nonneg_int, default=None, help=seed_help)
@@ -109,7 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--retry-errors", action="store_true", help="on resume, run failed (error) replicates again")
 
     p = sub.add_parser("sweep", help="a grid of overrides times replicates (the paper's figures)")
-    p.add_argument("sweep_file", type=Path)
+    p.add_argument("sweep_file", type=Path, help="sweep YAML file, or a shipped sweep's name (swarmsim scenarios)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="fix a dotted scenario key on top of the file's 'set' for every cell, e.g. "
                         "radio.empty_observation=skip (repeatable; not an axis or variant of the file)")
@@ -161,7 +163,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Serve the live viewer of one run; the run starts when the first browser "
                                    "connects. Either a SCENARIO (with --set, --seed, --replicate) or "
                                    "--from DIR --row K.")
-    p.add_argument("scenario", nargs="?", default=None, help="scenario YAML file (or use --from)")
+    p.add_argument("scenario", nargs="?", default=None, help=SCENARIO_HELP + " (or use --from)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a dotted scenario key, e.g. decision.strategy=dmmd (repeatable)")
     p.add_argument("--seed", type=_nonneg_int, default=None, help="seed of the run (default: run.seed of the scenario)")
@@ -186,6 +188,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=_pos_int, default=300, help="timesteps to compare (default 300)")
     p.add_argument("--gp-oracle", action="store_true",
                    help="also compare a run with gp.backend=sklearn (slow; the reference GP)")
+
+    sub.add_parser("scenarios", help="the shipped scenarios and sweeps, by name, one line each")
     return parser
 
 
@@ -317,7 +321,13 @@ def cmd_check(args) -> int:
     return EXIT_OK if report.ok else EXIT_FAIL
 
 
-COMMANDS = {"run": cmd_run, "batch": cmd_batch, "sweep": cmd_sweep, "tune": cmd_tune, "plot": cmd_plot, "serve": cmd_serve, "check": cmd_check}
+def cmd_scenarios(args) -> int:
+    print(shipped_listing())
+    return EXIT_OK
+
+
+COMMANDS = {"run": cmd_run, "batch": cmd_batch, "sweep": cmd_sweep, "tune": cmd_tune, "plot": cmd_plot, "serve": cmd_serve, "check": cmd_check,
+            "scenarios": cmd_scenarios}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -27,6 +27,7 @@ from swarmsim.config import Scenario, section_models
 from swarmsim.errors import PluginError, ScenarioError
 from swarmsim.overrides import is_study_file, is_sweep_file, merge_overrides
 from swarmsim.plugins import load, load_installed
+from swarmsim.shipped import locate
 
 __all__ = ["load_scenario", "read_yaml", "scenario_from_dict"]
 
@@ -200,11 +201,14 @@ def read_yaml(path: str | Path) -> Any:
 def load_scenario(path: str | Path | None = None, overrides: Iterable[str] = ()) -> Scenario:
     """Load and validate a scenario file, with ``--set`` style overrides applied on top.
 
-    ``path=None`` starts from the defaults. A relative ``comms.map_file`` or map file of
-    ``dynamics.schedule`` is resolved against the scenario file's folder.
+    ``path`` is a file or the name of a shipped scenario (``"continuous"``:
+    :mod:`swarmsim.shipped`); ``None`` starts from the defaults. A relative
+    ``comms.map_file`` or map file of ``dynamics.schedule`` is resolved against the
+    scenario file's folder.
     """
     overrides = list(overrides)
     source = str(path) if path is not None else "<defaults>"
+    path = locate(path) if path is not None else None
     data = read_yaml(path) if path is not None else {}
     if data is not None and not isinstance(data, Mapping):
         raise ScenarioError(f"{source}: a scenario must be a mapping of sections, got {type(data).__name__}")

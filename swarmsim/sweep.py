@@ -57,6 +57,7 @@ from swarmsim.process import package_version
 from swarmsim.results import FORMAT
 from swarmsim.row import ROW_FIELDS
 from swarmsim.scenario import load_scenario, read_yaml
+from swarmsim.shipped import locate
 
 BASELINE = "baseline"
 
@@ -115,8 +116,9 @@ def _int(where: str, value: Any, minimum: int) -> int:
 
 
 def load_sweep(path: str | Path) -> Sweep:
-    """Read and validate a sweep file (not yet its cells); raises a one-line :class:`ScenarioError`."""
-    path = Path(path)
+    """Read and validate a sweep file or shipped sweep (``"paper/fig2"``; not yet its cells);
+    raises a one-line :class:`ScenarioError`."""
+    path = locate(path, "sweep")
     data = read_yaml(path)
     if not isinstance(data, Mapping):
         raise ScenarioError(f"{path}: a sweep file must be a mapping with at least 'scenario' and 'replicates'")

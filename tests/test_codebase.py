@@ -279,13 +279,14 @@ def test_a_cycle_and_a_core_io_import_are_found(tmp_path):
 
 
 def test_the_packages_installed_are_the_package_folders():
-    """pyproject.toml's package list (the viewer's folder mapped to swarmsim.viewer) names every
-    package folder, so a new subpackage is installed too."""
+    """pyproject.toml's package list (the viewer's folder mapped to swarmsim.viewer, the shipped
+    scenarios' to swarmsim.scenarios) names every package folder, so a new subpackage is installed too."""
     found = {".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "swarmsim").rglob("__init__.py")}
     found |= {"swarmsim." + ".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "viewer").rglob("__init__.py")}
+    found.add("swarmsim.scenarios")  # scenarios/__init__.py
     setuptools = PYPROJECT["tool"]["setuptools"]
     assert set(setuptools["packages"]) == found
-    assert setuptools["package-dir"] == {"swarmsim.viewer": "viewer"}
+    assert setuptools["package-dir"] == {"swarmsim.viewer": "viewer", "swarmsim.scenarios": "scenarios"}
 
 
 def _ruff(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess:

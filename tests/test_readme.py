@@ -27,8 +27,9 @@ def test_ci_runs_readme_test_command_verbatim():
 
 
 @pytest.mark.slow
-def test_readme_python_example_pastes_into_an_interactive_prompt(monkeypatch):
-    """README's API example, pasted as written line by line into ``python``, runs without an error.
+def test_readme_python_example_pastes_into_an_interactive_prompt(monkeypatch, tmp_path):
+    """README's API example, pasted as written line by line into ``python`` in an empty folder (it
+    loads a shipped scenario by name), runs without an error.
 
     A block needs a blank line after it at a prompt; the example runs a whole run to the end.
     """
@@ -36,7 +37,7 @@ def test_readme_python_example_pastes_into_an_interactive_prompt(monkeypatch):
 
     text = (ROOT / "README.md").read_text(encoding="utf-8")
     snippet = re.search(r"```python\n(.+?)\n```", text, re.S).group(1)
-    monkeypatch.chdir(ROOT)
+    monkeypatch.chdir(tmp_path)
     console = code.InteractiveConsole()
     errors = []
     console.showsyntaxerror = lambda *args, **kwargs: errors.append("syntax error")

@@ -263,7 +263,7 @@ def test_two_errors_are_joined_on_one_line(tmp_path):
 
 def test_missing_file(tmp_path):
     path = tmp_path / "nope.yaml"
-    assert load_error(path) == f"{path}: no such file"
+    assert load_error(path).startswith(f"{path}: no such file, and no shipped scenario of that name (shipped: ")
 
 
 def test_directory_is_not_a_scenario(tmp_path):
@@ -403,7 +403,8 @@ def test_cli_bad_scenario_exit_2_one_line(tmp_path, cli, name, text, extra, reas
 def test_cli_missing_file_exit_2(tmp_path, cli):
     proc = cli("run", str(tmp_path / "absent.yaml"), "--json")
     assert proc.returncode == 2
-    assert proc.stderr.splitlines() == [f"error: {tmp_path / 'absent.yaml'}: no such file"]
+    [line] = proc.stderr.splitlines()
+    assert line.startswith(f"error: {tmp_path / 'absent.yaml'}: no such file, and no shipped scenario")
     assert proc.stdout == ""
 
 

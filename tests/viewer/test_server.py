@@ -131,6 +131,24 @@ def test_non_loopback_host_warns_and_ctrl_c_shuts_down_cleanly():
     assert "viewer stopped" in err
 
 
+def test_serve_a_shipped_scenario_by_name_from_any_folder(tmp_path):
+    port = free_port()
+    proc = subprocess.Popen(serve_command("distributed", "--port", str(port), "--seed", "3"), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    try:
+        url = next((line.split()[2] for line in proc.stdout if line.startswith("swarmsim viewer: ")), None)
+        assert url == f"http://127.0.0.1:{port}/", proc.stderr.read()
+        with Probe("127.0.0.1", port) as probe:
+            assert probe.wait_for(lambda: probe.timestep() is not None)
+        proc.send_signal(signal.SIGINT)
+        code = proc.wait(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    err = proc.stderr.read()
+    assert code == 0 and "Traceback" not in err, err[-2000:]
+
+
 # -- share button and share-URL handler ---------------------------------------------------------------
 
 
