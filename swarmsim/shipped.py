@@ -90,7 +90,10 @@ def locate(given: str | Path, kind: str = "scenario") -> Path:
     added). Neither: a one-line :class:`ScenarioError` listing the shipped names of ``kind``.
     """
     path = Path(given)
-    if path.exists():
+    try:
+        if path.exists():
+            return path
+    except (OSError, ValueError):  # a name too long or with a NUL byte: the reader's one-line error
         return path
     found = _names().get(str(given).removesuffix(".yaml"))
     if found is not None:
