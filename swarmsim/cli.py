@@ -129,7 +129,8 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Search the keys of a study file's 'search' for its objectives "
                                    "(docs/tuning.md): swarmsim tune STUDY.yaml --out DIR, then "
                                    "swarmsim tune --validate DIR on held-out seeds.")
-    p.add_argument("study_file", type=Path, nargs="?", default=None, help="study YAML file")
+    p.add_argument("study_file", type=Path, nargs="?", default=None,
+                   help="study YAML file, or a shipped study's name (swarmsim scenarios)")
     p.add_argument("--out", type=Path, default=None, metavar="DIR", help="the study's folder (study.db, trials.csv, ...)")
     p.add_argument("--trials", type=_pos_int, default=None, help="the total number of trials (default: the file's)")
     p.add_argument("--workers", type=_pos_int, default=None, help="worker processes (default: one per core)")

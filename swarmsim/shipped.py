@@ -1,13 +1,13 @@
-"""The scenarios and sweep files shipped with swarmsim, found by name from any folder.
+"""The scenarios, sweep and study files shipped with swarmsim, found by name from any folder.
 
 The repository's ``scenarios/`` folder installs as the package data of ``swarmsim.scenarios``
 (pyproject.toml's ``package-dir``, as ``viewer/`` installs as ``swarmsim.viewer``), in a
 wheel and in an editable install alike. A shipped file's name is its path in that folder
-without ``.yaml``: ``continuous``, ``dynamic/drift``, ``paper/fig2``. :func:`locate` is what
-every command and :func:`swarmsim.load_scenario` pass a scenario or sweep argument through:
+without ``.yaml``: ``continuous``, ``dynamic/drift``, ``paper/fig2``, ``tune/caco``. :func:`locate`
+is what every command and :func:`swarmsim.load_scenario` pass a scenario, sweep or study argument through:
 a path that exists is used as it is (as before names existed), else a shipped name, else a
-one-line error that lists the shipped names. A sweep file's relative ``scenario:`` (such as
-``../continuous.yaml``) resolves inside the installed folder as inside the clone.
+one-line error that lists the shipped names. A sweep or study file's relative ``scenario:``
+(such as ``../continuous.yaml``) resolves inside the installed folder as inside the clone.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from pathlib import Path
 import yaml
 
 from swarmsim.errors import ScenarioError
-from swarmsim.overrides import is_sweep_file
+from swarmsim.overrides import is_study_file, is_sweep_file
 
 __all__ = ["PACKAGE", "ShippedFile", "locate", "shipped_files", "shipped_listing"]
 
@@ -34,7 +34,7 @@ _SENTENCE_END = re.compile(r"\.(?=\s+[A-Z]|\s*$)")
 
 @dataclass(frozen=True)
 class ShippedFile:
-    """One shipped file: its name, where it is installed, ``scenario`` or ``sweep``, one line about it."""
+    """One shipped file: its name, where it is installed, ``scenario``, ``sweep`` or ``study``, one line about it."""
 
     name: str
     path: Path
@@ -72,19 +72,19 @@ def _leading_sentence(text: str) -> str:
 def _describe(name: str, path: Path) -> ShippedFile:
     text = path.read_text(encoding="utf-8")
     data = yaml.safe_load(text)
-    if is_sweep_file(data):
-        return ShippedFile(name, path, "sweep", str(data.get("description") or _leading_sentence(text)))
-    return ShippedFile(name, path, "scenario", _leading_sentence(text))
+    kind = "study" if is_study_file(data) else "sweep" if is_sweep_file(data) else "scenario"
+    described = data.get("description") if kind != "scenario" else None
+    return ShippedFile(name, path, kind, str(described or _leading_sentence(text)))
 
 
 @functools.cache
 def shipped_files() -> tuple[ShippedFile, ...]:
-    """Every shipped file, scenarios and sweeps, sorted by name (``swarmsim scenarios`` lists them)."""
+    """Every shipped file, scenarios, sweeps and studies, sorted by name (``swarmsim scenarios`` lists them)."""
     return tuple(_describe(name, path) for name, path in _names().items())
 
 
 def locate(given: str | Path, kind: str = "scenario") -> Path:
-    """The file a scenario (or, with ``kind="sweep"``, a sweep) argument names.
+    """The file a scenario (or, with ``kind="sweep"`` or ``"study"``, a sweep or study) argument names.
 
     A path that exists is returned as it is; otherwise a shipped name (``.yaml`` may be
     added). Neither: a one-line :class:`ScenarioError` listing the shipped names of ``kind``.
@@ -108,13 +108,14 @@ def _shortened(text: str, limit: int = 90) -> str:
 
 
 def shipped_listing() -> str:
-    """``swarmsim scenarios``: the shipped names with one line each, scenarios then sweeps."""
+    """``swarmsim scenarios``: the shipped names with one line each, scenarios, sweeps, studies."""
     listed = shipped_files()
     width = max(len(f.name) for f in listed)
     lines = []
-    for kind, usage in (("scenario", "swarmsim run / batch / serve / check NAME"),
-                        ("sweep", "swarmsim sweep NAME --out DIR")):
-        lines.append(f"{kind}s ({usage}):")
+    for kind, heading in (("scenario", "scenarios (swarmsim run / batch / serve / check NAME)"),
+                          ("sweep", "sweeps (swarmsim sweep NAME --out DIR)"),
+                          ("study", "studies (swarmsim tune NAME --out DIR)")):
+        lines.append(f"{heading}:")
         lines += [f"  {f.name:<{width}}  {_shortened(f.description)}" for f in listed if f.kind == kind]
     lines.append(f"(installed in {_root()}; copy one to change it)")
     return "\n".join(lines)

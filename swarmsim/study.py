@@ -41,6 +41,7 @@ from swarmsim.errors import ScenarioError
 from swarmsim.metrics import Objective, check_baseline
 from swarmsim.overrides import override_text, parse_override
 from swarmsim.scenario import load_scenario, read_yaml
+from swarmsim.shipped import locate
 
 STUDY_KEYS = ("description", "scenario", "set", "cells", "search", "objective", "objectives", "constraints",
               "replicates", "trials", "seed", "race")
@@ -246,8 +247,9 @@ def _validate(study: Study) -> None:
 
 
 def load_study(path: str | Path, overrides: list[str] | tuple = (), trials: int | None = None) -> Study:
-    """Read and validate a study file; ``overrides`` (``--set``) are added to its ``set``."""
-    path = Path(path)
+    """Read and validate a study file or shipped study (``"tune/caco"``); ``overrides`` (``--set``)
+    are added to its ``set``."""
+    path = locate(path, "study")
     data = read_yaml(path)
     if not isinstance(data, Mapping) or "search" not in data:
         hint = " (a sweep file? use swarmsim sweep)" if isinstance(data, Mapping) and "axes" in data else ""

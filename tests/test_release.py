@@ -118,9 +118,10 @@ def test_the_installed_wheel_works_from_an_empty_folder_without_the_clone(dist, 
 
     where = json.loads(run(str(venv / "bin" / "python"), "-c", (
         "import json, swarmsim, swarmsim.viewer, swarmsim.scenarios; from swarmsim.sweep import load_sweep; "
+        "from swarmsim.study import load_study; caco = load_study('tune/caco'); "
         "fig2 = load_sweep('paper/fig2'); schedule = swarmsim.load_scenario('dynamic/schedule'); "
         "print(json.dumps([swarmsim.__file__, swarmsim.viewer.__file__, swarmsim.scenarios.__file__, "
-        "str(fig2.scenario), [m for _, m in schedule.dynamics.schedule], swarmsim.__version__]))")).stdout)
+        "str(fig2.scenario), str(caco.scenario), [m for _, m in schedule.dynamics.schedule], swarmsim.__version__]))")).stdout)
     *files, maps, version = where
     assert all(Path(f).is_relative_to(venv) for f in [*files, *maps]), where
     assert version == VERSION and all(Path(m).is_file() for m in maps)

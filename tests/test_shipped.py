@@ -24,6 +24,7 @@ def test_every_file_of_the_scenarios_folder_is_shipped_under_its_name():
     assert set(listed) == expected
     assert listed["continuous"].kind == "scenario" and listed["dynamic/drift"].kind == "scenario"
     assert listed["paper/fig2"].kind == "sweep" and listed["dynamic/study-continuous"].kind == "sweep"
+    assert listed["tune/caco"].kind == "study" and listed["tune/paper"].kind == "study"
     for f in listed.values():
         assert f.path.read_bytes() == (FOLDER / f"{f.name}.yaml").read_bytes()
         assert f.description and "\n" not in f.description and not f.description.startswith("#")
@@ -61,6 +62,13 @@ def test_a_shipped_sweep_resolves_its_base_scenario_beside_it(tmp_path, monkeypa
     assert len(sweep_plan(sweep).cells) == 18
 
 
+def test_a_shipped_study_loads_by_name(tmp_path, monkeypatch):
+    from swarmsim.study import load_study
+
+    monkeypatch.chdir(tmp_path)
+    assert load_study("tune/caco").scenario == (FOLDER / "distributed.yaml").resolve()
+
+
 def test_neither_a_file_nor_a_name_is_one_line_listing_the_names_of_its_kind(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     with pytest.raises(ScenarioError) as scenario_error:
@@ -93,6 +101,5 @@ def test_cli_scenarios_lists_every_shipped_name_once(tmp_path, cli):
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout == shipped_listing() + "\n"
     rows = [line.split()[0] for line in proc.stdout.splitlines() if line.startswith("  ")]
-    assert rows == [f.name for f in shipped_files() if f.kind == "scenario"] + \
-        [f.name for f in shipped_files() if f.kind == "sweep"]
+    assert rows == [f.name for kind in ("scenario", "sweep", "study") for f in shipped_files() if f.kind == kind]
     assert all(len(line) <= 120 for line in proc.stdout.splitlines()[:-1])
