@@ -15,26 +15,28 @@ from swarmsim.process import package_version
 from swarmsim.simulation import Simulation, Snapshot
 
 
-def make_simulation(scenario: Scenario, seed=None, record_trace: bool = False) -> Simulation:
-    """A :class:`Simulation`, with ``comms.map_file`` and the maps of ``dynamics.schedule`` (if any)
-    read from disk."""
-    from swarmsim.mapfile import load_maps  # at first use: see __getattr__
-
-    quality, schedule = load_maps(scenario)
-    return Simulation(scenario, seed=seed, quality_map=quality, record_trace=record_trace, schedule_maps=schedule)
-
-
 def __getattr__(name: str):
-    # This file runs before every module of the core, which must import no YAML or image
-    # module: the loader (and make_simulation's map reader) come at first use. __version__
-    # too, because reading the package metadata costs start-up time.
+    # This file runs before every module of the core, which must import no YAML, image or
+    # DataFrame module: the loader, make_simulation (its map reader: swarmsim.mapfile, whose
+    # home it is, so that the modules below the Python API need not import this package) and
+    # the DataFrames of a results folder come at first use. __version__ too, because reading
+    # the package metadata costs start-up time.
     if name == "load_scenario":
         from swarmsim.scenario import load_scenario
 
         return load_scenario
+    if name == "make_simulation":
+        from swarmsim.mapfile import make_simulation
+
+        return make_simulation
+    if name in ("load_results", "load_traces"):
+        import swarmsim.analysis
+
+        return getattr(swarmsim.analysis, name)
     if name == "__version__":
         return package_version()
     raise AttributeError(f"module 'swarmsim' has no attribute {name!r}")
 
 
-__all__ = ["Scenario", "ScenarioError", "Simulation", "Snapshot", "load_scenario", "make_simulation", "__version__"]
+__all__ = ["Scenario", "ScenarioError", "Simulation", "Snapshot", "load_results", "load_scenario", "load_traces",
+           "make_simulation", "__version__"]

@@ -38,12 +38,12 @@ from swarmsim.executors import Executor, WorkersDied, import_ray, make_executor
 from swarmsim.mapfile import check_map_files
 from swarmsim.outcomes import OUTCOMES, count_outcomes
 from swarmsim.overrides import get_dotted, overridden_keys
-from swarmsim.plan import Cell, Plan
+from swarmsim.plan import Cell, Plan, traced
 from swarmsim.plugins import loaded
 from swarmsim.process import default_workers, package_version, sigterm_as_interrupt
 from swarmsim.results import FORMAT, RESULTS, ResultStore, check_out_dir, locked, pending
 from swarmsim.row import ROW_FIELDS
-from swarmsim.scenario import load_scenario
+from swarmsim.scenario import defaults_note, load_scenario
 
 # --------------------------------------------------------------------------- plan
 
@@ -67,7 +67,9 @@ def batch_plan(scenario_path: str | Path, overrides: Sequence[str], replicates: 
     }
     identity = {"kind": "batch", "scenario": resolved, "root_seed": root, "columns": manifest["columns"]}
     cell = Cell(0, resolved, tuple(overrides), {k: columns[k] for k in extra}, "")
-    return Plan("batch", [cell], root, replicates, manifest["columns"], manifest, identity, "batch", loaded())
+    notes = tuple(n for n in [defaults_note(scenario_path, scenario)] if n)
+    return Plan("batch", [cell], root, replicates, manifest["columns"], manifest, identity, "batch", loaded(),
+                notes=notes)
 
 
 # ------------------------------------------------------------------------ progress
@@ -145,6 +147,8 @@ def _run_locked(plan: Plan, out_dir: Path, executor: Executor | None, rows: dict
     with locked(out_dir):
         store = ResultStore(out_dir, plan)
         store.open(rows, retry_errors)
+        for note in plan.notes:  # now that the request is accepted: bad input stays one line
+            print(note, file=sys.stderr)
         rows = store.rows
         total = plan.replicates * len(plan.cells)
         bar = _Progress(progress, total, rows.values(), plan.label)
@@ -168,12 +172,14 @@ def _run_locked(plan: Plan, out_dir: Path, executor: Executor | None, rows: dict
             store.write_csv()
         counts = count_outcomes(rows.values())
         summary = ", ".join(f"{k} {counts[k]}" for k in OUTCOMES)
-        ran = len(rows) - (total - len(todo))
+        before = total - len(todo)
+        ran = len(rows) - before
         if interrupted:
             print(f"interrupted: {len(rows)}/{total} replicates done ({summary}); "
                   f"re-run the same command to resume", file=sys.stderr)
             return 130
-        print(f"{plan.label}: {len(rows)}/{total} replicates ({summary}); ran {ran} in "
+        resumed = f"resumed: {before} done before, " if before else ""
+        print(f"{plan.label}: {len(rows)}/{total} replicates ({summary}); {resumed}ran {ran} in "
               f"{time.monotonic() - start:.1f} s; results in {out_dir / RESULTS}", file=stream)
         if counts.get("error"):
             print(f"error: {counts['error']} replicates failed (outcome 'error', message in the "
@@ -185,15 +191,16 @@ def _run_locked(plan: Plan, out_dir: Path, executor: Executor | None, rows: dict
 def run_batch(scenario_path: str | Path, overrides: Sequence[str] = (), replicates: int = 1,
               workers: int | None = None, root_seed: int | None = None, out_dir: str | Path = "results",
               backend: str = "local", ray_address: str | None = None, progress: bool = True,
-              retry_errors: bool = False) -> int:
+              retry_errors: bool = False, trace_every: int = 0) -> int:
     """``swarmsim batch``: run ``replicates`` seeded replicates of a scenario into ``out_dir``, resumably.
 
-    Raises :class:`ScenarioError` / :class:`UsageError` (exit 2) for bad input, before
+    ``trace_every`` > 0 also writes every ``trace_every``-th step of each replicate's trace
+    to ``out_dir/traces/`` (``--trace-every``; :func:`swarmsim.load_traces` reads them). Raises :class:`ScenarioError` / :class:`UsageError` (exit 2) for bad input, before
     anything is written. Returns the exit status (see :func:`run_plan`).
     """
     if replicates < 1:
         raise UsageError(f"argument --replicates: expected a positive integer, got {replicates}")
-    plan = batch_plan(scenario_path, overrides, replicates, root_seed)
+    plan = traced(batch_plan(scenario_path, overrides, replicates, root_seed), trace_every)
     return run_plan(plan, out_dir, workers=workers, backend=backend, ray_address=ray_address,
                     progress=progress, retry_errors=retry_errors)
 

@@ -22,7 +22,7 @@ from swarmsim.plugins import load_installed
 from swarmsim.process import one_blas_thread, package_version
 from swarmsim.rng import replicate_seed
 from swarmsim.row import jsonable, run_once
-from swarmsim.scenario import load_scenario
+from swarmsim.scenario import defaults_note, load_scenario
 from swarmsim.shipped import shipped_listing
 from swarmsim.sweep import run_sweep
 from swarmsim.trends import plot_trend
@@ -90,6 +90,11 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--seed", type=_nonneg_int, default=None, help=seed_help)
         add_plugin_option(p)
 
+    def trace_every_arg(p):
+        p.add_argument("--trace-every", type=_pos_int, default=0, metavar="N",
+                       help="also record every N-th step's trace of each replicate in DIR/traces/ "
+                            "(swarmsim.load_traces reads them); a resume must give the same N")
+
     p = sub.add_parser("run", help="one headless run")
     scenario_args(p)
     p.add_argument("--replicate", type=_nonneg_int, default=None,
@@ -109,6 +114,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true",
                    help="no progress bar (default: on a terminal; SWARMSIM_PROGRESS=always forces it)")
     p.add_argument("--retry-errors", action="store_true", help="on resume, run failed (error) replicates again")
+    trace_every_arg(p)
 
     p = sub.add_parser("sweep", help="a grid of overrides times replicates (the paper's figures)")
     p.add_argument("sweep_file", type=Path, help="sweep YAML file, or a shipped sweep's name (swarmsim scenarios)")
@@ -124,6 +130,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true",
                    help="no progress bar (default: on a terminal; SWARMSIM_PROGRESS=always forces it)")
     p.add_argument("--retry-errors", action="store_true", help="on resume, run failed (error) replicates again")
+    trace_every_arg(p)
 
     p = sub.add_parser("tune", help="a parameter search over a study file (Optuna), resumable",
                        description="Search the keys of a study file's 'search' for its objectives "
@@ -198,6 +205,13 @@ def _load(args):
     return load_scenario(args.scenario, args.overrides)
 
 
+def _note_defaults(args, scenario) -> None:
+    """On stderr, once the input is accepted: an empty scenario file runs the model's defaults."""
+    note = defaults_note(args.scenario, scenario)
+    if note:
+        print(note, file=sys.stderr)
+
+
 def cmd_run(args) -> int:
     scenario = _load(args)
     seed = scenario.run.seed if args.seed is None else args.seed
@@ -207,6 +221,7 @@ def cmd_run(args) -> int:
     if args.trace is not None and args.trace.is_dir():
         raise UsageError(f"--trace {args.trace}: is a directory, expected a CSV file name")
     check_map_files(scenario)
+    _note_defaults(args, scenario)
     bar = None
     on_step = None
     if sys.stderr.isatty() and not args.no_progress:
@@ -252,6 +267,7 @@ def cmd_batch(args) -> int:
         scenario_path=args.scenario, overrides=args.overrides, replicates=args.replicates,
         workers=args.workers, root_seed=args.seed, out_dir=args.out, backend=args.backend,
         ray_address=args.ray_address, progress=not args.no_progress, retry_errors=args.retry_errors,
+        trace_every=args.trace_every,
     )
 
 
@@ -259,7 +275,7 @@ def cmd_sweep(args) -> int:
     return run_sweep(
         sweep_file=args.sweep_file, out_dir=args.out, workers=args.workers, replicates=args.replicates,
         backend=args.backend, ray_address=args.ray_address, progress=not args.no_progress,
-        retry_errors=args.retry_errors, overrides=args.overrides,
+        retry_errors=args.retry_errors, overrides=args.overrides, trace_every=args.trace_every,
     )
 
 
@@ -318,6 +334,7 @@ def cmd_check(args) -> int:
     scenario = _load(args)
     seed = scenario.run.seed if args.seed is None else args.seed
     report = check_determinism(args.scenario, args.overrides, seed, args.steps, gp_oracle=args.gp_oracle)
+    _note_defaults(args, scenario)
     print(report.message)
     return EXIT_OK if report.ok else EXIT_FAIL
 

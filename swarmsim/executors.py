@@ -39,7 +39,7 @@ from swarmsim.plan import Task
 from swarmsim.plugins import load as load_plugins
 from swarmsim.process import blas_env_for_children, one_blas_thread
 from swarmsim.rng import replicate_seed
-from swarmsim.row import ROW_FIELDS, jsonable, run_once
+from swarmsim.row import ROW_FIELDS, TRACE_KEY, jsonable, run_once
 from swarmsim.scenario import scenario_from_dict
 
 OnResult = Callable[[Task, dict], None]
@@ -48,12 +48,17 @@ OnResult = Callable[[Task, dict], None]
 def execute_task(task: Task) -> dict:
     """Run one replicate and return its result row; a replicate that raises becomes an error row.
 
+    With ``task.trace_every`` the row also carries the replicate's trace under
+    :data:`~swarmsim.row.TRACE_KEY` (an error row has none).
+
     This is the function every executor runs (here, in a worker process or as a Ray task).
     """
+    trace = None
     try:
         load_plugins(task.plugins)  # a spawned process or Ray worker starts with the built-ins only
         scenario = scenario_from_dict(task.scenario, f"cell {task.cell}")
-        row, _ = run_once(scenario, replicate_seed(task.root_seed, task.replicate), replicate=task.replicate)
+        row, trace = run_once(scenario, replicate_seed(task.root_seed, task.replicate), replicate=task.replicate,
+                              record_trace=task.trace_every > 0)
         row["seed"] = task.root_seed
         row["error"] = None
     except Exception as exc:  # recorded, never fatal to the batch
@@ -61,7 +66,10 @@ def execute_task(task: Task) -> dict:
         row = {k: None for k in ROW_FIELDS}
         row.update(seed=task.root_seed, replicate=task.replicate, outcome="error",
                    error=f"{type(exc).__name__}: {message}"[:2000])
-    return {k: jsonable(v) for k, v in row.items()}
+    result = {k: jsonable(v) for k, v in row.items()}
+    if trace is not None:  # back to the parent with the row: it alone writes result files
+        result[TRACE_KEY] = trace.every(task.trace_every)
+    return result
 
 
 class WorkersDied(RuntimeError):

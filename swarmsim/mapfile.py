@@ -1,8 +1,9 @@
 """Loading communication-quality maps from files (`comms.map_file`, `dynamics.schedule`).
 
 This is I/O and lives outside the simulation core: the CLI, the batch runner and
-the viewer read them with :func:`load_maps` (through ``swarmsim.make_simulation``) or
-check them up front with :func:`check_map_files`, and ``Simulation`` gets the arrays.
+the viewer read them with :func:`load_maps` (through :func:`make_simulation`, which
+the Python API exposes as ``swarmsim.make_simulation``) or check them up front with
+:func:`check_map_files`, and ``Simulation`` gets the arrays.
 
 - ``.npy``: a ``size x size`` float array in [0, 1], indexed ``[x, y]``.
 - ``.png`` / ``.jpg`` / other images: greyscale brightness in [0, 1]; the image's
@@ -18,6 +19,14 @@ import numpy as np
 from PIL import Image
 
 from swarmsim.errors import ScenarioError
+from swarmsim.simulation import Simulation
+
+
+def make_simulation(scenario, seed=None, record_trace: bool = False) -> Simulation:
+    """A :class:`~swarmsim.simulation.Simulation`, with ``comms.map_file`` and the maps of
+    ``dynamics.schedule`` (if any) read from disk (``swarmsim.make_simulation``)."""
+    quality, schedule = load_maps(scenario)
+    return Simulation(scenario, seed=seed, quality_map=quality, record_trace=record_trace, schedule_maps=schedule)
 
 
 def load_maps(scenario) -> tuple[np.ndarray | None, list[np.ndarray] | None]:

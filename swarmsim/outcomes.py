@@ -14,6 +14,9 @@ from swarmsim.kernels import world as kworld
 
 TRACE_COLUMNS = ("t", "fraction_one", "fraction_d", "mean_obs_c", "messages_delivered", "locked_fraction",
                  *DIAGNOSTIC_FIELDS, "denied_ratio", "map_error")
+#: The columns of :data:`TRACE_COLUMNS` that hold integers (the others hold floats, NaN where a
+#: step has no value).
+TRACE_INTEGERS = ("t", "messages_delivered")
 
 
 def consensus_belief(beliefs: np.ndarray) -> int | None:
@@ -129,6 +132,12 @@ class Trace:
     def rows(self):
         """Iterate the trace as tuples in column order."""
         return zip(*(self.columns[c] for c in TRACE_COLUMNS), strict=True)
+
+    def every(self, n: int) -> Trace:
+        """The rows of every ``n``-th step (``t % n == 0``: the same steps in every replicate),
+        without the map history: the trace of a batch replicate (``--trace-every n``)."""
+        keep = [i for i, t in enumerate(self.columns["t"]) if t % n == 0]
+        return Trace({c: [values[i] for i in keep] for c, values in self.columns.items()})
 
 
 @dataclass(frozen=True)

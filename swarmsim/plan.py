@@ -9,7 +9,9 @@ anything.
 from __future__ import annotations
 
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+
+from swarmsim.errors import UsageError
 
 
 @dataclass(frozen=True)
@@ -21,6 +23,7 @@ class Task:
     root_seed: int
     scenario: dict
     plugins: tuple[str, ...] = ()  # the plug-in modules the worker loads first (swarmsim.plugins.load)
+    trace_every: int = 0  # > 0: also hand back the trace of every n-th step (outcomes.Trace.every)
 
 
 @dataclass(frozen=True)
@@ -47,10 +50,26 @@ class Plan:
     identity: dict
     label: str = "batch"
     plugins: tuple[str, ...] = ()  # the plug-in modules loaded when the plan was made, in order
+    trace_every: int = 0
+    notes: tuple[str, ...] = ()  # for stderr once the plan is accepted (an empty scenario file's)
 
     def tasks(self, replicates: int | None = None) -> Iterator[Task]:
         """Every (cell, replicate) task, cell-major."""
         n = self.replicates if replicates is None else replicates
         for cell in self.cells:
             for i in range(n):
-                yield Task(cell.index, i, self.root_seed, cell.scenario, self.plugins)
+                yield Task(cell.index, i, self.root_seed, cell.scenario, self.plugins, self.trace_every)
+
+
+def traced(plan: Plan, every: int) -> Plan:
+    """``plan`` recording every ``every``-th step's trace of each replicate (``--trace-every``).
+
+    ``every`` is part of what was asked: the manifest records it and a resume with another
+    value is refused. 0 (no traces) leaves the plan, its manifest and identity as they are.
+    """
+    if isinstance(every, bool) or not isinstance(every, int) or every < 0:
+        raise UsageError(f"argument --trace-every: expected a positive integer, got {every!r}")
+    if not every:
+        return plan
+    return replace(plan, trace_every=every, manifest={**plan.manifest, "trace_every": every},
+                   identity={**plan.identity, "trace_every": every})

@@ -1,7 +1,10 @@
-"""The results folder of a batch or sweep: row files, ``results.csv``, manifest, lock.
+"""The results folder of a batch or sweep: row files, ``results.csv``, manifest, lock, traces.
 
 Every finished replicate is one small JSON file under ``DIR/rows/``, written
 atomically (temp file, fsync, rename, directory fsync) by the parent process only.
+With ``--trace-every N`` its trace goes to ``DIR/traces/`` (same name, ``.csv``) just
+before its row, so a replicate has a trace once it has a row; a trace without a row (a
+kill between the two) is removed when the folder is next opened.
 ``DIR/results.csv`` is regenerated atomically from the rows, sorted by (cell,
 replicate). Resuming = the set of row files present (:func:`pending`).
 ``DIR/manifest.json`` records what was asked, and the plug-ins loaded with their versions; a
@@ -29,14 +32,16 @@ except ImportError:  # pragma: no cover - Windows: no lock
     fcntl = None
 
 from swarmsim.errors import UsageError
-from swarmsim.files import write_atomic
+from swarmsim.files import write_atomic, write_trace_csv
 from swarmsim.plan import Plan, Task
 from swarmsim.plugins import describe
+from swarmsim.row import TRACE_KEY
 
 FORMAT = "swarmsim-results/1"
 MANIFEST = "manifest.json"
 RESULTS = "results.csv"
 ROWS = "rows"
+TRACES = "traces"
 LOCK = ".lock"
 
 
@@ -57,6 +62,11 @@ def _flatten(data: Mapping, prefix: str = "") -> dict[str, Any]:
 def row_name(cell: int, replicate: int) -> str:
     """File name of a finished replicate under ``DIR/rows/``."""
     return f"c{cell:05d}-r{replicate:06d}.json"
+
+
+def trace_name(cell: int, replicate: int) -> str:
+    """File name of a replicate's trace under ``DIR/traces/`` (``--trace-every``)."""
+    return row_name(cell, replicate).removesuffix(".json") + ".csv"
 
 
 def fsync_dir(path: Path) -> None:
@@ -137,6 +147,11 @@ def _check_identity(out_dir: Path, manifest: Mapping, plan: Plan) -> None:
         raise UsageError(f"{out_dir} holds the results of a {manifest.get('kind', 'unknown')}, "
                          f"not a {what}; {hint}")
     old = manifest.get("identity", {})
+    if old.get("trace_every") != plan.identity.get("trace_every"):  # either side may lack it
+
+        was, asked = old.get("trace_every"), plan.identity.get("trace_every")
+        raise UsageError(f"{out_dir} holds a {what} run {f'with --trace-every {was}' if was else 'without traces'}"
+                         f", this command asks for {f'--trace-every {asked}' if asked else 'none'}; {hint}")
     for key, new_value in plan.identity.items():
         if old.get(key) != new_value:
             name = {"scenario": "scenario", "root_seed": "seed", "cells": "sweep grid",
@@ -254,6 +269,7 @@ class ResultStore:
     def __init__(self, out_dir: Path, plan: Plan, on_row: Callable[[dict], None] | None = None):
         self.out_dir, self.plan, self.on_row = Path(out_dir), plan, on_row
         self.rows_dir = self.out_dir / ROWS
+        self.traces_dir = self.out_dir / TRACES
         self.rows: dict[tuple[int, int], dict] = {}
         self._next_csv = 0.0
         self._csv_cost = 0.0
@@ -263,7 +279,7 @@ class ResultStore:
         finished rows to keep, from :func:`pending`)."""
         out_dir, plan = self.out_dir, self.plan
         manifest = check_out_dir(out_dir, plan)  # again, under the lock
-        for folder in (out_dir, self.rows_dir):
+        for folder in (out_dir, self.rows_dir, self.traces_dir):
             for tmp in folder.glob(".*.tmp"):
                 with contextlib.suppress(OSError):
                     tmp.unlink()
@@ -281,11 +297,21 @@ class ResultStore:
             for key, row in read_rows(out_dir).items():
                 if row.get("outcome") == "error" and key not in self.rows:
                     (self.rows_dir / row_name(*key)).unlink(missing_ok=True)
+        if plan.trace_every:
+            self.traces_dir.mkdir(exist_ok=True)
+            kept = {trace_name(*key) for key in self.rows}
+            for path in self.traces_dir.glob("c*-r*.csv"):
+                if path.name not in kept:  # its row was never written (or is to be retried)
+                    path.unlink(missing_ok=True)
 
     def record(self, task: Task, result: dict) -> None:
         """Make one finished replicate durable (the ``on_result`` of every executor)."""
         cell = self.plan.cells[task.cell]
         row = dict(result)
+        trace = row.pop(TRACE_KEY, None)
+        if trace is not None:  # first: a replicate with a row has its trace
+            write_trace_csv(self.traces_dir / trace_name(task.cell, task.replicate), trace)
+            fsync_dir(self.traces_dir)
         if self.plan.kind != "batch":
             row["cell"] = task.cell
         row.update(cell.columns)

@@ -9,15 +9,16 @@ from __future__ import annotations
 
 import math
 import time
+import typing
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-from swarmsim import make_simulation
 from swarmsim.config import Scenario
 from swarmsim.diagnostics import DIAGNOSTIC_FIELDS
-from swarmsim.outcomes import Trace
+from swarmsim.mapfile import make_simulation
+from swarmsim.outcomes import RunResult, Trace
 
 #: The columns of every result row, in order: the fields of ``swarmsim run --json``, then
 #: ``error`` (the message of a failed replicate).
@@ -28,6 +29,13 @@ ROW_FIELDS = (
 )
 #: The fields of ``swarmsim run --json``: a row without its ``error`` column.
 RESULT_FIELDS = ROW_FIELDS[:-1]
+#: The Python type of each field of :data:`ROW_FIELDS` (a :class:`RunResult` field's own, and the
+#: three a row adds); every field but ``seed`` and ``replicate`` is None in an error row.
+_TYPES = {**typing.get_type_hints(RunResult), "replicate": int, "wall_s": float, "error": str}
+ROW_TYPES: dict[str, Any] = {name: _TYPES[name] for name in ROW_FIELDS}
+#: The key under which a traced replicate's result carries its :class:`Trace` from the worker to
+#: the results folder (not a row field: the folder writes it beside the row).
+TRACE_KEY = "trace"
 
 
 def jsonable(value: Any) -> Any:

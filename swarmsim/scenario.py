@@ -25,11 +25,11 @@ from pydantic import BaseModel, ValidationError
 
 from swarmsim.config import Scenario, section_models
 from swarmsim.errors import PluginError, ScenarioError
-from swarmsim.overrides import is_study_file, is_sweep_file, merge_overrides
+from swarmsim.overrides import get_dotted, is_study_file, is_sweep_file, merge_overrides
 from swarmsim.plugins import load, load_installed
 from swarmsim.shipped import locate
 
-__all__ = ["load_scenario", "read_yaml", "scenario_from_dict"]
+__all__ = ["defaults_note", "load_scenario", "read_yaml", "scenario_from_dict"]
 
 
 def _section_fields(loc: tuple[Any, ...]) -> list[str]:
@@ -93,6 +93,8 @@ def _format_errors(error: ValidationError) -> str:
         if err["type"] == "extra_forbidden":
             close = difflib.get_close_matches(str(loc[-1]), _section_fields(loc), n=1)
             hint = f" (did you mean '{'.'.join([*map(str, loc[:-1]), close[0]])}'?)" if close else ""
+            if len(loc) == 1 and not close:
+                hint = f" (the sections are {', '.join(_section_fields(loc))})"
             if key in RETIRED_KEYS:
                 hint = f" (replaced by '{RETIRED_KEYS[key]}')"
             parts.append(f"{key}: unknown key{hint}")
@@ -236,3 +238,19 @@ def load_scenario(path: str | Path | None = None, overrides: Iterable[str] = ())
         dynamics = scenario.dynamics.model_copy(update={"schedule": schedule})
         scenario = scenario.model_copy(update={"dynamics": dynamics})
     return scenario
+
+
+def defaults_note(path: str | Path, scenario: Scenario) -> str | None:
+    """The note for a scenario file that sets no key: the defaults it runs (``scenario``: as loaded).
+
+    An empty file is valid and runs the model's defaults, which are not the shipped
+    scenarios' choices; the command line prints this on stderr once the input is
+    accepted, so that nobody mistakes one for the other. None for a file that sets something.
+    """
+    if read_yaml(locate(path)):  # a shipped name is never empty
+        return None
+    besides = "" if scenario == Scenario() else " and its overrides"
+    shown = ", ".join(f"{key}={get_dotted(scenario.to_dict(), key)}" for key in
+                      ("decision.strategy", "planner.movement", "comms.layout", "swarm.count"))
+    return (f"note: {path} sets no keys, so it runs the model's defaults{besides} ({shown}), "
+            f"unlike the shipped scenarios, which set their own")

@@ -41,6 +41,7 @@ from pathlib import Path
 from typing import Any
 
 from swarmsim.batch import run_plan
+from swarmsim.config import section_models
 from swarmsim.errors import ScenarioError, UsageError
 from swarmsim.mapfile import check_map_files
 from swarmsim.overrides import (
@@ -51,12 +52,12 @@ from swarmsim.overrides import (
     parse_override,
     takes_list,
 )
-from swarmsim.plan import Cell, Plan
+from swarmsim.plan import Cell, Plan, traced
 from swarmsim.plugins import loaded
 from swarmsim.process import package_version
 from swarmsim.results import FORMAT
 from swarmsim.row import ROW_FIELDS
-from swarmsim.scenario import load_scenario, read_yaml
+from swarmsim.scenario import defaults_note, load_scenario, read_yaml
 from swarmsim.shipped import locate
 
 BASELINE = "baseline"
@@ -124,6 +125,9 @@ def load_sweep(path: str | Path) -> Sweep:
         raise ScenarioError(f"{path}: a sweep file must be a mapping with at least 'scenario' and 'replicates'")
     if is_study_file(data):
         raise ScenarioError(f"{path}: this is a study file, not a sweep: use swarmsim tune {path} --out DIR")
+    if "scenario" not in data and any(key in section_models() for key in data):
+        raise ScenarioError(f"{path}: this is a scenario, not a sweep file: use swarmsim run {path}, "
+                            f"or swarmsim batch {path} --replicates N --out DIR")
     for key in data:
         if key not in SWEEP_KEYS:
             close = difflib.get_close_matches(str(key), SWEEP_KEYS, n=1)
@@ -259,20 +263,23 @@ def sweep_plan(sweep: Sweep, replicates: int | None = None, overrides: list[str]
         "cells": [{k: c[k] for k in ("overrides", "scenario_sha256")} for c in described],
     }
     label = sweep.path.stem
-    return Plan("sweep", cells, root, n, columns, manifest, identity, label, loaded())
+    notes = tuple(n for n in [defaults_note(sweep.scenario, base)] if n)
+    return Plan("sweep", cells, root, n, columns, manifest, identity, label, loaded(), notes=notes)
 
 
 def run_sweep(sweep_file: str | Path, out_dir: str | Path, workers: int | None = None,
               replicates: int | None = None, backend: str = "local", ray_address: str | None = None,
-              progress: bool = True, retry_errors: bool = False, overrides: list[str] | tuple = ()) -> int:
+              progress: bool = True, retry_errors: bool = False, overrides: list[str] | tuple = (),
+              trace_every: int = 0) -> int:
     """``swarmsim sweep``: run every cell x replicate of a sweep file into ``out_dir``, resumably.
 
-    ``overrides`` are the ``--set KEY=VALUE`` options (see :func:`sweep_plan`). Bad input
+    ``overrides`` are the ``--set KEY=VALUE`` options (see :func:`sweep_plan`);
+    ``trace_every`` as :func:`swarmsim.batch.run_batch`'s. Bad input
     (the file, any cell's overrides, a mismatched resume) raises a one-line
     :class:`ScenarioError` / :class:`UsageError` before anything is written.
     """
     sweep = load_sweep(sweep_file)
-    plan = sweep_plan(sweep, replicates, overrides)
+    plan = traced(sweep_plan(sweep, replicates, overrides), trace_every)
     return run_plan(plan, out_dir, workers=workers, backend=backend, ray_address=ray_address,
                     progress=progress, retry_errors=retry_errors)
 

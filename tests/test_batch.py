@@ -346,3 +346,30 @@ def test_a_ray_worker_killed_mid_task_is_retried_and_no_row_is_lost_or_doubled(r
     assert [int(r["replicate"]) for r in got] == [0, 1, 2]
     assert strip_wall(got) == strip_wall(rows[:3])
     assert sorted(p.name for p in (out / "rows").iterdir()) == [f"c00000-r00000{i}.json" for i in range(3)]
+
+
+def test_a_resumed_batch_says_how_many_were_done_before(tiny, tmp_path, cli):
+    out = tmp_path / "out"
+    args = ["batch", str(tiny), "--replicates", "2", "--seed", "3", "--workers", "1", "--out", str(out)]
+    first = cli(*args)
+    assert first.returncode == 0 and "resumed:" not in first.stdout and "); ran 2 in " in first.stdout
+    args[args.index("--replicates") + 1] = "3"
+    again = cli(*args)
+    assert again.returncode == 0, again.stderr
+    assert "3/3 replicates" in again.stdout and "; resumed: 2 done before, ran 1 in " in again.stdout
+    done = cli(*args)
+    assert "; resumed: 3 done before, ran 0 in " in done.stdout
+
+
+def test_an_empty_scenario_batch_notes_its_defaults_once_accepted(tmp_path, cli):
+    empty = tmp_path / "empty.yaml"
+    empty.write_text("")
+    out = tmp_path / "out"
+    args = ["batch", str(empty), "--replicates", "1", "--workers", "1", "--set", "run.max_steps=2",
+            "--set", "swarm.count=3", "--out", str(out), "--no-progress"]
+    proc = cli(*args)
+    assert proc.returncode == 0, proc.stderr
+    assert f"note: {empty} sets no keys, so it runs the model's defaults and its overrides (decision.strategy=dc" \
+        in proc.stderr
+    refused = cli(*args[:-3], "--seed", "5", "--out", str(out))  # bad input: one line, no note
+    assert refused.returncode == 2 and len(refused.stderr.splitlines()) == 1, refused.stderr

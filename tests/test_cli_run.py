@@ -172,3 +172,21 @@ def test_progress_bar_shows_elapsed_and_rate_but_no_eta(monkeypatch):
     shown = [line for line in err.getvalue().replace("\r", "\n").splitlines() if line.strip()]
     assert shown and all("steps (at most 250) [" in line and "steps/s]" in line for line in shown), shown
     assert not any("<" in line or "%" in line for line in shown), shown
+
+
+def test_an_empty_scenario_says_which_defaults_it_runs(tmp_path, capsys):
+    """An empty file is valid, but it runs the model's defaults (DC, RB), not the shipped scenarios'."""
+    from swarmsim import Scenario
+
+    empty = tmp_path / "empty.yaml"
+    empty.write_text("# nothing set\n")
+    assert main(["run", str(empty), "--json", "--set", "run.max_steps=3", "--set", "swarm.count=4"]) == 0
+    captured = capsys.readouterr()
+    json.loads(captured.out)  # stdout is still one JSON object
+    defaults = Scenario()
+    assert defaults.decision.strategy == "dc" and defaults.planner.movement == "rb"
+    assert captured.err.startswith(f"note: {empty} sets no keys, so it runs the model's defaults and its "
+                                   "overrides (decision.strategy=dc, planner.movement=rb, ")
+    assert len(captured.err.splitlines()) == 1
+    assert main(["run", SCENARIO, *SHORT, "--json"]) == 0
+    assert "note:" not in capsys.readouterr().err

@@ -51,6 +51,32 @@ def test_readme_python_example_pastes_into_an_interactive_prompt(monkeypatch, tm
     assert console.locals["mean"].shape == (1, 2)  # robot 0, two points
 
 
+@pytest.mark.slow
+def test_readme_dataframe_example_makes_its_folder_and_plots_from_it(monkeypatch, tmp_path):
+    """README's second Python example (results as DataFrames) runs as pasted: it runs its own
+    two-replicate batch into a temporary folder (here under tmp_path) and plots from it."""
+    import code
+    import tempfile
+
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    snippet = re.findall(r"```python\n(.+?)\n```", text, re.S)[1]
+    monkeypatch.chdir(ROOT)
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    console = code.InteractiveConsole()
+    errors = []
+    console.showsyntaxerror = lambda *args, **kwargs: errors.append("syntax error")
+    console.showtraceback = lambda *args, **kwargs: errors.append("exception")
+    for line in snippet.splitlines():
+        console.push(line)
+    console.push("")
+    assert not errors, f"pasting README's DataFrame example into a Python prompt fails: {errors}"
+    out = console.locals["out"]
+    assert out.startswith(str(tmp_path))
+    assert list(console.locals["results"].replicate) == [0, 1]
+    assert (Path(out) / "fraction_one.png").stat().st_size > 0
+
+
 def _modules_with_examples() -> list[str]:
     names = []
     for path in sorted([*(ROOT / "swarmsim").rglob("*.py"), *(ROOT / "viewer").rglob("*.py")]):

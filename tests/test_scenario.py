@@ -429,3 +429,16 @@ def test_cli_bad_input_in_process(tmp_path, capsys):
 def test_a_section_named_root_is_an_unknown_key():
     with pytest.raises(ScenarioError, match=r"^<scenario>: __root__: unknown key"):
         scenario_from_dict({"__root__": {}})
+
+
+def test_an_unknown_section_lists_the_sections(capsys):
+    """`--set foo.bar=1`: no section is close to 'foo', so the message lists them all (issue 23)."""
+    from swarmsim.cli import main
+
+    scenario = Path(__file__).resolve().parents[1] / "scenarios" / "uniform.yaml"
+    assert main(["run", str(scenario), "--set", "foo.bar=1"]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"error: {scenario} (with --set): foo: unknown key "
+                   f"(the sections are {', '.join([*Scenario.model_fields, 'plugins'])})\n")
+    with pytest.raises(ScenarioError, match=r"comm: unknown key \(did you mean 'comms'\?\)$"):
+        scenario_from_dict({"comm": {"x": 1}})

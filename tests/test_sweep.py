@@ -296,3 +296,12 @@ def test_sweep_replicates_override_and_cli(folder, capsys):
     assert [(r["cell"], r["swarm.count"]) for r in rows] == [("0", "4"), ("1", "6")]
     # the base scenario's own run.seed is the default root seed
     assert {r["seed"] for r in rows} == {"0"}
+
+
+def test_a_scenario_given_to_sweep_says_to_use_run_or_batch(folder, capsys):
+    scenario = folder / "scenarios" / "tiny.yaml"
+    assert main(["sweep", str(scenario), "--out", str(folder / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"error: {scenario}: this is a scenario, not a sweep file: use swarmsim run {scenario}, "
+                   f"or swarmsim batch {scenario} --replicates N --out DIR\n")
+    assert not (folder / "out").exists()
