@@ -53,14 +53,14 @@ def test_readme_python_example_pastes_into_an_interactive_prompt(monkeypatch, tm
 
 @pytest.mark.slow
 def test_readme_dataframe_example_makes_its_folder_and_plots_from_it(monkeypatch, tmp_path):
-    """README's second Python example (results as DataFrames) runs as pasted: it runs its own
-    two-replicate batch into a temporary folder (here under tmp_path) and plots from it."""
+    """README's second Python example (results as DataFrames) runs as pasted, from any folder: it
+    runs its own two-replicate batch into a temporary folder (here under tmp_path) and plots from it."""
     import code
     import tempfile
 
     text = (ROOT / "README.md").read_text(encoding="utf-8")
     snippet = re.findall(r"```python\n(.+?)\n```", text, re.S)[1]
-    monkeypatch.chdir(ROOT)
+    monkeypatch.chdir(tmp_path)  # from anywhere, as the first example
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
     monkeypatch.setenv("MPLBACKEND", "Agg")
     console = code.InteractiveConsole()
