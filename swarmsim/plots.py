@@ -21,6 +21,7 @@ from __future__ import annotations
 import io
 import json
 import math
+import re
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -191,6 +192,24 @@ def _figure(grid: _FigureGrid):
     return fig, flat[:n]
 
 
+def suptitle(fig, title: str, fontsize: float = 10) -> None:
+    """``fig``'s title, broken into lines at spaces so that each fits the figure's width (a
+    one-panel figure is narrower than the title of a long description)."""
+    from matplotlib.font_manager import FontProperties
+    from matplotlib.textpath import TextToPath
+
+    measure, prop = TextToPath().get_text_width_height_descent, FontProperties(size=fontsize)
+    limit = 0.95 * fig.get_figwidth() * 72  # points
+    lines, line = [], ""
+    for word in re.split(r"(?<!=) (?!=)", title):  # "r_c = 0.5" stays on one line
+        longer = f"{line} {word}" if line else word
+        if line and measure(longer, prop, ismath=False)[0] > limit:
+            lines.append(line)
+            longer = word
+        line = longer
+    fig.suptitle("\n".join([*lines, line]), fontsize=fontsize)
+
+
 def _legend(fig, grid: _FigureGrid, note: str) -> None:
     from matplotlib.patches import Patch
 
@@ -247,7 +266,7 @@ def _draw(grid: _FigureGrid, rows: list[dict], value_of, annotate, ylabel: str, 
     for i, ax in enumerate(axes):
         if i % 4 == 0:
             ax.set_ylabel(ylabel)
-    fig.suptitle(title, fontsize=10)
+    suptitle(fig, title)
     _legend(fig, grid, note)
     buf = io.BytesIO()
     fig.savefig(buf, format=fmt, dpi=150)

@@ -27,7 +27,7 @@ import numpy as np
 from swarmsim.errors import UsageError
 from swarmsim.files import write_atomic
 from swarmsim.planners import PLANNERS
-from swarmsim.plots import _float, _label, _ordered, _read, _title
+from swarmsim.plots import _float, _label, _ordered, _read, _title, suptitle
 from swarmsim.summary import factors
 
 #: (column, axis label) of the measures drawn after time to consensus and outcomes.
@@ -99,7 +99,7 @@ def trend_figure(rows: list[dict], key: str, title: str, fmt: str = "png") -> by
                        "no consensus") for outcome, style in OUTCOME_STYLES]
     fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), frameon=False, fontsize=8,
                title="lines: medians over replicates; bands: interquartile range", title_fontsize=7)
-    fig.suptitle(f"{title}: against {key}", fontsize=10)
+    suptitle(fig, f"{title}: against {key}")
     buf = io.BytesIO()
     fig.savefig(buf, format=fmt, dpi=150)
     return buf.getvalue()

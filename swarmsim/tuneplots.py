@@ -21,7 +21,7 @@ def _figure(figsize, rows: int = 1, cols: int = 1):
     """A figure on matplotlib's Agg canvas (no display, no pyplot state) and its axes grid."""
     from matplotlib.figure import Figure  # matplotlib only to draw a figure
 
-    fig = Figure(figsize=figsize)
+    fig = Figure(figsize=figsize, layout="constrained")  # every label inside the figure
     return fig, fig.subplots(rows, cols, squeeze=False)
 
 
