@@ -1,4 +1,4 @@
-"""The ``swarmsim`` command line: run, batch, sweep, tune, plot, serve, check, scenarios.
+"""The ``swarmsim`` command line: run, batch, sweep, tune, plot, serve, record, check, scenarios.
 
 Exit status: 0 success, 2 bad input (one line on stderr, no traceback), 1 anything else
 (the compiled engine unavailable on this machine: one line too).
@@ -20,6 +20,7 @@ from swarmsim.plots import plot_results
 from swarmsim.plugins import load as load_plugins
 from swarmsim.plugins import load_installed
 from swarmsim.process import one_blas_thread, package_version
+from swarmsim.record import Options, describe, record
 from swarmsim.rng import replicate_seed
 from swarmsim.row import jsonable, run_once
 from swarmsim.scenario import defaults_note, load_scenario
@@ -29,7 +30,8 @@ from swarmsim.trends import plot_trend
 from swarmsim.tune import run_tune
 from swarmsim.tuneplots import is_tune_folder, plot_study
 from swarmsim.tunevalidate import run_validation
-from swarmsim.viewer.runspec import from_results, from_scenario
+from swarmsim.viewer.frame import LAYERS
+from swarmsim.viewer.runspec import from_arguments, print_warnings
 from swarmsim.viewer.server import serve
 
 EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT = 0, 1, 2
@@ -167,29 +169,47 @@ def build_parser() -> argparse.ArgumentParser:
                    help="instead: one figure against a numeric swept key (e.g. comms.patch_size): time to "
                         "consensus, outcomes and mechanism diagnostics per strategy and movement")
 
+    def run_args(p, verb):  # a scenario and seed, or a row of a results folder (serve, record)
+        p.add_argument("scenario", nargs="?", default=None, help=SCENARIO_HELP + " (or use --from)")
+        p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                       help="override a dotted scenario key, e.g. decision.strategy=dmmd (repeatable)")
+        p.add_argument("--seed", type=_nonneg_int, default=None, help="seed of the run (default: run.seed of the scenario)")
+        p.add_argument("--replicate", type=_nonneg_int, default=None, metavar="I",
+                       help=f"{verb} replicate I of a batch seeded with --seed, as swarmsim run --replicate")
+        p.add_argument("--from", dest="from_dir", type=Path, default=None, metavar="DIR",
+                       help=f"a batch or sweep results folder (results.csv and manifest.json): {verb} one of its rows")
+        p.add_argument("--row", type=_nonneg_int, default=None, metavar="K",
+                       help="with --from: the K-th data row of DIR/results.csv, counted from 0 (as the replicate and "
+                            "cell columns); the run is that replicate's scenario and seed, so it ends with the "
+                            "row's trajectory_hash")
+        add_plugin_option(p)
+
     p = sub.add_parser("serve", help="the live viewer in the browser",
                        description="Serve the live viewer of one run; the run starts when the first browser "
                                    "connects. Either a SCENARIO (with --set, --seed, --replicate) or "
                                    "--from DIR --row K.")
-    p.add_argument("scenario", nargs="?", default=None, help=SCENARIO_HELP + " (or use --from)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a dotted scenario key, e.g. decision.strategy=dmmd (repeatable)")
-    p.add_argument("--seed", type=_nonneg_int, default=None, help="seed of the run (default: run.seed of the scenario)")
-    p.add_argument("--replicate", type=_nonneg_int, default=None, metavar="I",
-                   help="watch replicate I of a batch seeded with --seed, as swarmsim run --replicate")
-    p.add_argument("--from", dest="from_dir", type=Path, default=None, metavar="DIR",
-                   help="a batch or sweep results folder (results.csv and manifest.json): watch one of its rows")
-    p.add_argument("--row", type=_nonneg_int, default=None, metavar="K",
-                   help="with --from: the K-th data row of DIR/results.csv, counted from 0 (as the replicate and "
-                        "cell columns); the viewer runs that replicate's scenario and seed, so it ends with the "
-                        "row's trajectory_hash")
+    run_args(p, "watch")
     p.add_argument("--loop", action="store_true",
                    help="when a run finishes, show its outcome for a few seconds, then run the next seed (demos)")
     p.add_argument("--host", default="127.0.0.1",
                    help="address to bind (default 127.0.0.1, this machine only; any other prints a warning)")
     p.add_argument("--port", type=_port, default=8080, help="port to bind (default 8080; a busy port is an error)")
     p.add_argument("--share", action="store_true", help="show viser's share button (off by default)")
-    add_plugin_option(p)
+
+    p = sub.add_parser("record", help="a headless video of one run's arena (MP4 or GIF)",
+                       description="A video of one run (that of swarmsim run: the same trajectory hash) "
+                                   "from a SCENARIO (--set, --seed, --replicate) or --from DIR --row K.")
+    run_args(p, "record")
+    p.add_argument("--out", type=Path, required=True, metavar="FILE", help="the video: FILE.mp4 (H.264) or FILE.gif")
+    p.add_argument("--layer", choices=list(LAYERS), default="quality", help="the arena's layer (default: the "
+                   "true communication quality q_c); the GP layers show --gp-robot's map (or robot 0's)")
+    p.add_argument("--gp-robot", type=_nonneg_int, default=None, metavar="I",
+                   help="ring robot I and show its GP mean map beside the arena")
+    p.add_argument("--every", type=_pos_int, default=10, metavar="N", help="timesteps per frame (default 10)")
+    p.add_argument("--fps", type=_pos_int, default=15, help="frames per second of the video (default 15)")
+    p.add_argument("--size", type=_pos_int, default=512, metavar="PX",
+                   help="the arena's side in pixels, a multiple of 16 (default 512)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar even on a terminal")
 
     p = sub.add_parser("check", help="determinism checker: same scenario + seed = identical run")
     scenario_args(p)
@@ -222,17 +242,7 @@ def cmd_run(args) -> int:
         raise UsageError(f"--trace {args.trace}: is a directory, expected a CSV file name")
     check_map_files(scenario)
     _note_defaults(args, scenario)
-    bar = None
-    on_step = None
-    if sys.stderr.isatty() and not args.no_progress:
-        bar = progress_bar(scenario.run.max_steps, sys.stderr)
-        last = [0]
-
-        def on_step(t):
-            if t - last[0] >= 100:
-                bar.update(t - last[0])
-                last[0] = t
-
+    bar, on_step = _step_progress(scenario.run.max_steps, args.no_progress)
     try:
         row, trace = run_once(scenario, run_seed, replicate=args.replicate, record_trace=args.trace is not None, on_step=on_step)
     finally:
@@ -248,6 +258,21 @@ def cmd_run(args) -> int:
         print(f"{row['outcome']}: consensus belief {row['consensus_belief']} {when}; "
               f"estimate error {row['estimate_error']:.3f}; {row['wall_s']:.2f} s; hash {row['trajectory_hash'][:16]}")
     return EXIT_OK
+
+
+def _step_progress(max_steps: int, no_progress: bool):
+    """The bar of a run's steps and the ``on_step(t)`` that moves it, on a terminal; else (None, None)."""
+    if not sys.stderr.isatty() or no_progress:
+        return None, None
+    bar = progress_bar(max_steps, sys.stderr)
+    last = [0]
+
+    def on_step(t):
+        if t - last[0] >= 100:
+            bar.update(t - last[0])
+            last[0] = t
+
+    return bar, on_step
 
 
 def progress_bar(max_steps: int, stream):
@@ -309,25 +334,27 @@ def cmd_plot(args) -> int:
     return EXIT_OK
 
 
+def _run_spec(args, command: str):
+    return from_arguments(command, args.scenario, args.overrides, args.seed, args.replicate, args.from_dir, args.row)
+
+
 def cmd_serve(args) -> int:
-    if args.from_dir is not None:
-        given = [name for name, value in (("SCENARIO", args.scenario), ("--set", args.overrides or None),
-                                          ("--seed", args.seed), ("--replicate", args.replicate)) if value is not None]
-        if given:
-            raise UsageError(f"--from takes the scenario and seed from the results row; drop {', '.join(given)}")
-        if args.row is None:
-            raise UsageError("--from DIR needs --row K (the K-th data row of DIR/results.csv, from 0)")
-        spec = from_results(args.from_dir, args.row)
-    else:
-        if args.scenario is None:
-            raise UsageError("swarmsim serve: give a SCENARIO file, or --from DIR --row K")
-        if args.row is not None:
-            raise UsageError("--row needs --from DIR")
-        scenario = _load(args)
-        if scenario.comms.map_file:
-            check_map_files(scenario)
-        spec = from_scenario(scenario, args.scenario, args.overrides, args.seed, args.replicate)
+    spec = _run_spec(args, "serve")
     return serve(spec, host=args.host, port=args.port, share=args.share, loop=args.loop, exit_process=True)
+
+
+def cmd_record(args) -> int:
+    spec = _run_spec(args, "record")
+    print_warnings(spec)
+    options = Options(layer=args.layer, every=args.every, fps=args.fps, size=args.size, gp_robot=args.gp_robot)
+    bar, on_step = _step_progress(spec.scenario.run.max_steps, args.no_progress)
+    try:
+        recording = record(spec, args.out, options, on_step=on_step)
+    finally:
+        if bar is not None:
+            bar.close()
+    print(describe(recording))
+    return EXIT_OK
 
 
 def cmd_check(args) -> int:
@@ -344,7 +371,7 @@ def cmd_scenarios(args) -> int:
     return EXIT_OK
 
 
-COMMANDS = {"run": cmd_run, "batch": cmd_batch, "sweep": cmd_sweep, "tune": cmd_tune, "plot": cmd_plot, "serve": cmd_serve, "check": cmd_check,
+COMMANDS = {"run": cmd_run, "batch": cmd_batch, "sweep": cmd_sweep, "tune": cmd_tune, "plot": cmd_plot, "serve": cmd_serve, "record": cmd_record, "check": cmd_check,
             "scenarios": cmd_scenarios}
 
 

@@ -28,6 +28,7 @@ import numpy as np
 from swarmsim import make_simulation
 from swarmsim.config import Scenario
 from swarmsim.errors import PluginError, ScenarioError, UsageError
+from swarmsim.mapfile import check_map_files
 from swarmsim.overrides import merge_overrides
 from swarmsim.plugins import load as load_plugins
 from swarmsim.process import package_version
@@ -262,6 +263,28 @@ def from_results(folder: str | Path, row: int) -> RunSpec:
         scenario, choice, f"{folder} row {row} ({where}replicate {replicate})", f"swarmsim run {base}{sets}",
         RowRef(str(folder), row, record.get("trajectory_hash") or None), tuple(warnings),
     )
+
+
+def from_arguments(command: str, scenario_path: str | None, overrides=(), seed: int | None = None,
+                   replicate: int | None = None, from_dir: Path | None = None, row: int | None = None) -> RunSpec:
+    """The spec of ``swarmsim COMMAND`` (``serve``, ``record``): ``--from DIR --row K``, or a SCENARIO
+    with ``--set``, ``--seed``, ``--replicate``; a one-line :class:`UsageError` for a mix of both."""
+    if from_dir is not None:
+        given = [name for name, value in (("SCENARIO", scenario_path), ("--set", list(overrides) or None),
+                                          ("--seed", seed), ("--replicate", replicate)) if value is not None]
+        if given:
+            raise UsageError(f"--from takes the scenario and seed from the results row; drop {', '.join(given)}")
+        if row is None:
+            raise UsageError("--from DIR needs --row K (the K-th data row of DIR/results.csv, from 0)")
+        return from_results(from_dir, row)
+    if scenario_path is None:
+        raise UsageError(f"swarmsim {command}: give a SCENARIO file, or --from DIR --row K")
+    if row is not None:
+        raise UsageError("--row needs --from DIR")
+    scenario = load_scenario(scenario_path, overrides)
+    if scenario.comms.map_file:
+        check_map_files(scenario)
+    return from_scenario(scenario, scenario_path, overrides, seed, replicate)
 
 
 def print_warnings(spec: RunSpec) -> None:
