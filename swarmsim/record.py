@@ -100,9 +100,14 @@ class Painter:
         self.scale = options.size / self.size  # pixels per arena unit
         panels = 2 if options.gp_robot is not None else 1
         self.width, self.height = panels * options.size, options.size + BAND
-        self.font = _font(16)
+        self._fonts: dict[int, object] = {}
         self._points = textures.grid_points(self.size, GP_CELLS)
         self._layer: tuple[int, Image.Image] | None = None
+
+    def _font(self, px: int):
+        if px not in self._fonts:
+            self._fonts[px] = _font(px)
+        return self._fonts[px]
 
     def _map(self, image: np.ndarray, smooth: bool = False) -> Image.Image:
         """An ``image[iy, ix]`` texture as a panel, y up (the texture's first row at the bottom)."""
@@ -159,7 +164,11 @@ class Painter:
         if snap.done:
             text += ("   no consensus" if snap.consensus_belief is None
                      else f"   {snap.outcome} consensus on {snap.consensus_belief}")
-        ImageDraw.Draw(canvas).text((8, (BAND - 16) // 2), text, fill=TEXT, font=self.font)
+        draw = ImageDraw.Draw(canvas)
+        px = 16
+        while px > 8 and draw.textlength(text, font=self._font(px)) > self.width - 16:
+            px -= 1  # a narrow frame: a smaller font rather than a cut readout
+        draw.text((8, (BAND - px) // 2), text, fill=TEXT, font=self._font(px))
         return np.asarray(canvas)
 
 
