@@ -46,6 +46,7 @@ from swarmsim.tuneio import import_optuna, open_storage, study_name, trial_rows_
 
 RUNS_DB = "runs.db"
 GRACE_S = 900  # a trial of another host whose heartbeat is older than this is stale
+ORPHAN_S = 60  # a trial that never recorded its owner, asked longer ago than this, is stale
 HEARTBEAT_S = 30
 
 
@@ -151,13 +152,16 @@ class Tuner:
         for t in study.get_trials(deepcopy=False, states=(states.RUNNING,)):
             owner = t.user_attrs.get("owner") or {}
             beat = float(t.user_attrs.get("heartbeat", t.datetime_start.timestamp() if t.datetime_start else 0))
-            if owner.get("host") == self.host:
+            if not owner:  # killed between ask and its first write: the owner comes right after ask
+                stale = time.time() - beat > ORPHAN_S
+            elif owner.get("host") == self.host:
                 stale = owner.get("pid") != self.pid and not _alive(owner.get("pid"))
             else:
                 stale = time.time() - beat > GRACE_S
             if stale:
                 study.tell(t.number, state=states.FAIL, skip_if_finished=True)
-                study.enqueue_trial(t.params, user_attrs={"retry_of": t.number}, skip_if_exists=False)
+                if t.params:  # a trial killed before it sampled has nothing to ask again
+                    study.enqueue_trial(t.params, user_attrs={"retry_of": t.number}, skip_if_exists=False)
                 failed += 1
         return failed
 

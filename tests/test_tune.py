@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import os
@@ -135,6 +136,22 @@ def test_racing_rule_hand_computed():
     assert not dominated([600.0], [[500.0]], [-1.0], 0.25)
 
 
+def _states(db: Path) -> list[str]:
+    """The trials' states in an Optuna SQLite storage, read without Optuna (empty while it is created);
+    a running trial counts as RUNNING once it has sampled its parameters."""
+    import sqlite3
+
+    if not db.exists():
+        return []
+    try:
+        with contextlib.closing(sqlite3.connect(db, timeout=1)) as conn:
+            sampled = {i for (i,) in conn.execute("SELECT DISTINCT trial_id FROM trial_params")}
+            return [state if state != "RUNNING" or i in sampled else "ASKED"
+                    for i, state in conn.execute("SELECT trial_id, state FROM trials")]
+    except sqlite3.Error:
+        return []
+
+
 @pytest.mark.slow
 def test_kill_9_mid_study_and_resume(tmp_path, write_tiny, cli):
     study = write_study(tmp_path, write_tiny, trials=5)
@@ -144,11 +161,12 @@ def test_kill_9_mid_study_and_resume(tmp_path, write_tiny, cli):
                              "--workers", "1", "--no-progress"], env=env, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 300
-    while time.monotonic() < deadline:  # until one trial is told and the next has begun
-        trials = read_csv(out / "trials.csv") if (out / "trials.csv").exists() else []
-        if len([t for t in trials if t["state"] != "RUNNING"]) >= 1 and any(t["state"] == "RUNNING" for t in trials):
+    while time.monotonic() < deadline and proc.poll() is None:  # one trial told and the next running
+        states = _states(out / "study.db")
+        if "RUNNING" in states and {"COMPLETE", "PRUNED"} & set(states):
             break
-        time.sleep(0.2)
+        time.sleep(0.1)
+    assert proc.poll() is None, "the study ended before it could be killed mid-trial"
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     done = cli("tune", str(study), "--out", str(out), "--workers", "1", timeout=600)
@@ -158,6 +176,7 @@ def test_kill_9_mid_study_and_resume(tmp_path, write_tiny, cli):
     failed = [t for t in trials if t["state"] == "FAIL"]
     assert len(finished) == 5  # exactly the asked total: none lost, none counted twice
     assert len({t["number"] for t in trials}) == len(trials)
+    assert failed, "the killed trial is failed on resume"
     retried = [t for t in trials if t["retry_of"]]
     assert sorted(t["retry_of"] for t in retried) == sorted(t["number"] for t in failed)
     for t in retried:  # asked again with the same parameters
