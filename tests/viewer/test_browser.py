@@ -97,7 +97,7 @@ def served(*args: str):
     finally:
         proc.send_signal(signal.SIGINT)
         try:
-            code = proc.wait(timeout=20)
+            code = proc.wait(timeout=60)  # a loaded machine takes a while; this checks the exit, not its speed
         except subprocess.TimeoutExpired:
             proc.kill()
             raise

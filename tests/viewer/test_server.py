@@ -120,7 +120,7 @@ def test_non_loopback_host_warns_and_ctrl_c_shuts_down_cleanly():
         with Probe("127.0.0.1", port) as probe:
             assert probe.wait_for(lambda: probe.timestep() is not None)
         proc.send_signal(signal.SIGINT)
-        code = proc.wait(timeout=20)
+        code = proc.wait(timeout=60)  # a loaded machine takes a while; this checks the exit, not its speed
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -141,7 +141,7 @@ def test_serve_a_shipped_scenario_by_name_from_any_folder(tmp_path):
         with Probe("127.0.0.1", port) as probe:
             assert probe.wait_for(lambda: probe.timestep() is not None)
         proc.send_signal(signal.SIGINT)
-        code = proc.wait(timeout=20)
+        code = proc.wait(timeout=60)  # a loaded machine takes a while; this checks the exit, not its speed
     finally:
         if proc.poll() is None:
             proc.kill()
