@@ -25,7 +25,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from viewer_helpers import REPO, SCENARIO, free_port, serve_command, swarmsim_command
+from viewer_helpers import (
+    REPO,
+    SCENARIO,
+    free_port,
+    serve_command,
+    sigint_as_default,
+    swarmsim_command,
+)
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
@@ -75,7 +82,7 @@ class Served:
 def served(*args: str):
     """``swarmsim serve ARGS`` on a free port, as a :class:`Served`; then stops it with Ctrl-C (SIGINT)."""
     port = free_port()
-    proc = subprocess.Popen(serve_command(*args, "--port", str(port)), stdout=subprocess.PIPE,
+    proc = subprocess.Popen(preexec_fn=sigint_as_default, args=serve_command(*args, "--port", str(port)), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, cwd=REPO)
     lines: queue.Queue = queue.Queue()
     threading.Thread(target=lambda: [lines.put(line) for line in proc.stdout], daemon=True).start()

@@ -16,7 +16,7 @@ import threading
 import time
 
 import pytest
-from viewer_helpers import REPO, SCENARIO, free_port, serve_command
+from viewer_helpers import REPO, SCENARIO, free_port, serve_command, sigint_as_default
 
 from swarmsim.errors import UsageError
 from swarmsim.viewer.camera import is_top_down
@@ -101,7 +101,7 @@ def test_viser_moving_to_another_port_is_an_error(scenario, monkeypatch):
 
 def test_non_loopback_host_warns_and_ctrl_c_shuts_down_cleanly():
     port = free_port()
-    proc = subprocess.Popen(serve_command(str(SCENARIO), "--host", "0.0.0.0", "--port", str(port), "--seed", "3"),
+    proc = subprocess.Popen(preexec_fn=sigint_as_default, args=serve_command(str(SCENARIO), "--host", "0.0.0.0", "--port", str(port), "--seed", "3"),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
     lines: queue.Queue = queue.Queue()
     threading.Thread(target=lambda: [lines.put(line) for line in proc.stdout], daemon=True).start()
@@ -133,7 +133,7 @@ def test_non_loopback_host_warns_and_ctrl_c_shuts_down_cleanly():
 
 def test_serve_a_shipped_scenario_by_name_from_any_folder(tmp_path):
     port = free_port()
-    proc = subprocess.Popen(serve_command("distributed", "--port", str(port), "--seed", "3"), stdout=subprocess.PIPE,
+    proc = subprocess.Popen(preexec_fn=sigint_as_default, args=serve_command("distributed", "--port", str(port), "--seed", "3"), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, cwd=tmp_path)
     try:
         url = next((line.split()[2] for line in proc.stdout if line.startswith("swarmsim viewer: ")), None)
