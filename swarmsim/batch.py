@@ -75,15 +75,21 @@ def batch_plan(scenario_path: str | Path, overrides: Sequence[str], replicates: 
 # ------------------------------------------------------------------------ progress
 
 
+def progress_wanted(enabled: bool) -> bool:
+    """Whether to draw a progress bar: asked for, and on a terminal unless SWARMSIM_PROGRESS forces it."""
+    setting = os.environ.get("SWARMSIM_PROGRESS", "").lower()
+    if not enabled or setting in ("0", "never", "no", "false"):
+        return False
+    return setting in ("1", "always", "yes", "true") or sys.stderr.isatty()
+
+
 class _Progress:
     """Progress bar on stderr (tqdm) with finished/total, outcomes so far and an ETA."""
 
     def __init__(self, enabled: bool, total: int, done_rows: Iterable[dict], label: str):
         self.counts = count_outcomes(done_rows)
         self.bar = None
-        forced = os.environ.get("SWARMSIM_PROGRESS", "").lower() in ("1", "always", "yes", "true")
-        never = os.environ.get("SWARMSIM_PROGRESS", "").lower() in ("0", "never", "no", "false")
-        if enabled and not never and (forced or sys.stderr.isatty()):
+        if progress_wanted(enabled):
             from tqdm import tqdm  # only with a bar to show: a batch on a terminal
 
             initial = sum(self.counts.values())

@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from swarmsim.batch import progress_wanted
 from swarmsim.errors import ScenarioError, UsageError
 from swarmsim.executors import make_executor
 from swarmsim.files import write_atomic
@@ -341,9 +342,7 @@ def _best(study, spec: Study) -> str:
 
 
 def _bar(enabled: bool, total: int, initial: int, label: str):
-    forced = os.environ.get("SWARMSIM_PROGRESS", "").lower() in ("1", "always", "yes", "true")
-    never = os.environ.get("SWARMSIM_PROGRESS", "").lower() in ("0", "never", "no", "false")
-    if not enabled or never or not (forced or sys.stderr.isatty()):
+    if not progress_wanted(enabled):
         return None
     from tqdm import tqdm
 

@@ -23,7 +23,7 @@ import numpy as np
 from swarmsim.batch import run_plan
 from swarmsim.errors import ScenarioError, UsageError
 from swarmsim.metrics import cell_stats
-from swarmsim.overrides import override_text
+from swarmsim.overrides import get_dotted, override_text
 from swarmsim.plan import Cell, Plan
 from swarmsim.plugins import loaded
 from swarmsim.process import package_version
@@ -33,7 +33,14 @@ from swarmsim.scenario import load_scenario
 from swarmsim.study import Study, load_study
 from swarmsim.summary import compare_reliability, compare_speed, summary_csv, summary_markdown
 from swarmsim.sweep import scenario_digest
-from swarmsim.tuneio import best_trials, cell_label, import_optuna, open_storage, study_name
+from swarmsim.tuneio import (
+    best_trials,
+    cell_label,
+    import_optuna,
+    open_storage,
+    study_name,
+    trial_rows_frame,
+)
 
 VALIDATION = "validation"
 DEFAULTS = "defaults"
@@ -89,7 +96,7 @@ def validation_plan(spec: Study, configs: list[tuple[str, dict]], replicates: in
             except ScenarioError as exc:
                 raise ScenarioError(f"{label}: {exc}") from None
             resolved = scenario.to_dict()
-            cols = {"variant": label, **point, **{k: _dotted(resolved, k) for k in searched}}
+            cols = {"variant": label, **point, **{k: get_dotted(resolved, k) for k in searched}}
             index = len(cells)
             name = ", ".join([label, *(f"{k}={v}" for k, v in point.items())])
             cells.append(Cell(index, resolved, tuple(over), cols, name))
@@ -102,11 +109,6 @@ def validation_plan(spec: Study, configs: list[tuple[str, dict]], replicates: in
                 "cells": [{k: c[k] for k in ("overrides", "scenario_sha256")} for c in described]}
     return Plan("sweep", cells, root, replicates, columns, manifest, identity, f"{spec.path.stem} validation",
                 loaded())
-
-
-def _dotted(data: dict, key: str) -> Any:
-    section, _, name = key.partition(".")
-    return data.get(section, {}).get(name)
 
 
 def report(spec: Study, configs: list[tuple[str, dict]], plan: Plan, out: Path) -> tuple[list[dict], list[dict]]:
@@ -136,19 +138,11 @@ def report(spec: Study, configs: list[tuple[str, dict]], plan: Plan, out: Path) 
                 entry.update(speedup=stats[b].median_steps / max(s.median_steps, 1.0), p_mannwhitney=speed["p"],
                              p_fisher=rel["p"])
             table.append(entry)
-        frame = _frame(grid, by_cell, offset)
+        rows_here = {(i, r): row for i in range(len(grid)) for r, row in enumerate(by_cell.get(offset + i, []))}
         used = {k: plan.cells[offset].columns.get(k) for k in spec.search}  # the defaults' values too
-        objectives.append({"configuration": label, **{o.name: o.value(grid, stats, lambda f=frame: f)
+        objectives.append({"configuration": label, **{o.name: o.value(grid, stats, lambda rows=rows_here: trial_rows_frame(spec, rows))
                                                       for o in spec.objectives}, **used})
     return table, objectives
-
-
-def _frame(grid, by_cell: dict[int, list[dict]], offset: int):
-    """One configuration's validation rows as the DataFrame a user's metric takes."""
-    import pandas as pd
-
-    records = [{"cell": i, **point, **row} for i, point in enumerate(grid) for row in by_cell.get(offset + i, [])]
-    return pd.DataFrame.from_records(records)
 
 
 def run_validation(out_dir: str | Path, replicates: int = 20, trials: list[int] | None = None,
