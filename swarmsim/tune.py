@@ -58,17 +58,26 @@ def _seed(root: int, n: int) -> int:
 def make_sampler(study: Study, finished: int):
     """TPE (one objective) or NSGA-II (several), seeded from the study seed and the trials finished."""
     optuna = import_optuna()
-    constraints = _constraints_func if study.constraints else None
     seed = _seed(study.seed, finished)
     if len(study.objectives) == 1:
-        return optuna.samplers.TPESampler(seed=seed, constraints_func=constraints,
-                                          n_startup_trials=min(10, max(2, study.trials // 5)))
+        return optuna.samplers.TPESampler(seed=seed, n_startup_trials=min(10, max(2, study.trials // 5)))
     population = max(4, min(50, study.trials // 6))
-    return optuna.samplers.NSGAIISampler(seed=seed, population_size=population, constraints_func=constraints)
+    return optuna.samplers.NSGAIISampler(seed=seed, population_size=population)
 
 
-def _constraints_func(trial) -> Sequence[float]:
-    return trial.user_attrs.get("constraints", [1.0])
+def set_constraints(trial, values: Sequence[float] | None) -> None:
+    """Give the samplers a trial's constraint values (<= 0 is feasible); ``None``: unknown, so infeasible.
+
+    A pruned trial's constraints are not measured; it counts as one violated constraint
+    (as Optuna's former ``constraints_func`` default did), so a sampler never learns
+    from it as feasible.
+    """
+    if values is None:
+        trial.set_constraint("0", 1.0)
+        return
+    trial.set_user_attr("constraints", list(values))
+    for i, value in enumerate(values):
+        trial.set_constraint(str(i), value)
 
 
 def suggest(trial, p: Param) -> Any:
@@ -254,8 +263,8 @@ class Tuner:
         self._record(trial, cells, rows)
         if spec.constraints:
             grid, stats = spec.grid(), self.stats(cells, rows)
-            trial.set_user_attr("constraints", [c.value(grid, stats, lambda: trial_rows_frame(spec, rows))
-                                                for c in spec.constraints])
+            set_constraints(trial, [c.value(grid, stats, lambda: trial_rows_frame(spec, rows))
+                                    for c in spec.constraints])
         values = self.values(cells, rows, spec.objectives)
         if not all(finite(v) for v in values):
             raise Pruned(f"an objective is not a number: {values}")
@@ -285,6 +294,8 @@ class Tuner:
                         values = self.evaluate(study, trial)
                     except Pruned as why:
                         trial.set_user_attr("pruned", str(why))
+                        if self.spec.constraints and "constraints" not in trial.user_attrs:
+                            set_constraints(trial, None)
                         study.tell(trial, state=states.PRUNED)
                     else:
                         study.tell(trial, values)
