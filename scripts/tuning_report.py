@@ -52,6 +52,33 @@ def trial_rows(spec, cache: RunCache, params: dict) -> list[list[dict]]:
     return out
 
 
+def race_check(spec, names: list[str], complete: list, pruned: list) -> str:
+    """How far a complete trial's objectives moved after its first block, against the pruned trials.
+
+    Racing judges a trial on its first blocks; if no complete trial ever gained more than a
+    factor g on an objective between its first block and its end, a pruned trial whose first
+    block was v would, by the same, have ended at most near v * g.
+    """
+    lines = [f"## Racing check\n\nFirst block ({spec.race.block} replicates) against the end "
+             f"({spec.replicates}) of the {len(complete)} complete trials, and the pruned trials' first blocks.\n"]
+    rows = []
+    for i, (name, obj) in enumerate(zip(names, spec.objectives, strict=True)):
+        pairs = [(t.user_attrs["race"][0][i], t.values[i]) for t in complete
+                 if (t.user_attrs.get("race") or [None])[0] is not None]
+        firsts = [t.user_attrs["race"][0][i] for t in pruned if (t.user_attrs.get("race") or [None])[0] is not None]
+        if not pairs or not firsts:
+            continue
+        gains = [obj.sign * (end - first) for first, end in pairs]
+        ratios = [end / first for first, end in pairs if first > 0]
+        best_first = max(firsts, key=lambda v: obj.sign * v)
+        rows.append([name, max(gains), max(ratios) if ratios else math.nan,
+                     spearmanr(*zip(*pairs, strict=True)).statistic if len(pairs) > 3 else math.nan,
+                     best_first, best_first + obj.sign * max(gains)])
+    lines.append(table(["objective", "largest gain after block 1", "largest end/first ratio",
+                        "rho(first, end)", "best pruned first block", "its end at the largest gain"], rows))
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("dir", type=Path)
@@ -77,6 +104,8 @@ def main() -> None:
 
     complete = [t for t in trials if t.state == states.COMPLETE]
     names = [o.name for o in spec.objectives]
+    if spec.race and complete and pruned:
+        print(race_check(spec, names, complete, pruned))
     front = sorted(study.best_trials, key=lambda t: -t.values[0]) if complete else []
     print("## Pareto front\n")
     print(table(["trial", *names, *spec.search], [[t.number, *t.values, *(t.params[k] for k in spec.search)]
