@@ -35,6 +35,7 @@ class Settings:
     layer: str = "features"
     links: bool = True
     gallery: bool = True
+    page: int = 0  # the gallery page shown (swarmsim.viewer.gallery)
 
 
 @dataclass(frozen=True)

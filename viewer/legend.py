@@ -15,7 +15,16 @@ import math
 
 import numpy as np
 
-from swarmsim.viewer.textures import BELIEF_COLOURS, COLORMAPS, FEATURE_COLOURS, MARKER_COLOURS
+from swarmsim.viewer.textures import (
+    BELIEF_COLOURS,
+    COLORMAPS,
+    FEATURE_COLOURS,
+    MARKER_COLOURS,
+    UNKNOWN_COLOUR,
+)
+
+#: The arena layers whose colour bar is the gallery's (viridis, 0..1).
+VIRIDIS_LAYERS = ("quality", "gp_mean")
 
 #: Colours of the live plot's lines (CSS).
 PLOT_COLOURS = {"one": "#f28e2b", "d": "#59a14f", "denied": "#555555", "change": "#d62728"}
@@ -69,17 +78,33 @@ def layer_legend(layer: str, robot: int = 0, variance: float = 1.0, fill_ratio: 
                           "probability a message gets through (0 = denied)")
     elif layer == "gp_mean":
         body = colour_bar("viridis", 0.0, 1.0, f"Arena: robot {robot}'s GP mean q&#770;",
-                          "estimated delivery probability (clipped to 0..1)")
+                          "estimated delivery probability (clipped to 0..1), grey where unknown")
     elif layer == "gp_std":
         top = math.sqrt(variance)
         body = colour_bar("magma", 0.0, top, f"Arena: robot {robot}'s GP std &sigma;&#770;",
                           f"same units as q (dark = certain; prior &radic;gp.variance = {_number(top)})")
     else:
         raise ValueError(f"unknown layer {layer!r}")
-    gallery = (f'<div style="{_SMALL};{_BOX}">Gallery: each robot\'s GP mean q&#770;, '
-               f'<span style="display:inline-block;width:5em;height:0.6em;border:1px solid #777;'
-               f'background:{gradient("viridis")}"></span> 0..1</div>')
-    return f'<div data-legend="layer-{html.escape(layer)}" style="{PAD}">{body}{gallery}</div>'
+    return f'<div data-legend="layer-{html.escape(layer)}" style="{PAD}">{body}{known_legend(layer not in VIRIDIS_LAYERS)}</div>'
+
+
+def known_legend(bar: bool = True) -> str:
+    """How the gallery (and the GP mean layer) show what a robot does not know: the mean where its
+    map is confident, faded to grey as its std nears the prior's; with ``bar``, q-hat's own colour
+    bar (left out when the arena layer's bar above is the same one)."""
+    scale = ""
+    if bar:
+        ticks = "".join(f"<span>{t}</span>" for t in ("0", "0.5", "1"))
+        scale = (f'<span style="display:inline-block;width:9em"><span data-legend="gallery-bar" style="display:block;'
+                 f'height:0.8em;border:1px solid #777;background:{gradient("viridis")}"></span><span style="display:'
+                 f'flex;justify-content:space-between">{ticks}</span></span>')
+    fade = f"linear-gradient(to right, {css(COLORMAPS['viridis'][-1])}, {css(UNKNOWN_COLOUR)})"
+    return (f'<div data-legend="known" style="{_SMALL};margin-top:0.2em"><div>Gallery: each robot\'s GP mean '
+            f'q&#770;{"" if bar else " (bar above)"}, faded to grey where its map is unsure (&sigma;&#770;&sup2; '
+            f'near the prior)</div><div style="{_BOX}">{scale}{_swatch(COLORMAPS["viridis"][0], "learnt denied")}'
+            f'{_swatch(UNKNOWN_COLOUR, "never visited")}<span style="display:inline-flex;align-items:center;'
+            f'gap:0.25em">sure<span data-legend="fade" style="display:inline-block;width:3em;height:0.7em;'
+            f'border:1px solid #777;background:{fade}"></span>unknown</span></div></div>')
 
 
 def _icon(inner: str) -> str:

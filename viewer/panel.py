@@ -21,10 +21,12 @@ import numpy as np
 from swarmsim.viewer import camera, legend
 from swarmsim.viewer.edits import EDITABLE, editable_fields, value_text
 from swarmsim.viewer.frame import LAYERS, Frame
+from swarmsim.viewer.gallery import GalleryPage
 from swarmsim.viewer.scene import LastSent
 
 RUN_BUTTONS = {"Play": "play", "Pause": "pause", "Step": "step"}
 RESTART_BUTTONS = {"Replay": "replay", "Next seed": "next_seed"}
+PAGE_BUTTONS = {"Previous": "previous", "Next": "next"}
 SLIDER_MAX = 200
 
 
@@ -81,6 +83,8 @@ class Panel:
             self.robot_info = gui.add_markdown("")
             self.links = gui.add_checkbox("Message links", True)
             self.gallery = gui.add_checkbox("GP gallery", True)
+            self.page_buttons = gui.add_button_group("Gallery page", tuple(PAGE_BUTTONS))
+            self.page_info = gui.add_markdown("")
             self.reset_view = gui.add_button("Reset view", icon=viser.Icon.FOCUS_CENTERED)
         with tabs.add_tab("Scenario", viser.Icon.ADJUSTMENTS):
             self.seed = gui.add_number("Seed", spec.seed.root, min=0, step=1)
@@ -124,6 +128,7 @@ class Panel:
             on(handle, name)
         for key, handle in self.edits.items():
             on(handle, "edit", key)
+        self.page_buttons.on_click(lambda event: submit("page", PAGE_BUTTONS.get(event.target.value, "?")))
         for group, commands in ((self.run_buttons, RUN_BUTTONS), (self.restart_buttons, RESTART_BUTTONS),
                                 (self.reset, {"Reset": "reset", "Revert": "revert"})):
             group.on_click(lambda event, c=commands: submit(c.get(event.target.value, "?"), None))
@@ -151,6 +156,7 @@ class Panel:
             self.layer_legend.content = legend.layer_legend(s.layer, i, key[2], key[3])
             self._legend_key = key
         put(self.robot_info, "content", self._robot_info(snap, i))
+        put(self.page_info, "content", GalleryPage(frame.scenario.arena.size, len(snap.positions), s.page).title())
         put(self.robot, "max", frame.scenario.swarm.count - 1)
         put(self.command, "content", f"This run: `{run.command}`" if run.command else "")
         if frame.history is not None and len(frame.history[0]):

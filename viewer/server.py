@@ -231,7 +231,7 @@ class ViewerApp:
 
             sc, session = spec.scenario, self.session
             self.scene = ViewerScene(self.server, sc.arena.size, sc.swarm.count, sc.radio.range, sc.robot.radius,
-                                     session.textures.gallery_count, lambda i: session.submit("select", i))
+                                     lambda i: session.submit("select", i))
             self.panel = Panel(self.server, session.submit, self.scene, spec)
             session.renderer = Display(self.server, self.scene, self.panel)
             _send_orbit_off(self.server)

@@ -31,6 +31,8 @@ from swarmsim.config import Scenario
 from swarmsim.viewer.commands import CommandError, parse_bool, parse_choice, parse_int, short
 from swarmsim.viewer.edits import ScenarioEdits, value_text
 from swarmsim.viewer.frame import LAYERS, MAX_STEPS_PER_FRAME, Frame, RunInfo, Settings
+from swarmsim.viewer.gallery import GalleryPage, page_of
+from swarmsim.viewer.pacing import Pacing
 from swarmsim.viewer.runspec import MAX_SEED, Run, RunSpec, SeedChoice
 from swarmsim.viewer.texturework import TextureWork
 
@@ -38,30 +40,7 @@ from swarmsim.viewer.texturework import TextureWork
 NOTE_OF = {"browser": "run", "play": "run", "pause": "run", "toggle": "run", "step": "run", "speed": "run",
            "full_speed": "run", "replay": "run", "next_seed": "run", "reset": "reset", "revert": "reset",
            "seed": "seed", "replicate": "seed", "select": "robot", "layer": "view", "links": "view",
-           "gallery": "view"}
-
-
-class Pacing:
-    """When frames are due: at most ``fps`` a second on a fixed grid, the plot's series at most every 0.2 s."""
-
-    PLOT_INTERVAL = 0.2
-
-    def __init__(self, fps: float):
-        self.interval = 0.0 if math.isinf(fps) else 1.0 / float(fps)
-        self.next_frame = -math.inf
-        self.next_plot = -math.inf
-
-    def frame_made(self, now: float) -> None:
-        """A frame was made at ``now``: the next is due one interval after the last due time (or after now)."""
-        due = self.next_frame
-        self.next_frame = due + self.interval if now - due < self.interval else now + self.interval
-
-    def plot_due(self, now: float, force: bool) -> bool:
-        """Whether a frame made at ``now`` carries the plot's series (always when ``force``)."""
-        if force or now >= self.next_plot:
-            self.next_plot = now + self.PLOT_INTERVAL
-            return True
-        return False
+           "gallery": "view", "page": "view"}
 
 
 @dataclass
@@ -312,6 +291,22 @@ class Session:
         self.settings.robot = parse_int(value, 0, self.sim.count - 1, "robot")
         self.textures.invalidate_layer()
         self._controls["robot"] = self.settings.robot  # a gallery click moves the Robot control too
+        self._show_page(page_of(self.settings.robot))  # the selected robot's tile is on the page shown
+
+    def _on_page(self, value) -> None:
+        """``next``, ``previous`` or a page number (0-based); the first and last pages stop there."""
+        step = {"next": 1, "previous": -1}.get(value) if isinstance(value, str) else None
+        last = self._page().pages - 1
+        self._show_page(self.settings.page + step if step is not None else parse_int(value, 0, last, "page"))
+
+    def _page(self, page: int | None = None) -> GalleryPage:
+        page = self.settings.page if page is None else page
+        return GalleryPage(self.sim.scenario.arena.size, self.sim.count, page)
+
+    def _show_page(self, page: int) -> None:
+        layout = self._page(page)
+        self.settings.page = layout.page
+        self.textures.show_page(layout.shown)
 
     def _on_layer(self, value) -> None:
         self.settings.layer = parse_choice(value, list(LAYERS), "layer", LAYERS)
@@ -344,7 +339,8 @@ class Session:
         self.reset_seed = seed
         self.settings.playing = play
         self.settings.robot = min(self.settings.robot, self.sim.count - 1)
-        self.textures.restart(self.sim.count)
+        self.settings.page = self._page().page  # the same page, or the last one of a smaller swarm
+        self.textures.restart(self.sim.count, self._page().shown)
         self._notes = {k: v for k, v in self._notes.items() if k.startswith("edit:")}
         self._note_pending()
         self._show_settings()

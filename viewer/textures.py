@@ -53,6 +53,9 @@ MARKER_COLOURS: dict[str, tuple[int, int, int]] = {
     "link": (200, 0, 200),  # a heartbeat delivered this step
 }
 
+#: What a GP map shows where it knows nothing (its std is the prior's): a neutral grey, no colour of viridis.
+UNKNOWN_COLOUR = np.array((175, 175, 175), dtype=np.uint8)
+
 #: Colour of cells / pixels whose value is not finite (NaN).
 NAN_COLOUR = np.array((255, 0, 255), dtype=np.uint8)
 
@@ -121,6 +124,27 @@ def quality_image(quality_xy: np.ndarray, upscale: int = 1) -> np.ndarray:
 def mean_image(mean_xy: np.ndarray, upscale: int = 1) -> np.ndarray:
     """A GP mean map q_hat on the quality scale (clipped to [0, 1])."""
     return map_image(mean_xy, 0.0, 1.0, "viridis", upscale)
+
+
+def unknown_share(std_xy: np.ndarray, variance: float = 1.0) -> np.ndarray:
+    """How much of the prior's variance a GP map keeps, ``(sigma / sqrt(variance))**2`` clipped to [0, 1]:
+    0 where the map is certain, 1 where it knows nothing."""
+    if not variance > 0:
+        raise ValueError(f"variance must be positive, got {variance}")
+    share = np.asarray(std_xy, dtype=np.float64) ** 2 / float(variance)
+    return np.clip(np.nan_to_num(share, nan=1.0), 0.0, 1.0)
+
+
+def known_mean_image(mean_xy: np.ndarray, std_xy: np.ndarray, variance: float = 1.0, upscale: int = 1) -> np.ndarray:
+    """A GP mean on the quality scale where the map is confident, faded to :data:`UNKNOWN_COLOUR` as
+    its std nears the prior's (by :func:`unknown_share`): a cell never visited (prior mean 0,
+    prior std) is grey, a cell learnt to be denied (mean 0, small std) viridis' dark purple."""
+    mean = np.asarray(mean_xy, dtype=np.float64)
+    if mean.ndim != 2 or np.shape(std_xy) != mean.shape:
+        raise ValueError(f"mean and std must be 2-D maps of one shape, got {mean.shape} and {np.shape(std_xy)}")
+    w = unknown_share(std_xy, variance).T[..., None]
+    image = (1.0 - w) * colorize(mean.T, 0.0, 1.0, "viridis") + w * UNKNOWN_COLOUR
+    return upscale_nearest(np.round(image).astype(np.uint8), upscale)
 
 
 def std_image(std_xy: np.ndarray, variance: float = 1.0, upscale: int = 1) -> np.ndarray:
