@@ -2,6 +2,12 @@
 
     python benchmarks/viewer.py [--scenario scenarios/continuous.yaml] [--seconds 10]
                                 [--clients 1] [--browser] [--set KEY=VALUE ...] [--json]
+                                [--robots N] [--pace full|default]
+    python benchmarks/viewer.py --robots 36,150,1000 --pace default    # one line per swarm size
+
+``--robots N`` sets ``swarm.count=N`` and the arena side that keeps the paper's density
+(``64 sqrt(N / 36)``); several sizes, comma-separated, are measured one after the other.
+``--pace default`` watches at the viewer's default steps per frame instead of full speed.
 
 Phases on the same scenario and seed, each ``--seconds`` long:
 
@@ -16,13 +22,15 @@ Reported: steps per second in each phase and the watched/headless ratio; frames 
 second rendered by the server and windows per second received by each client; the
 share of wall time the loop thread spent stepping, rendering and on GP textures.
 The run never stops at consensus here (``run.stop_at_consensus=false``), so every
-phase steps the same kind of run.
+phase steps the same kind of run. The machine's load average (1 minute) is printed before
+and after: on a shared machine the figures mean little without it.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import socket
 import subprocess
 import sys
@@ -31,6 +39,8 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+
+from common import paper_density_side  # noqa: E402  (benchmarks/, the script's own folder)
 
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
                  "--disable-sync", "--no-first-run"]
@@ -66,12 +76,13 @@ def headless(scenario, seed: int, seconds: float, blas_threads: int | None = Non
         return sim.t / (time.perf_counter() - start)
 
 
-def watched(scenario, seed: int, seconds: float, clients: int, browser: bool, gallery: bool = True) -> dict:
-    """Run the viewer at full speed with clients attached; measure it."""
+def watched(scenario, seed: int, seconds: float, clients: int, browser: bool, gallery: bool = True,
+            full_speed: bool = True) -> dict:
+    """Run the viewer (at full speed, or at its default pace) with clients attached; measure it."""
     from swarmsim.viewer.server import ViewerApp
 
     port = free_port()
-    app = ViewerApp(scenario, seed, port=port, full_speed=True, playing=False, wait_for_browser=False)
+    app = ViewerApp(scenario, seed, port=port, full_speed=full_speed, playing=False, wait_for_browser=False)
     probes, page, pw, chromium = [], None, None, None
     try:
         if browser:
@@ -102,7 +113,7 @@ def watched(scenario, seed: int, seconds: float, clients: int, browser: bool, ga
         session.submit("play")
         time.sleep(max(0.0, start_at - time.time()))  # warm up: first tiles, first frames
         s0, st0, rt0 = stats.steps, stats.step_time, stats.render_time
-        g0 = session.textures.spent_total
+        g0, p0 = session.textures.spent_total, session.textures.tile_predictions
         start = time.perf_counter()
         time.sleep(seconds)
         dt = time.perf_counter() - start
@@ -115,6 +126,8 @@ def watched(scenario, seed: int, seconds: float, clients: int, browser: bool, ga
             "share_stepping": (stats.step_time - st0) / dt,
             "share_rendering": (stats.render_time - rt0) / dt,
             "share_gp_textures": (session.textures.spent_total - g0) / dt,
+            "tiles_per_s": (session.textures.tile_predictions - p0) / dt,
+            "tiles_off_page": _off_page(session.textures),
             "render_errors": stats.render_errors,
             "t_end": session.sim.t,
         }
@@ -133,6 +146,13 @@ def watched(scenario, seed: int, seconds: float, clients: int, browser: bool, ga
             chromium.close()
             pw.stop()
         app.close()
+
+
+def _off_page(work) -> int:
+    """How many robots off the gallery's page have a tile (none should: they are never predicted)."""
+    made = work.tile_t >= 0
+    made[work.page.start:work.page.stop] = False
+    return int(made.sum())
 
 
 def probe_child(port: int, start_at: float, seconds: float) -> int:
@@ -159,20 +179,35 @@ def main(argv=None) -> int:
     parser.add_argument("--clients", type=int, default=1, help="headless websocket clients while watched")
     parser.add_argument("--browser", action="store_true", help="also watch with one headless Chromium page")
     parser.add_argument("--no-gallery", action="store_true", help="switch the GP gallery off while watched")
+    parser.add_argument("--robots", default="", help="swarm sizes at the paper's density, e.g. 36,150,1000")
+    parser.add_argument("--pace", choices=("full", "default"), default="full",
+                        help="watch at full speed (default) or at the viewer's default steps per frame")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
+    sizes = [int(n) for n in args.robots.split(",") if n.strip()] or [None]
+    for robots in sizes:
+        measure(args, robots)
+    return 0
 
+
+def measure(args, robots: int | None) -> None:
+    """Measure one scenario (``robots`` robots at the paper's density, or as loaded) and report it."""
     from swarmsim import load_scenario
 
-    overrides = ["run.stop_at_consensus=false", "run.max_steps=100000000", *args.overrides]
+    sized = [f"swarm.count={robots}", f"arena.size={paper_density_side(robots)}"] if robots else []
+    overrides = ["run.stop_at_consensus=false", "run.max_steps=100000000", *sized, *args.overrides]
     scenario = load_scenario(args.scenario, overrides)
+    load_before = os.getloadavg()[0]
     h1 = headless(scenario, args.seed, args.seconds, blas_threads=1)
     h0 = headless(scenario, args.seed, args.seconds)
-    w = watched(scenario, args.seed, args.seconds, args.clients, args.browser, not args.no_gallery)
+    w = watched(scenario, args.seed, args.seconds, args.clients, args.browser, not args.no_gallery,
+                full_speed=args.pace == "full")
     h2 = headless(scenario, args.seed, args.seconds, blas_threads=1)
     base = (h1 + h2) / 2
+    load = [round(load_before, 2), round(os.getloadavg()[0], 2)]
     report = {
-        "scenario": args.scenario, "overrides": args.overrides, "robots": scenario.swarm.count,
+        "scenario": args.scenario, "overrides": [*sized, *args.overrides], "robots": scenario.swarm.count,
+        "arena": scenario.arena.size, "pace": args.pace, "load_average_1min": load, "cores": os.cpu_count(),
         "strategy": scenario.decision.strategy, "movement": scenario.planner.movement,
         "headless_steps_per_s": [round(h1, 1), round(h2, 1)],
         "headless_default_blas_steps_per_s": round(h0, 1),
@@ -182,22 +217,25 @@ def main(argv=None) -> int:
         "watched_over_headless_default_blas": round(w["steps_per_s"] / h0, 3),
     }
     if args.json:
-        print(json.dumps(report))
-        return 0
-    print(f"scenario {args.scenario} {' '.join(args.overrides)}: {scenario.swarm.count} robots, "
-          f"{scenario.decision.strategy}/{scenario.planner.movement}, {args.seconds:g} s per phase")
+        print(json.dumps(report), flush=True)
+        return
+    pace = "full speed" if args.pace == "full" else "default pace"
+    print(f"scenario {args.scenario} {' '.join(report['overrides'])}: {scenario.swarm.count} robots, "
+          f"arena {scenario.arena.size}, {scenario.decision.strategy}/{scenario.planner.movement}, "
+          f"{args.seconds:g} s per phase; load average {load[0]:.2f} before, {load[1]:.2f} after "
+          f"({os.cpu_count()} cores)")
     print(f"  headless          {h1:8.1f} steps/s (before)  {h2:8.1f} steps/s (after), 1 BLAS thread (as run/serve)")
     print(f"  headless          {h0:8.1f} steps/s with the default BLAS threads (a bare Simulation loop)")
-    print(f"  watched (full)    {w['steps_per_s']:8.1f} steps/s = {report['watched_over_headless']:.2f} x headless "
+    print(f"  watched ({pace}) {w['steps_per_s']:8.1f} steps/s = {report['watched_over_headless']:.2f} x headless "
           f"(1 BLAS thread), {report['watched_over_headless_default_blas']:.2f} x headless (default BLAS)")
     print(f"  frames            {w['frames_per_s']:8.1f} /s rendered; per client "
           + ", ".join(f"{x:.1f}" for x in w["client_windows_per_s"]) + " windows/s, "
           + ", ".join(f"{x:.0f}" for x in w["client_kbytes_per_s"]) + " kB/s")
+    print(f"  gallery           {w['tiles_per_s']:8.1f} tiles/s made, {w['tiles_off_page']} off the first page")
     if "browser_fps" in w:
         print(f"  browser           {w['browser_fps']:8.1f} animation frames/s in headless Chromium (software GL)")
     print(f"  loop thread       stepping {w['share_stepping']:.0%}, rendering {w['share_rendering']:.0%}, "
-          f"GP textures {w['share_gp_textures']:.0%} of wall time")
-    return 0
+          f"GP textures {w['share_gp_textures']:.0%} of wall time", flush=True)
 
 
 if __name__ == "__main__":

@@ -1,12 +1,20 @@
 """When the viewer's frames are due: at most ``fps`` a second on a fixed grid (no viser, no simulation).
 
-The session asks :class:`Pacing` when to make a frame and when a frame carries the
-plot's series; wall time decides only that, never the run.
+The session asks :class:`Pacing` when to make a frame, when a frame carries the plot's
+series, and when a batch of steps must stop for a frame (:data:`BATCH_SECONDS`); wall
+time decides only that, never the run.
 """
 
 from __future__ import annotations
 
 import math
+
+#: The least frame rate the arena keeps while steps allow it: a batch of *steps per frame*
+#: stops early, after at least one step, once it has taken :data:`BATCH_SECONDS` (the rest of
+#: 1 / MIN_FPS is the frame's own time), so a large swarm is shown at 10 frames a second
+#: rather than every 5 slow steps.
+MIN_FPS = 10.0
+BATCH_SECONDS = 0.8 / MIN_FPS
 
 
 class Pacing:

@@ -14,7 +14,8 @@ The session uses the core's public API only (``step``, ``snapshot``, ``predict_m
 watched here is the run ``swarmsim run`` makes with the same scenario and seed,
 whatever the display does. The simulation clock is the step counter: wall time only
 decides *when* frames are shown (at most ``fps`` per second), how many steps fit
-between two frames at full speed, and how long ``--loop`` shows an outcome.
+between two frames at full speed (and, when steps are slow, how many of the steps per
+frame: :data:`~swarmsim.viewer.pacing.MIN_FPS`), and how long ``--loop`` shows an outcome.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from swarmsim.viewer.commands import CommandError, parse_bool, parse_choice, par
 from swarmsim.viewer.edits import ScenarioEdits, value_text
 from swarmsim.viewer.frame import LAYERS, MAX_STEPS_PER_FRAME, Frame, RunInfo, Settings
 from swarmsim.viewer.gallery import GalleryPage, page_of
-from swarmsim.viewer.pacing import Pacing
+from swarmsim.viewer.pacing import BATCH_SECONDS, Pacing
 from swarmsim.viewer.runspec import MAX_SEED, Run, RunSpec, SeedChoice
 from swarmsim.viewer.texturework import TextureWork
 
@@ -167,6 +168,8 @@ class Session:
                     break
                 sim.step()
                 stepped += 1
+                if self.clock() - start >= BATCH_SECONDS:
+                    break  # slow steps (a large swarm): a frame now, not under MIN_FPS
         self._account(start, stepped)
 
     def _account(self, start: float, stepped: int) -> None:

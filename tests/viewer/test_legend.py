@@ -48,3 +48,18 @@ def test_marker_legend_uses_the_scenes_marker_colours():
         assert label in html
     plot = legend.plot_legend()
     assert legend.PLOT_COLOURS["one"] in plot and legend.PLOT_COLOURS["d"] in plot
+
+
+def test_the_gallerys_legend_tells_denied_from_unknown_with_a_readable_bar():
+    for layer in LAYERS:
+        html = legend.layer_legend(layer)
+        known = html[html.index('data-legend="known"'):]
+        colours = _rgb(known)
+        assert tuple(textures.UNKNOWN_COLOUR) in colours and tuple(textures.colorize(0.0)) in colours
+        assert "learnt denied" in known and "never visited" in known and "grey" in known
+        # q-hat's own bar with ticks, unless the arena layer's bar above is the same scale
+        has_bar = 'data-legend="gallery-bar"' in known
+        assert has_bar == (layer not in legend.VIRIDIS_LAYERS)
+        assert has_bar or 'data-legend="bar-viridis"' in html
+        if has_bar:
+            assert re.search(r"width:9em", known) and "<span>0.5</span>" in known

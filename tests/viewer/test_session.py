@@ -225,14 +225,17 @@ def test_reset_applies_the_edits_and_the_command_line_reproduces_the_run():
 
 
 def test_simulation_clock_ignores_wall_time():
-    """Steps per frame are steps per frame, however slow or fast the wall clock runs."""
+    """The wall clock decides how many of the steps per frame come before a frame, never the run."""
     frozen = session(QUICK, 1, fps=30, steps_per_frame=4, clock=lambda: 0.0, gallery_fraction=0.01)
     for _ in range(3):
         frozen.tick()
-    assert frozen.sim.t == 12
+    assert frozen.sim.t == 12  # steps take no time: every batch is whole
     ticks = iter(range(10**6))
     racing = session(QUICK, 1, fps=30, steps_per_frame=4, clock=lambda: next(ticks) * 1000.0)
     for _ in range(3):
+        racing.tick()
+    assert racing.sim.t == 3  # each step takes "1000 s": a frame after every step (MIN_FPS)
+    for _ in range(9):
         racing.tick()
     assert racing.sim.t == 12 and racing.sim.trajectory_hash == frozen.sim.trajectory_hash
 

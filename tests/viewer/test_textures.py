@@ -153,3 +153,26 @@ def test_belief_colours_and_shapes():
     box = tx.rectangle_segments(0, 0, 2, 1)
     assert box.shape == (4, 2, 3)
     assert {tuple(p[:2]) for p in box[:, 0]} == {(0, 0), (2, 0), (2, 1), (0, 1)}
+
+
+def test_known_mean_image_fades_to_grey_by_the_std():
+    mean = np.array([[0.0, 0.0, 1.0, 0.5]])
+    std = np.array([[0.0, 1.0, 0.0, np.sqrt(0.5)]])  # certain, prior (never visited), certain, half the variance
+    image = tx.known_mean_image(mean, std, variance=1.0)
+    assert image.shape == (4, 1, 3) and image.dtype == np.uint8  # transposed as map_image
+    assert (image[0, 0] == tx.colorize(0.0)).all() and (image[2, 0] == tx.colorize(1.0)).all()
+    assert (image[1, 0] == tx.UNKNOWN_COLOUR).all()
+    halfway = (tx.colorize(0.5).astype(float) + tx.UNKNOWN_COLOUR) / 2
+    assert np.abs(image[3, 0] - halfway).max() <= 1
+    # The prior's std of another variance is as unknown.
+    assert (tx.known_mean_image(mean, 2 * std, variance=4.0)[1, 0] == tx.UNKNOWN_COLOUR).all()
+    with pytest.raises(ValueError, match="one shape"):
+        tx.known_mean_image(mean, std[:, :2])
+    with pytest.raises(ValueError, match="variance"):
+        tx.known_mean_image(mean, std, variance=0.0)
+
+
+def test_unknown_grey_is_no_colour_of_the_quality_scale():
+    scale = tx.colorize(np.linspace(0.0, 1.0, 256)).astype(int)
+    assert np.abs(scale - tx.UNKNOWN_COLOUR.astype(int)).max(axis=1).min() > 30
+
