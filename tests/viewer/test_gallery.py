@@ -6,12 +6,14 @@ import re
 
 import numpy as np
 import pytest
-from viewer_helpers import SCENARIO
+from viewer_helpers import SCENARIO, free_port
 
 from swarmsim import load_scenario, make_simulation
 from swarmsim.viewer import gallery, textures
 from swarmsim.viewer.gallery import PAGE_TILES, GalleryPage, floor_point
+from swarmsim.viewer.probe import Probe
 from swarmsim.viewer.runspec import from_scenario
+from swarmsim.viewer.server import ViewerApp
 from swarmsim.viewer.session import Session
 from swarmsim.viewer.texturework import TextureWork
 
@@ -165,3 +167,30 @@ def test_a_tile_tells_learnt_denied_from_never_visited():
     tile = tiles[robot]  # ...the tile does not
     assert np.abs(tile[dy, dx].astype(int) - tile[uy, ux]).max() > 80
     assert np.abs(tile[uy, ux].astype(int) - textures.UNKNOWN_COLOUR).max() <= 2
+
+
+def _click(probe: Probe, x: float, y: float) -> None:
+    """A browser's click on the floor point (x, y), seen from straight above."""
+    from viser import _messages
+
+    probe.send(_messages.ScenePointerMessage("click", (x, y, 40.0), (0.0, 0.0, -1.0), ((0.5, 0.5),), None))
+
+
+def test_a_click_on_a_tile_selects_its_robot_and_pages_turn(scenario):
+    big = scenario.model_copy(update={"swarm": scenario.swarm.model_copy(update={"count": 150}),
+                                      "arena": scenario.arena.model_copy(update={"size": 128})})
+    with ViewerApp(big, seed=2, port=free_port(), steps_per_frame=1) as app, Probe("127.0.0.1", app.port) as probe:
+        assert probe.wait_for(lambda: probe.find_text(r"GP maps: robots 0-35 of 150 \(page 1 of 5\)"))
+        layout = GalleryPage(128, 150)
+        _click(probe, *layout.centre(layout.slot_of(7)))
+        assert probe.wait_for(lambda: app.session.settings.robot == 7 and probe.value("Robot") == 7, 10)
+        _click(probe, 60.0, 60.0)  # the arena: no tile, no change
+        _click(probe, layout.centre(0)[0] + layout.pitch / 2, layout.centre(0)[1])  # a gap between tiles
+        probe.click("Gallery page", "Next")
+        assert probe.wait_for(lambda: probe.find_text(r"GP maps: robots 36-71 of 150 \(page 2 of 5\)"), 10)
+        assert app.session.settings.robot == 7
+        _click(probe, *layout.centre(0))  # the first tile of page 2
+        assert probe.wait_for(lambda: app.session.settings.robot == 36 and probe.value("Robot") == 36, 10)
+        probe.set_value("Robot", 149)  # the selected robot's page is shown
+        assert probe.wait_for(lambda: probe.find_text(r"robots 144-149 of 150 \(page 5 of 5\)"), 10)
+        assert app.session.stats.render_errors == 0
