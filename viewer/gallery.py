@@ -180,8 +180,7 @@ class GalleryView:
     def show_page(self, page: int, put) -> bool:
         """Lay out page ``page`` (``put`` is the scene's :meth:`LastSent.set`); True when the page changed."""
         layout = self.layout = GalleryPage(self.size, self.layout.robots, page)
-        hint = "; more: View > Gallery page" if layout.pages > 1 else ""
-        put(self.title, "text", f"{layout.title()}; click a tile to select{hint}")
+        put(self.title, "text", f"{layout.title()} · click one to select it")
         if layout.shown == self._shown:
             return False
         self._shown = layout.shown

@@ -103,7 +103,7 @@ def known_legend(bar: bool = True) -> str:
             f'q&#770;{"" if bar else " (bar above)"}, faded to grey where its map is unsure (&sigma;&#770;&sup2; '
             f'near the prior)</div><div style="{_BOX}">{scale}{_swatch(COLORMAPS["viridis"][0], "learnt denied")}'
             f'{_swatch(UNKNOWN_COLOUR, "never visited")}<span style="display:inline-flex;align-items:center;'
-            f'gap:0.25em">sure<span data-legend="fade" style="display:inline-block;width:3em;height:0.7em;'
+            f'gap:0.25em">· sure<span data-legend="fade" style="display:inline-block;width:3em;height:0.7em;'
             f'border:1px solid #777;background:{fade}"></span>unknown</span></div></div>')
 
 

@@ -105,7 +105,7 @@ class ViewerScene:
         self.outline = scene.add_point_cloud("/robots/outline", hidden, MARKER_COLOURS["outline"],
                                              point_size=r, **cloud)
         self.body = scene.add_point_cloud("/robots/body", hidden, textures.belief_colours(np.zeros(n)),
-                                          point_size=r * 0.75, **cloud)
+                                          point_size=r * 0.8, **cloud)
         self.lock = scene.add_point_cloud("/robots/lock", hidden, MARKER_COLOURS["lock"], point_size=r * 0.3, **cloud)
         # The selected robot: its radio range and a ring around it (one node, moved as a whole),
         # and the path to its waypoint with a cross on the waypoint (world coordinates). The
