@@ -117,7 +117,7 @@ def watched(scenario, seed: int, seconds: float, clients: int, browser: bool, ga
         start = time.perf_counter()
         time.sleep(seconds)
         dt = time.perf_counter() - start
-        seen = [json.loads(p.communicate(timeout=60)[0]) for p in probes]
+        seen = [json.loads(p.communicate(timeout=180)[0]) for p in probes]
         result = {
             "steps_per_s": (stats.steps - s0) / dt,
             "frames_per_s": _rate([t for t in frame_times if start <= t <= start + dt]),

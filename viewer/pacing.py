@@ -10,9 +10,9 @@ from __future__ import annotations
 import math
 
 #: The least frame rate the arena keeps while steps allow it: a batch of *steps per frame*
-#: stops early, after at least one step, once it has taken :data:`BATCH_SECONDS` (the rest of
-#: 1 / MIN_FPS is the frame's own time), so a large swarm is shown at 10 frames a second
-#: rather than every 5 slow steps.
+#: stops early, after at least one step, when one more step (at the batch's mean step time)
+#: would end it past :data:`BATCH_SECONDS` (the rest of 1 / MIN_FPS is the frame's own
+#: time), so a large swarm is shown at 10 frames a second rather than every 5 slow steps.
 MIN_FPS = 10.0
 BATCH_SECONDS = 0.8 / MIN_FPS
 

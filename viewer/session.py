@@ -168,8 +168,8 @@ class Session:
                     break
                 sim.step()
                 stepped += 1
-                if self.clock() - start >= BATCH_SECONDS:
-                    break  # slow steps (a large swarm): a frame now, not under MIN_FPS
+                if (self.clock() - start) * (stepped + 1) / stepped > BATCH_SECONDS:
+                    break  # one more step would keep the frame past BATCH_SECONDS (a large swarm)
         self._account(start, stepped)
 
     def _account(self, start: float, stepped: int) -> None:
