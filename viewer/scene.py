@@ -109,8 +109,9 @@ class ViewerScene:
         self.lock = scene.add_point_cloud("/robots/lock", hidden, MARKER_COLOURS["lock"], point_size=r * 0.3, **cloud)
         # The selected robot: its radio range and a ring around it (one node, moved as a whole),
         # and the path to its waypoint with a cross on the waypoint (world coordinates). The
-        # ring's line is as thick as a fifth of a robot, so that neighbours' rings stay apart.
-        line = r * 0.2
+        # ring's line is as thick as a fifth of a robot, so that neighbours' rings stay apart
+        # (and at least a thousandth of the arena, so that it shows on a large one).
+        line = max(r * 0.2, self.size / 1000)
         rings = np.concatenate([textures.circle_segments(radio_range, 72, z=-0.25),
                                 textures.circle_segments(r * 1.7, 32, z=0.05)])
         self.selected = scene.add_line_segments("/selected/rings", rings, MARKER_COLOURS["selected"],
