@@ -13,9 +13,18 @@ viser 1.x has no switch for "no orbit", so the lock has two layers:
   end-to-end tests). Where that is missing the script does nothing and the first
   layer still holds.
 
+Framing (:func:`frame`): the whole scene is framed for the canvas each browser reports in its
+camera updates (``image_width`` / ``image_height``, viser's ``CameraHandle.aspect``): at its
+first update, whenever that shape changes by more than :data:`RESHAPE` (a window resized, the
+panel collapsed or docked late: viser's resize observer sends the camera again) and on Reset
+view. viser 1.x docks the control panel beside the canvas, not over it (the dock surface
+insets the canvas), so that canvas is the visible part and no script has to measure the
+panel: the framing is the server's alone. A user who drags the panel off its dock to float
+over the scene chooses to cover it.
+
 ``tests/viewer/test_browser.py`` drags the scene in Chromium and checks the view is
-still top-down; ``tests/viewer/test_server.py`` sends a tilted camera and checks the
-server turns it back.
+still top-down, and projects the arena's and the gallery's corners at six window sizes;
+``tests/viewer/test_server.py`` sends a tilted camera and checks the server turns it back.
 """
 
 from __future__ import annotations
@@ -29,9 +38,12 @@ import numpy as np
 #: How far a camera may be tilted or turned before it is put back (radians).
 TOLERANCE = math.radians(0.5)
 UP = (0.0, 1.0, 0.0)  # +y points up on the screen
-#: The canvas shape (width / height) a browser's first view is framed for: the scene's part of a
-#: 1280 x 720 window beside the docked panel. Reset view frames for the canvas the browser has.
+#: The canvas shape (width / height) of the scene's initial camera, shown until a browser has
+#: reported its canvas (the scene's part of a 1280 x 720 window beside the docked panel).
 FIRST_ASPECT = 4 / 3
+#: A canvas whose shape (width / height) changes by more than this fraction is framed again;
+#: smaller changes are viser's adaptive resolution rounding the canvas's pixel size.
+RESHAPE = 0.01
 
 ORBIT_OFF_JS = """
 (function () {
@@ -122,20 +134,35 @@ def apply(camera, pose: TopDown) -> None:
         camera.up_direction = UP
 
 
-def lock(client, full: Callable[[float], TopDown]) -> None:
-    """Keep a connected client's camera top-down from now on (see the module docstring).
+def canvas_aspect(camera) -> float | None:
+    """The width / height of the canvas a client's camera reported, or None before it reported one."""
+    width, height = camera.image_width, camera.image_height
+    return width / height if width > 0 and height > 0 else None
 
-    At the client's first camera update its view is set to ``full(FIRST_ASPECT)``: that
-    update may still be the browser's default camera, sent before the scene's initial
-    camera reached it, and its canvas size may be the one before the panel docked.
+
+def frame(camera, full: Callable[[float], TopDown]) -> float:
+    """Frame a client's camera on the whole scene, ``full(aspect)``, for its canvas; returns that aspect."""
+    aspect = canvas_aspect(camera) or FIRST_ASPECT
+    apply(camera, full(aspect))
+    return aspect
+
+
+def lock(client, full: Callable[[float], TopDown]) -> None:
+    """Keep a connected client's camera top-down and framed for its canvas (see the module docstring).
+
+    The client's first camera update is framed whatever it shows (it may still be the browser's
+    default camera, sent before the scene's initial camera reached it); so is every update whose
+    canvas shape differs from the one last framed for by more than :data:`RESHAPE` (the canvas
+    before the panel docked, a resized window). Other updates are only kept top-down.
     """
-    first = [True]
+    framed: list[float | None] = [None]  # the canvas aspect the view was last framed for
 
     def on_update(camera) -> None:
         try:
-            if first[0]:
-                first[0] = False
-                apply(camera, full(FIRST_ASPECT))
+            aspect = canvas_aspect(camera)
+            last = framed[0]
+            if last is None or (aspect is not None and abs(aspect / last - 1) > RESHAPE):
+                framed[0] = frame(camera, full)
                 return
             pose = top_down_of(camera.wxyz, camera.position, camera.look_at)
             if pose is not None:

@@ -136,7 +136,7 @@ class Panel:
         @self.reset_view.on_click
         def _(event) -> None:
             if event.client is not None:
-                camera.apply(event.client.camera, self.scene.full_view(event.client.camera.aspect))
+                camera.frame(event.client.camera, self.scene.full_view)
 
     # -- drawing (session thread) -------------------------------------------------------------
 

@@ -13,7 +13,6 @@ Screenshots go to pytest's tmp_path only (the README's is made by
 
 import csv
 import io
-import os
 import queue
 import re
 import signal
@@ -21,53 +20,24 @@ import subprocess
 import threading
 import time
 from contextlib import contextmanager
-from pathlib import Path
 
 import numpy as np
 import pytest
 from viewer_helpers import (
     REPO,
     SCENARIO,
+    VIEWPORT,
     free_port,
+    opened,
     serve_command,
     sigint_as_default,
     swarmsim_command,
+    wait_until,
 )
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
-CHROMIUM = os.environ.get("SWARMSIM_CHROMIUM", "/usr/bin/chromium")
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
-                 "--disable-sync", "--no-first-run"]
-VIEWPORT = {"width": 1280, "height": 720}
 TIMESTEP = re.compile(r"timestep (\d+) of (\d+)")
-
-
-def _unavailable(reason: str):
-    if os.environ.get("SWARMSIM_REQUIRE_BROWSER") == "1":
-        pytest.fail(f"SWARMSIM_REQUIRE_BROWSER=1 but {reason}")
-    pytest.skip(f"browser test skipped: {reason} (set SWARMSIM_REQUIRE_BROWSER=1 to make this a failure)")
-
-
-@pytest.fixture(scope="module")
-def browser():
-    try:
-        from playwright.sync_api import sync_playwright
-    except ImportError:
-        _unavailable("the playwright package is not installed (pip install -e '.[test]')")
-    if not Path(CHROMIUM).exists():
-        _unavailable(f"no Chromium at {CHROMIUM} (apt-get install chromium)")
-    playwright = sync_playwright().start()
-    try:
-        chromium = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, timeout=60_000)
-    except Exception as exc:
-        playwright.stop()
-        _unavailable(f"Chromium at {CHROMIUM} did not start: {' '.join(str(exc).split())[:300]}")
-    try:
-        yield chromium
-    finally:
-        chromium.close()
-        playwright.stop()
 
 
 class Served:
@@ -114,19 +84,6 @@ def served(*args: str):
         assert "Traceback" not in err, err
 
 
-@contextmanager
-def opened(browser, url: str):
-    """A 1280 x 720 page on ``url``, once its readout is shown."""
-    page = browser.new_page(viewport=VIEWPORT)
-    try:
-        page.goto(url, wait_until="domcontentloaded", timeout=60_000)
-        page.wait_for_selector("canvas", state="attached", timeout=60_000)
-        page.wait_for_selector("[data-readout]", timeout=60_000)
-        yield page
-    finally:
-        page.close()
-
-
 def _dismiss_notices(page) -> None:
     for close in page.locator(".mantine-Notification-closeButton").all():
         try:
@@ -140,17 +97,6 @@ def _timestep(page) -> int | None:
     el = page.locator("[data-readout]")
     match = TIMESTEP.search(el.inner_text()) if el.count() else None
     return int(match.group(1)) if match else None
-
-
-def _wait(predicate, timeout: float, what: str, interval: float = 0.1):
-    end = time.monotonic() + timeout
-    last = None
-    while time.monotonic() < end:
-        last = predicate()
-        if last:
-            return last
-        time.sleep(interval)
-    pytest.fail(f"timed out after {timeout} s waiting for {what} (last: {last!r})")
 
 
 def _pixel_stats(png: bytes) -> tuple[float, int]:
@@ -200,7 +146,7 @@ def test_serve_waits_for_the_page_then_shows_everything_a_newcomer_needs(browser
         time.sleep(1.5)  # a run that played from server start would be hundreds of steps on by now
         assert not any("connected" in line for line in server.stderr)
         with opened(browser, server.url) as page:
-            _wait(lambda: (_timestep(page) or 0) > 0, 60, "the run to start once the page connected")
+            wait_until(lambda: (_timestep(page) or 0) > 0, 60, "the run to start once the page connected")
             connected = [line for line in server.stderr if "a browser connected" in line]
             assert connected == ["viewer: a browser connected at timestep 0; the run starts\n"], server.stderr
 
@@ -234,10 +180,10 @@ def test_serve_waits_for_the_page_then_shows_everything_a_newcomer_needs(browser
                 before = now
                 return stable
 
-            _wait(settled, 20, "the timestep to stop changing after Pause", interval=0.6)
+            wait_until(settled, 20, "the timestep to stop changing after Pause", interval=0.6)
             t0 = before
             page.get_by_role("button", name="Step", exact=True).click()
-            _wait(lambda: _timestep(page) != t0, 20, "the timestep to change after Step")
+            wait_until(lambda: _timestep(page) != t0, 20, "the timestep to change after Step")
             time.sleep(1.0)
             assert _timestep(page) == t0 + 1, "Step must advance the paused run by exactly one timestep"
             canvas = page.locator("canvas").first.screenshot(path=str(tmp_path / "canvas.png"))
@@ -265,7 +211,7 @@ def test_the_camera_stays_top_down_and_replay_gives_the_same_hash(browser):
             time.sleep(0.4)
             return is_top_down(cam.wxyz) and first == (tuple(cam.look_at), tuple(cam.position), tuple(cam.wxyz))
 
-        _wait(settled_top_down, 30, "the first view")
+        wait_until(settled_top_down, 30, "the first view")
         start = np.array(camera().look_at)
         box = page.locator("canvas").first.bounding_box()
         x, y = box["x"] + box["width"] * 0.3, box["y"] + box["height"] * 0.5
@@ -273,7 +219,7 @@ def test_the_camera_stays_top_down_and_replay_gives_the_same_hash(browser):
         page.mouse.down()
         page.mouse.move(x + 220, y + 120, steps=12)
         page.mouse.up()
-        _wait(settled_top_down, 30, "the camera to settle top-down after a drag")
+        wait_until(settled_top_down, 30, "the camera to settle top-down after a drag")
         assert np.linalg.norm(np.array(camera().look_at) - start) > 1.0, "a drag pans the view"
         page.keyboard.down("ArrowLeft")  # viser's keyboard orbit
         time.sleep(0.6)
@@ -281,25 +227,25 @@ def test_the_camera_stays_top_down_and_replay_gives_the_same_hash(browser):
         page.keyboard.down("ArrowUp")
         time.sleep(0.6)
         page.keyboard.up("ArrowUp")
-        _wait(settled_top_down, 30, "the camera to be put back top-down after the arrow keys")
+        wait_until(settled_top_down, 30, "the camera to be put back top-down after the arrow keys")
         page.get_by_role("tab", name="View").click()
         page.get_by_role("button", name="Reset view").click()
         full = app.scene.full_view(camera().aspect)
-        _wait(lambda: np.allclose(camera().look_at, full.look_at, atol=1e-3)
+        wait_until(lambda: np.allclose(camera().look_at, full.look_at, atol=1e-3)
               and np.allclose(camera().position, full.position, atol=1e-3), 30, "Reset view")
 
-        _wait(lambda: page.locator("[data-outcome]").count() and app.session.sim.done, 90, "the run to finish")
-        first = _wait(lambda: _hash(page), 30, "the hash")
+        wait_until(lambda: page.locator("[data-outcome]").count() and app.session.sim.done, 90, "the run to finish")
+        first = wait_until(lambda: _hash(page), 30, "the hash")
         assert first == app.session.sim.trajectory_hash[:16]
         page.get_by_role("button", name="Replay", exact=True).click()
-        _wait(lambda: app.session.current.generation == 1 and app.session.sim.done, 90, "the replay to finish")
-        _wait(lambda: page.locator("[data-readout]").inner_text().count("150 of 150"), 30, "the replay's end")
+        wait_until(lambda: app.session.current.generation == 1 and app.session.sim.done, 90, "the replay to finish")
+        wait_until(lambda: page.locator("[data-readout]").inner_text().count("150 of 150"), 30, "the replay's end")
         assert _hash(page) == first, "Replay must give the same trajectory hash"
         page.get_by_role("button", name="Next seed", exact=True).click()
-        _wait(lambda: app.session.current.generation == 2 and app.session.sim.done, 90, "the next seed to finish")
-        _wait(lambda: "seed 5" in page.locator("[data-readout]").inner_text() and page.locator("[data-outcome]").count(),
+        wait_until(lambda: app.session.current.generation == 2 and app.session.sim.done, 90, "the next seed to finish")
+        wait_until(lambda: "seed 5" in page.locator("[data-readout]").inner_text() and page.locator("[data-outcome]").count(),
               30, "the next seed's outcome")
-        assert _wait(lambda: _hash(page) if _hash(page) != first else None, 30, "a new hash") != first
+        assert wait_until(lambda: _hash(page) if _hash(page) != first else None, 30, "a new hash") != first
 
 
 def test_from_a_results_row_ends_with_that_rows_hash(browser, tmp_path):

@@ -314,3 +314,18 @@ def test_reset_view_frames_the_whole_scene(app):
         full = app.scene.full_view(4 / 3)
         assert probe.wait_for(lambda: _close(probe.last["SetCameraLookAtMessage"]["look_at"], full.look_at)
                               and _close(probe.last["SetCameraPositionMessage"]["position"], full.position))
+
+
+def test_a_browser_whose_canvas_changes_shape_is_framed_again_for_it(app):
+    """The guarantee behind every window size: framing follows the canvas the browser reports."""
+    with Probe("127.0.0.1", app.port) as probe:
+        assert probe.wait_for(lambda: probe.timestep() is not None) and _wait(lambda: _first_view(app))
+        probe.send_camera((5.0, 5.0, 12.0), (5.0, 5.0, 0.0))  # zoomed into a corner, same canvas
+        assert _wait(lambda: _close(_server_camera(app).look_at, (5.0, 5.0, 0.0)))
+        probe.send_camera((5.0, 5.0, 12.0), (5.0, 5.0, 0.0), aspect=4 / 3 * 1.004)  # the canvas's pixels rounded
+        time.sleep(0.5)
+        assert _close(_server_camera(app).position, (5.0, 5.0, 12.0)), "a rounding is not a new canvas"
+        for aspect in (0.55, 1.9):  # a narrow window, then a wide one
+            probe.send_camera((5.0, 5.0, 12.0), (5.0, 5.0, 0.0), aspect=aspect)
+            full = app.scene.full_view(int(600 * aspect) / 600)
+            assert probe.wait_for(lambda f=full: _close(probe.last["SetCameraPositionMessage"]["position"], f.position))
