@@ -5,8 +5,10 @@ each from the scenario model itself (a ``Literal`` key or a registry, plug-ins' 
 other key is text written as after ``--set KEY=``), and leaves out keys the model does
 not have. :class:`ScenarioEdits` holds the pending values as ``KEY=VALUE`` strings and
 validates them the way ``swarmsim run --set`` does: :func:`swarmsim.overrides.merge_overrides`
-onto the loaded scenario, then :func:`swarmsim.scenario.scenario_from_dict`. Edits take
-effect on Reset; their errors are reported per key, to be shown next to the control.
+onto the loaded scenario, then :func:`swarmsim.scenario.scenario_from_dict`, and then against
+what the viewer can draw and run (:func:`swarmsim.viewer.runspec.viewer_problem`: a scenario
+``swarmsim run`` takes may still be too big to watch). Edits take effect on Reset; their
+errors are reported per key, to be shown next to the control, and Reset refuses while one is.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from swarmsim.planners import PLANNERS
 from swarmsim.scenario import scenario_from_dict
 from swarmsim.strategies import STRATEGIES
 from swarmsim.viewer.commands import CommandError, short
+from swarmsim.viewer.runspec import viewer_problem
 
 #: The keys the viewer can change (applied on Reset), with their labels in the panel.
 EDITABLE: dict[str, str] = {
@@ -113,10 +116,15 @@ class ScenarioEdits:
         self.errors = {}
         overrides = [f"{key}={text}" for key, text in self.texts.items()]
         try:
-            return scenario_from_dict(merge_overrides(self.base.to_dict(), overrides), self.source)
+            edited = scenario_from_dict(merge_overrides(self.base.to_dict(), overrides), self.source)
         except ScenarioError as exc:
             self._assign(str(exc).removeprefix(f"{self.source}: "), changed)
             return None
+        problem = viewer_problem(edited)  # valid for `swarmsim run`, but more than the viewer can show
+        if problem is not None:
+            self._assign(problem, changed)
+            return None
+        return edited
 
     def _assign(self, message: str, changed: str | None) -> None:
         for part in _PART.split(message):

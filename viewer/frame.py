@@ -29,10 +29,10 @@ class Settings:
     """What the viewer shows and how fast it runs; owned by the session thread."""
 
     playing: bool = True
-    steps_per_frame: int = 5
+    steps_per_frame: int = 1  # the default pace: the default run lasts about a minute (docs/viewer.md)
     full_speed: bool = False
     robot: int = 0
-    layer: str = "features"
+    layer: str = "quality"  # the denied region first: what the paper is about (docs/viewer.md)
     links: bool = True
     gallery: bool = True
     page: int = 0  # the gallery page shown (swarmsim.viewer.gallery)

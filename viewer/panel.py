@@ -20,7 +20,7 @@ import numpy as np
 
 from swarmsim.viewer import camera, legend
 from swarmsim.viewer.edits import EDITABLE, editable_fields, value_text
-from swarmsim.viewer.frame import LAYERS, Frame
+from swarmsim.viewer.frame import LAYERS, Frame, Settings
 from swarmsim.viewer.gallery import GalleryPage
 from swarmsim.viewer.scene import LastSent
 
@@ -56,7 +56,7 @@ class Panel:
         self.outcome = gui.add_html("", visible=False)
         self.run_buttons = gui.add_button_group("Run", tuple(RUN_BUTTONS))
         self.restart_buttons = gui.add_button_group("Restart", tuple(RESTART_BUTTONS))
-        self.speed = gui.add_slider("Steps / frame", min=1, max=SLIDER_MAX, step=1, initial_value=5)
+        self.speed = gui.add_slider("Steps / frame", min=1, max=SLIDER_MAX, step=1, initial_value=Settings.steps_per_frame)
         self.full_speed = gui.add_checkbox("Full speed", False)
         self._note("run")
         self.layer_legend = gui.add_html("")
@@ -76,7 +76,7 @@ class Panel:
                 scales={"x": uplot.Scale(time=False, auto=True), "y": uplot.Scale(range=(0.0, 1.0))},
                 legend=uplot.Legend(show=False), padding=(12, 16, 0, 0), aspect=2.0)
         with tabs.add_tab("View", viser.Icon.EYE):
-            self.layer = gui.add_dropdown("Layer", tuple(LAYERS.values()), initial_value=LAYERS["features"])
+            self.layer = gui.add_dropdown("Layer", tuple(LAYERS.values()), initial_value=LAYERS[Settings.layer])
             self._note("view")
             self.robot = gui.add_number("Robot", 0, min=0, max=spec.scenario.swarm.count - 1, step=1)
             self._note("robot")

@@ -38,6 +38,26 @@ from swarmsim.scenario import load_scenario, scenario_from_dict
 from swarmsim.sweep import scenario_digest
 
 MAX_SEED = 2**63 - 1
+#: The largest swarm the viewer draws and runs: the most the default 64 x 64 arena holds (1768
+#: robots) runs at about 8 steps a second beside the browser; ``swarmsim run`` takes the model's
+#: limit (``swarm.count`` up to 20000 on an arena that holds them), far beyond what a browser shows.
+MAX_ROBOTS = 2000
+
+
+def viewer_problem(scenario: Scenario) -> str | None:
+    """Why the viewer cannot draw or run ``scenario``, worded as a ``--set`` error after its source; or None."""
+    count = scenario.swarm.count
+    if count > MAX_ROBOTS:
+        return (f"swarm.count: {count} robots are more than the viewer draws and runs (at most {MAX_ROBOTS}; "
+                f"swarmsim run and batch take more)")
+    return None
+
+
+def check_viewable(spec: RunSpec) -> None:
+    """Raise :class:`ScenarioError` (one line, naming the spec's source) unless the viewer can show ``spec``."""
+    problem = viewer_problem(spec.scenario)
+    if problem is not None:
+        raise ScenarioError(f"{spec.source}: {problem}")
 
 
 @dataclass(frozen=True)

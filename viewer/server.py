@@ -33,7 +33,7 @@ from swarmsim.process import sigterm_as_interrupt
 from swarmsim.viewer import camera
 from swarmsim.viewer.camera import ORBIT_OFF_JS
 from swarmsim.viewer.panel import Panel
-from swarmsim.viewer.runspec import RunSpec, from_scenario, print_warnings
+from swarmsim.viewer.runspec import RunSpec, check_viewable, from_scenario, print_warnings
 from swarmsim.viewer.scene import ViewerScene
 from swarmsim.viewer.session import Session
 
@@ -205,10 +205,11 @@ class ViewerApp:
     def __init__(self, spec: RunSpec | Scenario, seed: int | None = None, *, host: str = "127.0.0.1",
                  port: int = 8080, share: bool = False, scenario_source: str | None = None, verbose: bool = False,
                  wait_for_browser: bool = True, **session_options):
-        check_port_free(host, port)
-        _ignore_late_camera_messages()
         if not isinstance(spec, RunSpec):
             spec = from_scenario(spec, scenario_source, seed=seed)
+        check_viewable(spec)
+        check_port_free(host, port)
+        _ignore_late_camera_messages()
         self.spec = spec
         self._verbose = verbose
         self.server = None
@@ -287,7 +288,8 @@ def serve(spec: RunSpec, host: str = "127.0.0.1", port: int = 8080, share: bool 
     a C extension's thread aborted the process (SIGABRT, "terminate called without an
     active exception") after everything of the viewer had already been shut down.
     """
-    check_port_free(host, port)  # before anything is printed: a bad host or busy port is one line
+    check_viewable(spec)  # before anything is printed: a swarm too big to watch, a bad host or busy port is one line
+    check_port_free(host, port)
     if not is_loopback(host):
         print(f"warning: serving on {host}: anyone who can reach this address can watch and control the run",
               file=sys.stderr, flush=True)

@@ -67,7 +67,7 @@ class Session:
     arguments go to :class:`~swarmsim.viewer.texturework.TextureWork`.
     """
 
-    def __init__(self, spec: RunSpec, *, renderer=None, fps: float = 30.0, steps_per_frame: int = 5,
+    def __init__(self, spec: RunSpec, *, renderer=None, fps: float = 30.0, steps_per_frame: int = Settings.steps_per_frame,
                  playing: bool = True, full_speed: bool = False, wait_for_browser: bool = False,
                  loop: bool = False, loop_pause: float = 3.0, history_points: int = 400,
                  clock: Callable[[], float] = time.perf_counter, log: Callable[[str], None] | None = None,

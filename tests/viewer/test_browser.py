@@ -156,19 +156,20 @@ def test_serve_waits_for_the_page_then_shows_everything_a_newcomer_needs(browser
             _visible_uncovered(page, "the readout", css="[data-readout]")
             _visible_uncovered(page, "the steps-per-frame slider", text="Steps / frame")
             _visible_uncovered(page, "the Full speed box", text="Full speed")
-            _visible_uncovered(page, "the layer legend", css='[data-legend="layer-features"]')
+            _visible_uncovered(page, "the q_c colour bar (the default layer)", css='[data-legend="layer-quality"]')
             _visible_uncovered(page, "the robot-marker legend", css='[data-legend="markers"]')
-            assert "feature 0" in page.locator('[data-legend="layer-features"]').inner_text()
+            quality = page.locator('[data-legend="layer-quality"]').inner_text()
+            assert "0.5" in quality and "probability" in quality
             page.get_by_text("Full speed", exact=True).hover()  # its tooltip used to cover Step
             _visible_uncovered(page, "Step, with Full speed hovered", button="Step")
 
-            page.get_by_role("tab", name="View").click()
+            page.get_by_role("tab", name="View").click()  # the features: one click away
             page.get_by_label("Layer").click()
-            page.get_by_role("option", name="true comm. quality").click()
-            quality = page.locator('[data-legend="layer-quality"]')
-            quality.wait_for(timeout=20_000)
-            _visible_uncovered(page, "the q_c colour bar", css='[data-legend="layer-quality"]')
-            assert "0.5" in quality.inner_text() and "probability" in quality.inner_text()
+            page.get_by_role("option", name="features", exact=True).click()
+            features = page.locator('[data-legend="layer-features"]')
+            features.wait_for(timeout=20_000)
+            _visible_uncovered(page, "the features legend", css='[data-legend="layer-features"]')
+            assert "feature 0" in features.inner_text()
 
             page.get_by_role("button", name="Pause", exact=True).click()
             before = None

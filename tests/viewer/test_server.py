@@ -87,6 +87,19 @@ def test_busy_port_is_one_line_and_exit_2():
     assert "http://" not in proc.stdout
 
 
+def test_a_swarm_too_big_to_watch_is_one_line_and_exit_2():
+    from swarmsim.viewer.runspec import MAX_ROBOTS
+
+    sets = ("--set", "arena.size=128", "--set", f"swarm.count={MAX_ROBOTS + 1}")  # valid for `swarmsim run`
+    proc = subprocess.run(serve_command(str(SCENARIO), *sets, "--port", str(free_port())), capture_output=True,
+                          text=True, timeout=60, cwd=REPO)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert f"swarm.count: {MAX_ROBOTS + 1} robots are more than the viewer draws and runs" in lines[0]
+    assert "http://" not in proc.stdout
+
+
 def test_viser_moving_to_another_port_is_an_error(scenario, monkeypatch):
     import swarmsim.viewer.server as server_module
 
@@ -199,7 +212,7 @@ def test_malformed_gui_values_do_not_stop_the_run(app):
         assert watcher.wait_for(lambda: watcher.find_text("robot 10000 is outside 0..35"), 10)  # beside Robot
         # Every client is shown the valid setting again.
         assert watcher.wait_for(lambda: watcher.value("Robot") == app.session.settings.robot == 0, 10)
-        assert watcher.wait_for(lambda: watcher.value("Layer") == "features", 10)
+        assert watcher.wait_for(lambda: watcher.value("Layer") == "true comm. quality", 10)  # the default
         bad.send_raw(b"\x00not a viser message")  # the server drops this connection only
         assert bad.closed.wait(10)
         assert app.thread.is_alive()
@@ -254,8 +267,8 @@ def test_the_run_waits_for_the_first_browser(scenario):
 
     with ViewerApp(scenario, seed=2, port=free_port()) as app:
         frames = app.session.stats.frames
-        app.session.submit("layer", "quality")  # the session thread is alive and makes frames...
-        assert _wait(lambda: app.session.stats.frames > frames and app.session.settings.layer == "quality")
+        app.session.submit("layer", "features")  # the session thread is alive and makes frames...
+        assert _wait(lambda: app.session.stats.frames > frames and app.session.settings.layer == "features")
         assert app.session.sim.t == 0 and app.session.stats.steps == 0  # ...but does not step
         with Probe("127.0.0.1", app.port) as probe:
             assert probe.wait_for(lambda: probe.timestep() is not None and probe.timestep() > 0)

@@ -17,7 +17,7 @@ from swarmsim.process import one_blas_thread
 from swarmsim.rng import replicate_seed
 from swarmsim.viewer.commands import CommandError, parse_bool, parse_choice, parse_int
 from swarmsim.viewer.edits import EDITABLE, editable_fields
-from swarmsim.viewer.runspec import SeedChoice, from_scenario
+from swarmsim.viewer.runspec import MAX_ROBOTS, SeedChoice, from_scenario
 from swarmsim.viewer.session import Session
 
 QUICK = ["planner.movement=rb", "run.max_steps=40"]
@@ -78,12 +78,12 @@ def test_watched_run_is_the_cli_run():
 
 
 def test_the_run_waits_for_the_first_browser():
-    s = session(QUICK, wait_for_browser=True)
+    s = session(QUICK, wait_for_browser=True, steps_per_frame=5)
     frames = [s.tick() for _ in range(5)]
     assert s.sim.t == 0 and s.stats.steps == 0
     assert frames[0] is not None and frames[0].run.waiting and frames[0].snapshot.t == 0
-    s.submit("layer", "quality")  # the display works meanwhile
-    assert s.tick().settings.layer == "quality" and s.sim.t == 0
+    s.submit("layer", "features")  # the display works meanwhile
+    assert s.tick().settings.layer == "features" and s.sim.t == 0
     s.submit("browser")
     frame = s.tick()
     assert s.sim.t == 5 and not frame.run.waiting
@@ -153,7 +153,7 @@ def test_refused_values_are_noted_beside_their_control_and_put_back():
     frame = s.tick()
     assert frame.notes["robot"] == "robot 99 is outside 0..35"
     assert frame.notes["view"].startswith("layer: '<script>' is not one of")
-    assert frame.controls["robot"] == 0 and frame.controls["layer"] == "features"
+    assert frame.controls["robot"] == 0 and frame.controls["layer"] == "true comm. quality"  # the default
     s.submit("select", 3)  # a valid value clears the note
     frame = s.tick()
     assert frame.notes["robot"] == "" and frame.settings.robot == 3 and frame.controls["robot"] == 3
@@ -177,6 +177,24 @@ def test_scenario_edits_are_validated_as_set_validates(key, text):
     s.submit("reset")
     frame = s.tick()
     assert frame.notes["reset"] == f"not reset: fix {EDITABLE[key]} first" and s.current.generation == 0
+
+
+def test_a_swarm_too_big_to_watch_is_refused_beside_its_control_with_the_reason():
+    """Valid for `swarmsim run` (an arena that holds them), but more robots than the viewer draws and runs."""
+    s = session([*QUICK, "arena.size=128"], playing=False)
+    too_many = MAX_ROBOTS + 1
+    load_scenario(SCENARIO, [*QUICK, "arena.size=128", f"swarm.count={too_many}"])  # as --set: valid
+    s.submit("edit", ("swarm.count", str(too_many)))
+    note = s.tick().notes["edit:swarm.count"]
+    assert note.startswith(f"swarm.count: {too_many} robots are more than the viewer draws and runs")
+    assert f"at most {MAX_ROBOTS}" in note
+    s.submit("reset")
+    assert s.tick().notes["reset"] == f"not reset: fix {EDITABLE['swarm.count']} first"
+    assert s.current.generation == 0 and s.sim.count == 36
+    s.submit("edit", ("swarm.count", "40"))  # a count the viewer shows clears the note and resets
+    s.submit("reset")
+    frame = s.tick()
+    assert frame.notes["edit:swarm.count"] == "" and s.current.generation == 1 and s.sim.count == 40
 
 
 def test_every_editable_key_is_a_control_and_choices_come_from_the_model():
