@@ -5,7 +5,16 @@ import math
 import numpy as np
 import pytest
 
-from swarmsim.viewer.camera import TOLERANCE, full_view, is_top_down, orientation, top_down_of
+from swarmsim.viewer.camera import (
+    FIRST_ASPECT,
+    TOLERANCE,
+    canvas_aspect,
+    frame,
+    full_view,
+    is_top_down,
+    orientation,
+    top_down_of,
+)
 
 
 def _wxyz(position, look_at, up=(0.0, 1.0, 0.0)):
@@ -55,3 +64,30 @@ def test_full_view_shows_the_whole_scene(aspect):
     assert (view.x, view.y) == (70.0, 34.0)
     assert half_h >= 34.0 and half_h * aspect >= 70.0
     assert half_h <= 34.0 * 1.06 or half_h * aspect <= 70.0 * 1.06  # and not much more
+
+
+class _Camera:
+    """What :func:`frame` reads and writes of a viser camera handle."""
+
+    def __init__(self, width, height):
+        self.image_width, self.image_height = width, height
+        self.client = self
+
+    def atomic(self):
+        import contextlib
+
+        return contextlib.nullcontext()
+
+
+def test_framed_for_the_canvas_reported_or_the_first_aspect_before_any_report():
+    assert canvas_aspect(_Camera(956, 800)) == pytest.approx(1.195)
+    assert canvas_aspect(_Camera(0, 0)) is None  # viser's CameraHandle.aspect would divide by zero
+    asked = []
+
+    def full(aspect):
+        asked.append(aspect)
+        return full_view(140.0, 68.0, math.radians(50), aspect)
+
+    for camera, expected in ((_Camera(476, 900), 476 / 900), (_Camera(0, 0), FIRST_ASPECT)):
+        assert frame(camera, full) == pytest.approx(expected) == asked[-1]
+        assert camera.position == full(expected).position and camera.up_direction == (0.0, 1.0, 0.0)
