@@ -19,7 +19,8 @@ TITLE_ROOM = 20  # pixels above the title's anchor (its bottom-left corner) that
 
 # The canvas's box, the panel's box (the widest ancestor of the readout narrower than the window),
 # where each named scene node's mesh corners fall on the page and where the given scene points
-# (viser's world coordinates, through the scene's root node) fall, projected with the page's camera.
+# (viser's world coordinates, through the scene's root node) fall, projected with the page's camera,
+# and where that camera is (viser's world coordinates).
 WHERE = """
 ([names, points]) => {
   const m = window.__viserMutable, cam = m && m.camera, canvas = m && m.canvas;
@@ -29,6 +30,7 @@ WHERE = """
   while (panel && panel.parentElement && panel.parentElement.getBoundingClientRect().width < innerWidth)
     panel = panel.parentElement;
   const r = canvas.getBoundingClientRect();
+  cam.updateMatrixWorld();  // as the next render will: a pose just set is in its matrices
   const page = (v) => { v.project(cam); return [r.left + (v.x + 1) / 2 * r.width, r.top + (1 - v.y) / 2 * r.height]; };
   const nodes = {};
   for (const name of names) {
@@ -49,7 +51,8 @@ WHERE = """
   if (!root) return null;
   for (const [label, xyz] of Object.entries(points))
     nodes[label] = [page(root.localToWorld(root.position.clone().set(...xyz)))];
-  return {canvas: box(r), panel: panel ? box(panel.getBoundingClientRect()) : null, aspect: cam.aspect, nodes};
+  return {canvas: box(r), panel: panel ? box(panel.getBoundingClientRect()) : null, aspect: cam.aspect, nodes,
+          camera: root.worldToLocal(cam.position.clone()).toArray()};
 }
 """
 
@@ -73,9 +76,8 @@ def _settled(page, app, names, points):
         return None
     server = clients[0].camera  # framed for the canvas it reported (its pixels, rounded: not quite the CSS box)
     full = app.scene.full_view(canvas_aspect(server) or 0.0)
-    framed = all(abs(a - b) <= 1e-3 * max(1.0, abs(b)) for a, b in zip(server.position, full.position, strict=True))
-    again = page.evaluate(WHERE, [names, points])  # and the page has drawn that camera: two reads agree
-    return where if framed and again == where else None
+    framed = all(abs(a - b) <= 1e-3 * max(1.0, abs(b)) for a, b in zip(where["camera"], full.position, strict=True))
+    return where if framed else None  # the page draws with the camera the server framed for this canvas
 
 
 def _check(where, names, size, scene) -> None:
