@@ -101,7 +101,7 @@ def test_the_scene_is_framed_whole_at_every_common_window_size_and_in_a_narrow_o
     from swarmsim.viewer.server import ViewerApp
 
     with ViewerApp(scenario, seed=3, port=free_port(), scenario_source=str(SCENARIO)) as app:
-        names = ["/arena/layer", f"/gallery/robot_{len(app.scene.tiles) - 1}"]
+        names = ["/arena/layer", f"/gallery/tile_{app.scene.gallery.layout.slots - 1}"]  # the last slot: bottom right
         points = {"title": [float(v) for v in app.scene.arena_label.position]}  # its bottom-left corner
         with opened(browser, app.url, {"width": SCREENS[0][0], "height": SCREENS[0][1]}) as page:
             for width, height in [*SCREENS, NARROW]:
