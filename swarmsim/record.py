@@ -117,10 +117,12 @@ class Painter:
 
     def _gp(self, robot: int, std: bool = False) -> Image.Image:
         mean, sigma = self.run.sim.predict_map([robot], self._points)
-        values = (sigma if std else mean)[0].reshape(GP_CELLS, GP_CELLS)
+        mean, sigma = (v[0].reshape(GP_CELLS, GP_CELLS) for v in (mean, sigma))
+        variance = self.run.scenario.gp.variance
         if std:
-            return self._map(textures.std_image(values, self.run.scenario.gp.variance), smooth=True)
-        return self._map(textures.mean_image(values), smooth=True)
+            return self._map(textures.std_image(sigma, variance), smooth=True)
+        # as the viewer draws it: the mean, faded to grey where the map is unsure
+        return self._map(textures.known_mean_image(mean, sigma, variance), smooth=True)
 
     def _arena(self) -> Image.Image:
         sim, layer = self.run.sim, self.options.layer

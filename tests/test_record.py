@@ -131,3 +131,18 @@ def test_a_row_of_a_batch_is_recorded_with_the_row_hash(tmp_path, write_tiny, ca
         assert f"hash {rows[k]['trajectory_hash']}" in printed
         assert f"same trajectory hash as row {k} of {batch}" in printed
         assert out.stat().st_size > 0
+
+
+def test_the_gp_panel_fades_to_grey_where_the_robot_knows_nothing(scenario):
+    """The recording's GP panel is drawn as the viewer's tiles: grey where never visited."""
+    sc = load_scenario(str(scenario))
+    run = Run(sc, SeedChoice(5), generation=0)
+    painter = Painter(run, Options(size=128, gp_robot=1))
+    image = painter.frame()
+    panel = image[BAND:, 128:].reshape(-1, 3).astype(int)
+    grey = np.asarray(textures.UNKNOWN_COLOUR, dtype=int)
+    unknown = np.abs(panel - grey).max(axis=1) <= 2
+    # at t = 0 the robot has at most its first observations: most of its map is unknown
+    assert unknown.mean() > 0.8
+    plain = textures.mean_image(np.zeros((4, 4)))[0, 0].astype(int)  # what a plain mean of 0 would draw
+    assert np.abs(plain - grey).max() > 40, "never visited does not look like learnt denied"
