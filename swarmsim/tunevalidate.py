@@ -111,32 +111,51 @@ def validation_plan(spec: Study, configs: list[tuple[str, dict]], replicates: in
                 loaded())
 
 
+def _versus(here: list[dict], there: list[dict]) -> tuple[float, float]:
+    """Mann-Whitney p on the correct times and Fisher p on the correct counts of two cells' rows."""
+    group, mine = here + there, {id(r) for r in here}
+    speed = compare_speed(group, lambda r: id(r) in mine, lambda r: id(r) not in mine)
+    rel = compare_reliability(group, lambda r: id(r) in mine, lambda r: id(r) not in mine)
+    return speed["p"], rel["p"]
+
+
 def report(spec: Study, configs: list[tuple[str, dict]], plan: Plan, out: Path) -> tuple[list[dict], list[dict]]:
-    """The validation rows as two tables: per configuration and cell, and the objectives per configuration."""
+    """The validation rows as two tables: per configuration and cell, and the objectives per configuration.
+
+    Each cell is compared with its baseline cell in the same configuration (``speedup``,
+    ``p_mannwhitney``, ``p_fisher``) and, for a trial, with the same cell of the defaults
+    (``vs_defaults``: the defaults' median time over this one; ``p_mw_defaults``,
+    ``p_fisher_defaults``): a trial may be faster than the defaults in every cell and its
+    planner still no faster than its baseline, when what it changed speeds both.
+    """
     rows = read_rows(out)
     by_cell: dict[int, list[dict]] = {}
     for (cell, _), row in rows.items():
         by_cell.setdefault(cell, []).append(row)
     grid = spec.grid()
     ref = next((o for o in (*spec.objectives, *spec.constraints) if o.baseline), None)
-    table, objectives = [], []
+    table, objectives, defaults = [], [], []
     for k, (label, _) in enumerate(configs):
         offset = k * len(grid)
         stats = [cell_stats(by_cell.get(offset + i, []), plan.cells[offset + i].scenario["run"]["max_steps"])
                  for i in range(len(grid))]
+        defaults = defaults or stats
         for i, point in enumerate(grid):
-            s = stats[i]
+            s, here = stats[i], by_cell.get(offset + i, [])
             entry: dict[str, Any] = {"configuration": label, "cell": cell_label(point), "n": s.n, **s.counts,
                                      "median_steps": s.median_steps, "speedup": math.nan, "p_mannwhitney": math.nan,
                                      "p_fisher": math.nan}
+            if len(configs) > 1:
+                entry.update(vs_defaults=math.nan, p_mw_defaults=math.nan, p_fisher_defaults=math.nan)
             b = ref.baseline_of(grid, i) if ref is not None and i in ref.selected(grid) else None
             if b is not None:
-                group = by_cell.get(offset + i, []) + by_cell.get(offset + b, [])
-                here = {id(r) for r in by_cell.get(offset + i, [])}
-                speed = compare_speed(group, lambda r, h=here: id(r) in h, lambda r, h=here: id(r) not in h)
-                rel = compare_reliability(group, lambda r, h=here: id(r) in h, lambda r, h=here: id(r) not in h)
-                entry.update(speedup=stats[b].median_steps / max(s.median_steps, 1.0), p_mannwhitney=speed["p"],
-                             p_fisher=rel["p"])
+                p_mw, p_fisher = _versus(here, by_cell.get(offset + b, []))
+                entry.update(speedup=stats[b].median_steps / max(s.median_steps, 1.0), p_mannwhitney=p_mw,
+                             p_fisher=p_fisher)
+            if k > 0:
+                p_mw, p_fisher = _versus(here, by_cell.get(i, []))
+                entry.update(vs_defaults=defaults[i].median_steps / max(s.median_steps, 1.0), p_mw_defaults=p_mw,
+                             p_fisher_defaults=p_fisher)
             table.append(entry)
         rows_here = {(i, r): row for i in range(len(grid)) for r, row in enumerate(by_cell.get(offset + i, []))}
         used = {k: plan.cells[offset].columns.get(k) for k in spec.search}  # the defaults' values too
@@ -170,7 +189,8 @@ def run_validation(out_dir: str | Path, replicates: int = 20, trials: list[int] 
     text = (f"# Validation of {spec.path.name}\n\n{replicates} replicates per cell, root seed {plan.root_seed} "
             f"(held out: the search used seed {spec.seed}). Speed-up: the baseline cell's median time over the "
             f"cell's (a cell without a correct replicate counts as run.max_steps); p-values against the baseline "
-            f"cell (Mann-Whitney on the correct replicates' times, Fisher on correct counts).\n\n"
+            f"cell (Mann-Whitney on the correct replicates' times, Fisher on correct counts); vs_defaults: the "
+            f"defaults' median time in the same cell over the trial's, with the same two p-values against it.\n\n"
             + summary_markdown(table) + "\n## Objectives on the validation rows\n\n" + summary_markdown(objectives))
     write_atomic(out / "report.md", text)
     print(text)

@@ -87,6 +87,13 @@ def test_tiny_study_end_to_end_through_the_cli(tmp_path, write_tiny, cli):
     assert {r["variant"] for r in rows} >= {"defaults"}
     assert {r["seed"] for r in rows} != {"4"}  # held-out seeds
     assert "p_mannwhitney" in (out / "validation" / "report.md").read_text()
+    table = read_csv(out / "validation" / "report.csv")
+    defaults = {r["cell"]: r for r in table if r["configuration"] == "defaults"}
+    chosen = [r for r in table if r["configuration"] != "defaults"]
+    assert chosen and set(defaults) == {r["cell"] for r in chosen}
+    for r in chosen:  # each trial's cell against the same cell of the defaults
+        assert float(r["vs_defaults"]) == pytest.approx(float(defaults[r["cell"]]["median_steps"])
+                                                        / max(float(r["median_steps"]), 1.0))
     script = Path(__file__).parents[1] / "scripts" / "tuning_report.py"
     report = subprocess.run([sys.executable, str(script), str(out)], capture_output=True, text=True, timeout=300)
     assert report.returncode == 0, report.stderr
