@@ -21,9 +21,8 @@ from scipy.stats import spearmanr
 
 from swarmsim.runcache import RunCache, run_key
 from swarmsim.tune import RUNS_DB, trial_cells
-from swarmsim.tuneio import cell_label, import_optuna, open_storage, study_name
+from swarmsim.tuneio import cell_label, import_optuna, open_storage, read_study, study_name
 from swarmsim.tuneplots import importances
-from swarmsim.tunevalidate import read_study
 
 DIAGNOSTICS = ("mean_neighbours_e", "mean_neighbours_d", "denied_fraction_e", "denied_fraction_d",
                "largest_cluster", "coverage", "map_error")

@@ -34,7 +34,6 @@ import numpy as np
 from swarmsim.batch import progress_wanted
 from swarmsim.errors import ScenarioError, UsageError
 from swarmsim.executors import make_executor
-from swarmsim.files import write_atomic
 from swarmsim.metrics import CellStats, cell_stats, finite
 from swarmsim.overrides import override_text
 from swarmsim.plan import Task
@@ -43,7 +42,14 @@ from swarmsim.process import default_workers, sigterm_as_interrupt
 from swarmsim.runcache import RunCache, run_key
 from swarmsim.scenario import load_scenario
 from swarmsim.study import Param, Study, load_study
-from swarmsim.tuneio import import_optuna, open_storage, study_name, trial_rows_frame, write_outputs
+from swarmsim.tuneio import (
+    import_optuna,
+    open_storage,
+    study_name,
+    trial_rows_frame,
+    write_manifest,
+    write_outputs,
+)
 
 RUNS_DB = "runs.db"
 GRACE_S = 900  # a trial of another host whose heartbeat is older than this is stale
@@ -377,21 +383,11 @@ def run_tune(study_file: str | Path, out_dir: str | Path, trials: int | None = N
         raise UsageError(f"--out {out_dir}: is a file, expected a folder")
     store = open_storage(storage, out_dir) if storage is not None else None
     out_dir.mkdir(parents=True, exist_ok=True)
-    write_atomic(out_dir / "study.json", _manifest(spec, storage, overrides))
+    write_manifest(spec, out_dir, storage, overrides)
     from swarmsim import jit
 
     jit.load()
     return Tuner(spec, out_dir, store, workers, backend, ray_address, progress).run()
-
-
-def _manifest(spec: Study, storage: str | None, overrides: Sequence[str]) -> str:
-    import json
-
-    from swarmsim.process import package_version
-
-    return json.dumps({"kind": "tune", "version": package_version(), "study_file": str(spec.path.resolve()),
-                       "overrides": list(overrides), "storage": storage, "study_name": study_name(spec),
-                       "study": spec.raw}, indent=2, default=str) + "\n"
 
 
 __all__ = ["GRACE_S", "RUNS_DB", "Tuner", "dominated", "make_sampler", "run_tune", "trial_cells"]

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import os
 from collections.abc import Mapping
 from pathlib import Path
@@ -25,10 +26,12 @@ from typing import Any
 
 import yaml
 
+from swarmsim.analysis import TUNE_STUDY
 from swarmsim.errors import UsageError
 from swarmsim.files import write_atomic
 from swarmsim.outcomes import OUTCOMES
-from swarmsim.study import Study
+from swarmsim.process import package_version
+from swarmsim.study import Study, load_study
 
 STUDY_DB = "study.db"
 
@@ -58,6 +61,33 @@ def open_storage(url: str | None, out_dir: Path):
     except Exception as exc:
         reason = " ".join(str(exc).split())[:200] or type(exc).__name__
         raise UsageError(f"--storage {url}: cannot open it ({reason})") from None
+
+
+def write_manifest(spec: Study, out_dir: Path, storage: str | None, overrides) -> None:
+    """Write ``out_dir/study.json``; the study file's path is kept relative to the folder, so that a
+    folder moved together with its study file (a repository, another machine) still finds it."""
+    where = os.path.relpath(spec.path.resolve(), Path(out_dir).resolve())
+    write_atomic(Path(out_dir) / TUNE_STUDY, json.dumps(
+        {"kind": "tune", "version": package_version(), "study_file": where, "overrides": list(overrides),
+         "storage": storage, "study_name": study_name(spec), "study": spec.raw}, indent=2, default=str) + "\n")
+
+
+def read_study(out_dir: Path) -> tuple[Study, dict]:
+    """The study of a tune folder, from its ``study.json`` (one line if there is none)."""
+    out_dir = Path(out_dir)
+    manifest_path = out_dir / TUNE_STUDY
+    if not out_dir.is_dir():
+        raise UsageError(f"--validate {out_dir}: no such folder")
+    if not manifest_path.is_file():
+        raise UsageError(f"--validate {out_dir}: not a tune folder (no {TUNE_STUDY})")
+    manifest = json.loads(manifest_path.read_text())
+    where = Path(manifest["study_file"])
+    if not where.is_absolute() and not (out_dir / where).is_file() and where.is_file():
+        pass  # a folder written before the path was kept relative to it: relative to the working folder
+    elif not where.is_absolute():
+        where = out_dir / where
+    spec = load_study(where, manifest.get("overrides") or ())
+    return spec, manifest
 
 
 def study_name(study: Study) -> str:
@@ -160,4 +190,4 @@ def write_outputs(spec: Study, study, out_dir: Path) -> None:
                 old.unlink()
 
 
-__all__ = ["STUDY_DB", "best_trials", "import_optuna", "open_storage", "study_name", "cell_label", "sweep_text", "trial_rows_frame", "trials_table", "write_outputs"]
+__all__ = ["STUDY_DB", "best_trials", "read_study", "write_manifest", "import_optuna", "open_storage", "study_name", "cell_label", "sweep_text", "trial_rows_frame", "trials_table", "write_outputs"]

@@ -11,10 +11,10 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from swarmsim.analysis import TUNE_STUDY
 from swarmsim.errors import UsageError
 from swarmsim.files import write_atomic
-from swarmsim.tuneio import import_optuna, open_storage, study_name
-from swarmsim.tunevalidate import read_study
+from swarmsim.tuneio import import_optuna, open_storage, read_study, study_name
 
 
 def _figure(figsize, rows: int = 1, cols: int = 1):
@@ -27,7 +27,7 @@ def _figure(figsize, rows: int = 1, cols: int = 1):
 
 def is_tune_folder(path: Path) -> bool:
     """Whether a results folder is a tune folder (it holds ``study.json``)."""
-    return (Path(path) / "study.json").is_file()
+    return (Path(path) / TUNE_STUDY).is_file()
 
 
 def _save(fig, path: Path) -> Path:

@@ -13,7 +13,6 @@ on the validation rows.
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Any
@@ -30,7 +29,7 @@ from swarmsim.process import package_version
 from swarmsim.results import FORMAT, read_rows
 from swarmsim.row import ROW_FIELDS
 from swarmsim.scenario import load_scenario
-from swarmsim.study import Study, load_study
+from swarmsim.study import Study
 from swarmsim.summary import compare_reliability, compare_speed, summary_csv, summary_markdown
 from swarmsim.sweep import scenario_digest
 from swarmsim.tuneio import (
@@ -38,6 +37,7 @@ from swarmsim.tuneio import (
     cell_label,
     import_optuna,
     open_storage,
+    read_study,
     study_name,
     trial_rows_frame,
 )
@@ -49,18 +49,6 @@ DEFAULTS = "defaults"
 def held_out_seed(seed: int) -> int:
     """The root seed of the validation replicates: derived from the study's, never the study's own."""
     return int(np.random.SeedSequence([int(seed), 0x5EED]).generate_state(1, dtype=np.uint64)[0] >> 1)
-
-
-def read_study(out_dir: Path) -> tuple[Study, dict]:
-    """The study of a tune folder, from its ``study.json`` (one line if there is none)."""
-    manifest_path = out_dir / "study.json"
-    if not out_dir.is_dir():
-        raise UsageError(f"--validate {out_dir}: no such folder")
-    if not manifest_path.is_file():
-        raise UsageError(f"--validate {out_dir}: not a tune folder (no study.json)")
-    manifest = json.loads(manifest_path.read_text())
-    spec = load_study(manifest["study_file"], manifest.get("overrides") or ())
-    return spec, manifest
 
 
 def configurations(spec: Study, study, trials: list[int] | None) -> list[tuple[str, dict[str, Any]]]:
