@@ -5,9 +5,9 @@
 Runs the paper's continuous and distributed worlds (DMMD, no early stop, one BLAS
 thread) under each dynamics kind and times, inside whole steps, the map changes
 (``Simulation._change_map``: the new mask and its falloff) and the map-error samples
-(``Simulation._observe_map_error``: one GP mean per robot every MAP_ERROR_EVERY steps),
+(``Simulation._observe_map_error``: one GP mean per robot every ``run.map_error_every`` steps),
 then prints steps per second, each share of the step, the mean cost of one change, and
-steps per second with the map error switched off (its net cost: a sample syncs GPs that
+steps per second with the map error switched off (``run.map_error_every=0``) (its net cost: a sample syncs GPs that
 planning would otherwise sync later). All times are the process's CPU time.
 """
 
@@ -17,7 +17,6 @@ import argparse
 import time
 
 from swarmsim import Simulation, load_scenario
-from swarmsim.diagnostics import MAP_ERROR_EVERY, MapError
 from swarmsim.process import one_blas_thread
 
 WORLDS = {  # label: (base scenario, overrides)
@@ -32,12 +31,11 @@ WORLDS = {  # label: (base scenario, overrides)
 
 def measure(base: str, overrides: list[str], movement: str, steps: int, seed: int, map_error: bool = True) -> dict:
     """Steps per second, the shares of the step, and the changes made."""
-    scenario = load_scenario(f"scenarios/{base}.yaml",
-                             [*overrides, f"planner.movement={movement}", "run.stop_at_consensus=false"])
+    scenario = load_scenario(f"scenarios/{base}.yaml", [*overrides, f"planner.movement={movement}",
+                                                        "run.stop_at_consensus=false",
+                                                        *([] if map_error else ["run.map_error_every=0"])])
     with one_blas_thread():
         sim = Simulation(scenario, seed=seed)
-        if not map_error:
-            sim.map_error = MapError(every=2**62)  # sampled at t = 0 only
         spent = {"_change_map": 0.0, "_observe_map_error": 0.0}
         for name in spent:
             inner = getattr(sim, name)
@@ -64,7 +62,8 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=3000)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    print(f"map error sampled every {MAP_ERROR_EVERY} steps; {args.steps} steps per run")
+    print(f"map error sampled every {load_scenario('continuous').run.map_error_every} steps; "
+          f"{args.steps} steps per run")
     print("| world | movement | steps/s | map changes | ms per change | changes' share | map error's share "
           "| steps/s without the map error |")
     print("|---|---|---:|---:|---:|---:|---:|---:|")

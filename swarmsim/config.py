@@ -1,17 +1,15 @@
 """The typed, frozen model of every parameter of docs/model.md, and its checks across keys.
 
-A :class:`Scenario` holds one section object per docs/model.md section, each key with
-a default, so ``Scenario()`` is the default scenario. Single keys are checked by their
-fields and validators; :func:`check_patches` and :func:`check_dynamics` check keys that
-depend on others, with messages that name the key (``SECTION.NAME: reason``).
+A :class:`Scenario` holds one section object per docs/model.md section, each key with a default, so ``Scenario()``
+is the default scenario. Single keys are checked by their fields and validators; :func:`check_patches` and
+:func:`check_dynamics` check keys that depend on others, with messages that name the key (``SECTION.NAME: reason``).
 
-Names that pick an extension (a strategy, a planner, a layout, a loss model, a dynamics kind) are
-checked against their registries, which import nothing of this module, when a scenario is validated (not
-when this module is imported), so that a name a plug-in registers later is accepted
-(:mod:`swarmsim.plugins`). A plug-in's own section (:data:`SECTIONS`) is validated with the
-scenario, as strictly as a built-in one, and read as ``scenario.NAME``; the ``plugins`` key lists the
-plug-in modules a scenario needs (the loader imports them). Reading YAML, ``--set`` and the one-line
-error messages live in :mod:`swarmsim.scenario`.
+Names that pick an extension (a strategy, a planner, a layout, a loss model, a dynamics kind) are checked against
+their registries, which import nothing of this module, when a scenario is validated (not when this module is
+imported), so that a name a plug-in registers later is accepted (:mod:`swarmsim.plugins`). A plug-in's own section
+(:data:`SECTIONS`) is validated with the scenario, as strictly as a built-in one, and read as ``scenario.NAME``; the
+``plugins`` key lists the plug-in modules a scenario needs (the loader imports them). Reading YAML, ``--set`` and
+the one-line error messages live in :mod:`swarmsim.scenario`.
 """
 
 from __future__ import annotations
@@ -69,8 +67,7 @@ class RobotConfig(Section):
     max_speed: float = Field(0.5, gt=0, le=10)
     arrive_tolerance: float = Field(0.5, gt=0, le=100)
     avoid_distance: float = Field(1.5, ge=0, le=100)
-    # "auto": enough sub-steps that a closing pair at max_speed moves at most the collision
-    # slop per sub-step (20 at the default speed); an int fixes the number.
+    # "auto": the fewest sub-steps that move a closing pair at most the collision slop each (20 by default)
     substeps: Literal["auto"] | int = "auto"
 
     @field_validator("substeps")
@@ -257,11 +254,16 @@ class PlannerConfig(Section):
 
 
 class RunConfig(Section):
-    """How long a run lasts and how it is seeded."""
+    """How long a run lasts, how it is seeded, and how often it samples the map error."""
 
     max_steps: int = Field(9000, ge=1, le=100_000_000)
     stop_at_consensus: bool = True
     seed: int = Field(0, ge=0, le=2**63 - 1)
+    map_error_every: int = Field(10, ge=0, le=100_000_000)  # steps between samples; 0: never (docs/model.md)
+
+
+#: Keys to_dict lists only off their defaults: added after stored scenarios (results, run caches) lacked them.
+LISTED_WHEN_SET = ("run.map_error_every",)
 
 
 class Scenario(Section):
@@ -288,10 +290,8 @@ class Scenario(Section):
             raise ValueError(f"robot.radius: {r} does not fit in a {size}x{size} arena")
         covered = n * math.pi * r * r / ((size - 2 * r) ** 2)
         if covered > 0.35:
-            raise ValueError(
-                f"swarm.count: {n} robots of radius {r} do not fit in a {size}x{size} arena "
-                f"(they would cover {covered:.0%} of it; at most 35% is allowed)"
-            )
+            raise ValueError(f"swarm.count: {n} robots of radius {r} do not fit in a {size}x{size} arena "
+                             f"(they would cover {covered:.0%} of it; at most 35% is allowed)")
         return self
 
     @model_validator(mode="after")
@@ -354,9 +354,12 @@ class Scenario(Section):
         return self._plugins
 
     def to_dict(self) -> dict[str, Any]:
-        """The scenario as a plain nested dict (every key, defaults included; plug-in sections and
-        the ``plugins`` key only where there are some)."""
+        """The scenario as a plain nested dict (every key, defaults included, but those of
+        :data:`LISTED_WHEN_SET`; plug-in sections and the ``plugins`` key only where there are some)."""
         out = self.model_dump(mode="json")
+        for section, name in (key.split(".") for key in LISTED_WHEN_SET):
+            if out[section][name] == type(getattr(self, section)).model_fields[name].default:
+                del out[section][name]
         if self._plugins:
             out["plugins"] = list(self._plugins)
         for name in SECTIONS:
@@ -385,8 +388,7 @@ def check_patches(scenario: Scenario) -> None:
 
 
 def check_dynamics(scenario: Scenario) -> None:
-    """The checks of the ``dynamics`` section that need other keys (the kind's own,
-    :meth:`swarmsim.dynamics.base.MapDynamics.check`); messages name their key."""
+    """The ``dynamics`` checks that need other keys (:meth:`swarmsim.dynamics.base.MapDynamics.check`), by key."""
     dyn = scenario.dynamics
     kind = DYNAMICS[dyn.kind]
     defaults = DynamicsConfig()

@@ -18,7 +18,7 @@ means over those robot-steps or steps:
   start positions, and the position after every step).
 
 :class:`MapError` accumulates ``map_error``, the mean over robots and sampled steps of
-|GP mean - true q_c| at each robot's own position, every :data:`MAP_ERROR_EVERY` steps.
+|GP mean - true q_c| at each robot's own position, every ``run.map_error_every`` steps (never at 0).
 """
 
 from __future__ import annotations
@@ -113,22 +113,22 @@ class Diagnostics:
         }
 
 
-#: Steps between two samples of the map error (at t = 0, k, 2k, ...). Each sample fits
-#: every robot's GP whose store changed, which is most of them; docs/model.md gives the cost.
-MAP_ERROR_EVERY = 10
-
-
 class MapError:
-    """``map_error``: the mean of |clip(GP mean, 0, 1) - q_c| over robots and sampled steps."""
+    """``map_error``: the mean of |clip(GP mean, 0, 1) - q_c| over robots and sampled steps.
 
-    def __init__(self, every: int = MAP_ERROR_EVERY):
+    Sampled at t = 0, k, 2k, ... completed steps with k = ``every`` (``run.map_error_every``);
+    never with ``every`` = 0. Each sample fits every robot's GP whose store changed, which is
+    most of them: docs/model.md gives the cost.
+    """
+
+    def __init__(self, every: int):
         self.every = int(every)
         self._sum = 0.0
         self._samples = 0  # robot-samples
 
     def due(self, t: int) -> bool:
         """Whether the step that starts after ``t`` completed steps is sampled."""
-        return t % self.every == 0
+        return self.every > 0 and t % self.every == 0
 
     def observe(self, mean: np.ndarray, truth: np.ndarray) -> float:
         """Account for one sample: each robot's GP mean and the true q_c at its cell; returns its mean error."""

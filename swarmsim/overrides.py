@@ -20,7 +20,7 @@ from typing import Any
 import yaml
 from pydantic.fields import FieldInfo
 
-from swarmsim.config import Scenario
+from swarmsim.config import LISTED_WHEN_SET, Scenario
 from swarmsim.errors import ScenarioError
 
 #: The top-level keys of a sweep file (:func:`swarmsim.sweep.load_sweep`).
@@ -117,10 +117,12 @@ def overridden_keys(overrides: Iterable[str]) -> dict[str, Any]:
 
 
 def get_dotted(data: Mapping, key: str) -> Any:
-    """``data['a']['b']`` for ``key='a.b'`` (None when absent)."""
+    """``data['a']['b']`` for ``key='a.b'`` (None when absent), from a resolved scenario
+    (:meth:`Scenario.to_dict`) or its parts; a key of :data:`~swarmsim.config.LISTED_WHEN_SET`
+    that such a dict leaves out reads as its default."""
     node: Any = data
     for part in key.split("."):
         if not isinstance(node, Mapping) or part not in node:
-            return None
+            return key_field(key).default if key in LISTED_WHEN_SET and node is not data else None
         node = node[part]
     return node

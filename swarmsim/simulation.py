@@ -143,7 +143,7 @@ class Simulation:
         self.trace = Trace(maps=self.map_history) if record_trace else None
         self._cells = cells_of(self.positions, size)
         self.diagnostics = Diagnostics(n, size, *self._cells)
-        self.map_error = MapError()
+        self.map_error = MapError(sc.run.map_error_every)
         self._hash = TrajectoryHash()
         self._hash.update(self.positions, self.decisions.state, self.decisions.belief)
         self.consensus_step: int | None = None

@@ -16,6 +16,8 @@ from swarmsim import Simulation
 from swarmsim.diagnostics import DIAGNOSTIC_FIELDS, Diagnostics, largest_component
 from swarmsim.kernels.decision import DISSEMINATION
 from swarmsim.outcomes import TRACE_COLUMNS
+from swarmsim.overrides import get_dotted
+from swarmsim.runcache import run_key
 from swarmsim.world import cells_of
 
 
@@ -164,3 +166,26 @@ def test_run_diagnostics_match_brute_force(make_scenario, layout):
     # the case is not degenerate: robots met, clustered, and stood on denied cells in both states
     assert 0 < result.denied_fraction_e < 1 and 0 < result.denied_fraction_d < 1
     assert max(trace["largest_cluster"]) > 3 / 14 and min(trace["mean_neighbours"]) < max(trace["mean_neighbours"])
+
+
+@pytest.mark.parametrize("every", [0, 1, 7])
+def test_map_error_is_sampled_every_k_steps_and_never_at_zero(make_scenario, every):
+    flat = {"arena.size": 16, "swarm.count": 8, "run.stop_at_consensus": False, "run.max_steps": 30}
+    default = Simulation(make_scenario(flat), seed=2, record_trace=True)
+    sim = Simulation(make_scenario({**flat, "run.map_error_every": every}), seed=2, record_trace=True)
+    for run in (default, sim):
+        run.run()
+    sampled = np.flatnonzero(~np.isnan(sim.trace.as_arrays()["map_error"]))  # row r: the step after t = r
+    assert list(sampled) == ([] if every == 0 else list(range(0, 30, every)))
+    assert math.isnan(sim.result().map_error) == (every == 0)
+    # RB never reads the map: the trajectory is the same whatever the sampling
+    assert sim.trajectory_hash == default.trajectory_hash
+
+
+def test_map_error_every_is_listed_only_when_set(make_scenario):
+    # the key came after stored scenarios (results, run caches) that lack it: its default leaves them valid
+    default, other = make_scenario({}), make_scenario({"run.map_error_every": 0})
+    assert "map_error_every" not in default.to_dict()["run"] and other.to_dict()["run"]["map_error_every"] == 0
+    assert get_dotted(default.to_dict(), "run.map_error_every") == 10
+    assert make_scenario({"run.map_error_every": 10}) == default
+    assert run_key(default.to_dict(), 0, 0) != run_key(other.to_dict(), 0, 0)

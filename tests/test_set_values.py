@@ -27,7 +27,7 @@ from swarmsim.scenario import load_scenario
 REPO = Path(__file__).resolve().parents[1]
 SECTIONS = {name: field.annotation for name, field in Scenario.model_fields.items()}
 KEYS = [f"{section}.{name}" for section, model in SECTIONS.items() for name in model.model_fields]
-DEFAULTS = Scenario().to_dict()
+DEFAULTS = Scenario().model_dump(mode="json")  # every key (to_dict leaves out LISTED_WHEN_SET's defaults)
 
 #: Keys whose valid values the type cannot give: a registered name (checked by a validator,
 #: typed ``str``), a map path, a list of [step, map path] pairs.
