@@ -225,30 +225,10 @@ def peak_flops() -> float:
     return 2e9 / best_time(lambda: a @ a, repeats=3, rounds=3)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--robots", type=int, default=36)
-    parser.add_argument("--warmup", type=int, default=300)
-    parser.add_argument("--steps", type=int, default=1000)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--repeats", type=int, default=300, help="calls per timing of each kernel")
-    parser.add_argument("--no-oracle", action="store_true", help="skip the sklearn run (slow for large swarms)")
-    args = parser.parse_args()
-    with one_blas_thread():
-        r = replay(args.robots, args.warmup, args.steps, args.seed, oracle=not args.no_oracle)
-        sim = r["sim"]
-        # Kernels are timed at the mean sizes: an approximation of their mean cost (see the docstring).
-        n, m = r["size"], r["points"]
-        kt = kernels(sim, n, m, args.repeats)
-        phys = physics(sim, r["start"], r["velocities"])
-        peak = peak_flops()
-    print(f"Floor of one step, {args.robots} robots, on {platform.machine()}, numpy {np.__version__}, 1 BLAS thread; "
-          f"steps {args.warmup}-{args.warmup + args.steps}, seed {args.seed}\n")
-    print(f"Per step: {r['e']:.2f} robots plan in E (mean + std), {r['d']:.2f} in D (mean), "
-          f"{r['fits']:.2f} refits ({r['e_fits']:.2f} of them in E), {r['inverses']:.2f} factors first used in E; "
-          f"{m} lattice points per robot on average; "
-          f"planning robots' stores hold {n} observations on average ({100 * r['full']:.0f} % full); "
-          f"kernels timed at that size.\n")
+def floor_table(r: dict, kt: dict, phys: float, peak: float) -> tuple[list[tuple], float, float]:
+    """The floor's terms, ``(label, per step, seconds each, seconds per step at peak DGEMM)``, and its
+    totals in seconds per step (OpenBLAS, peak): the replay ``r``, kernel prices ``kt``, the physics."""
+    n, m = r["size"], r["points"]
     variants = kt["solve_variants"]
     # The variance needs L^-1 K*: either a triangular solve per E robot, or L^-1 once per factor
     # used in E (dtrtri) and a triangular multiply per E robot. Take the cheaper per step.
@@ -261,27 +241,61 @@ def main() -> None:
     changed = r["changed"] if len(r["changed"]) else np.zeros(1)
     refit = float(np.mean(np.minimum(kt["chol"], changed * 2 * kt["dtrsv"])))
     refit_peak = float(np.mean(np.minimum(n ** 3 / 3, changed * 3 * n * n))) / peak
-    rows = [  # label, per step, us each, us per step, us per step at peak
+    how = "solve" if by_solve <= by_inverse else "L^-1 per factor + dtrmm"
+    e = max(r["e"], 1e-9)
+    rows = [  # label, per step, seconds each, seconds per step at peak
         (f"refit of a changed store ({np.mean(changed):.2f} slots changed): dpotrf or slot updates",
-         r["fits"], refit, refit_peak),
-        ("cross-kernel: one exp per entry (E and D)", r["e"] + r["d"], kt["exp"], kt["exp"]),
-        ("mean: one gemv (E and D)", r["e"] + r["d"], kt["gemv"], 2 * n * m / peak),
+         r["fits"], refit, r["fits"] * refit_peak),
+        ("cross-kernel: one exp per entry (E and D)", r["e"] + r["d"], kt["exp"], (r["e"] + r["d"]) * kt["exp"]),
+        ("mean: one gemv (E and D)", r["e"] + r["d"], kt["gemv"], (r["e"] + r["d"]) * 2 * n * m / peak),
+        (f"variance: L^-1 K* (E), cheapest: {how}", r["e"], solve / e, solve_peak),
+        (f"pymunk C step x {r['sim'].arena.substeps} sub-steps, the run's velocities", 1, phys, phys),
     ]
+    return rows, sum(count * each for _, count, each, _ in rows), sum(row[3] for row in rows)
+
+
+def measure_floor(robots: int, warmup: int, steps: int, seed: int = 0, repeats: int = 300,
+                  oracle: bool = False) -> dict:
+    """Replay the run, price its kernels and its physics: the replay's figures with ``rows``,
+    ``kernel_times``, ``peak``, ``floor_s`` and ``floor_peak_s`` (seconds per step)."""
+    with one_blas_thread():
+        r = replay(robots, warmup, steps, seed, oracle=oracle)
+        # Kernels are timed at the mean sizes: an approximation of their mean cost (see the docstring).
+        kt = kernels(r["sim"], r["size"], r["points"], repeats)
+        phys = physics(r["sim"], r["start"], r["velocities"])
+        peak = peak_flops()
+    rows, total, total_peak = floor_table(r, kt, phys, peak)
+    return {**r, "rows": rows, "kernel_times": kt, "peak": peak, "physics_s": phys, "floor_s": total,
+            "floor_peak_s": total_peak}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--robots", type=int, default=36)
+    parser.add_argument("--warmup", type=int, default=300)
+    parser.add_argument("--steps", type=int, default=1000)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--repeats", type=int, default=300, help="calls per timing of each kernel")
+    parser.add_argument("--no-oracle", action="store_true", help="skip the sklearn run (slow for large swarms)")
+    args = parser.parse_args()
+    r = measure_floor(args.robots, args.warmup, args.steps, args.seed, args.repeats, oracle=not args.no_oracle)
+    kt, peak, n, m = r["kernel_times"], r["peak"], r["size"], r["points"]
+    print(f"Floor of one step, {args.robots} robots, on {platform.machine()}, numpy {np.__version__}, 1 BLAS thread; "
+          f"steps {args.warmup}-{args.warmup + args.steps}, seed {args.seed}\n")
+    print(f"Per step: {r['e']:.2f} robots plan in E (mean + std), {r['d']:.2f} in D (mean), "
+          f"{r['fits']:.2f} refits ({r['e_fits']:.2f} of them in E), {r['inverses']:.2f} factors first used in E; "
+          f"{m} lattice points per robot on average; "
+          f"planning robots' stores hold {n} observations on average ({100 * r['full']:.0f} % full); "
+          f"kernels timed at that size.\n")
     print("| unavoidable work | per step | us each (OpenBLAS) | us per step (OpenBLAS) | us per step at peak DGEMM |")
     print("|---|---:|---:|---:|---:|")
-    gp_floor = solve
-    gp_peak = solve_peak
-    for label, count, each, at_peak in rows:
-        gp_floor += count * each
-        gp_peak += count * at_peak
-        print(f"| {label} | {count:.2f} | {each * 1e6:.1f} | {count * each * 1e6:.0f} | {count * at_peak * 1e6:.0f} |")
-    how = "solve" if by_solve <= by_inverse else "L^-1 per factor + dtrmm"
-    print(f"| variance: L^-1 K* (E), cheapest: {how} | {r['e']:.2f} | {solve / max(r['e'], 1e-9) * 1e6:.1f} | "
-          f"{solve * 1e6:.0f} | {solve_peak * 1e6:.0f} |")
-    print(f"| pymunk C step x {sim.arena.substeps} sub-steps, the run's velocities | 1 | {phys * 1e6:.0f} | "
-          f"{phys * 1e6:.0f} | {phys * 1e6:.0f} |")
-    total, total_peak = gp_floor + phys, gp_peak + phys
+    for label, count, each, at_peak in r["rows"]:
+        print(f"| {label} | {count:.2f} | {each * 1e6:.1f} | {count * each * 1e6:.0f} | {at_peak * 1e6:.0f} |")
+    total, total_peak, phys = r["floor_s"], r["floor_peak_s"], r["physics_s"]
+    gp_floor, gp_peak = total - phys, total_peak - phys
+    solve_peak = r["rows"][3][3]
     print(f"| **sum** | | | **{total * 1e6:.0f}** | **{total_peak * 1e6:.0f}** |\n")
+    variants = kt["solve_variants"]
     print("| variance kernel, one robot | us |\n|---|---:|")
     for name, sec in {**variants, "dtrtri (L^-1)": kt["dtrtri"], "dpotrf (fresh factor)": kt["chol"],
                       "dtrsv (one vector)": kt["dtrsv"]}.items():

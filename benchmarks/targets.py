@@ -1,0 +1,136 @@
+"""Issue 25's targets: each row's measured speed, its floor, and their ratio, by CPU time.
+
+    python benchmarks/targets.py                 # every row but the grid
+    python benchmarks/targets.py paper rb1000    # some rows
+    python benchmarks/targets.py grid            # the 900-run grid: needs an idle machine (long)
+
+Each row runs in a fresh process (its peak memory is its own) on one BLAS thread; the run and
+its floor are measured in that same process, one after the other:
+
+- ``paper``: 36 robots, DMMD + CA-Co, continuous, the whole 9000-step run, against
+  ``floor.py``'s floor of the same run (the exact GP's kernels on OpenBLAS + pymunk's C step);
+- ``rb1000``, ``rb10000``: RB at the paper's density (1000 robots: steps 150-250; 10,000 robots:
+  steps 0-100), against the physics floor (chipmunk's C step x sub-steps replaying the run's
+  velocities), with the map error at its default and off (``run.map_error_every=0``);
+- ``caco1000``: 1000 robots CA-Co, steps 500-600, against ``floor.py``'s floor of those steps;
+- ``grid``: the paper's grid (``benchmarks/grid.py --workers 2``); its target is a wall time.
+
+The ratio is floor time / measured time (1.0 = at the floor). Prints the load average with every row.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import time
+
+from common import paper_density_side
+
+TARGETS = {"paper": 0.75, "rb1000": 0.80, "caco1000": 0.80, "rb10000": 0.70}
+PEAK_MB = 4096  # rb10000's memory target
+
+
+def _scenario(robots: int, movement: str, extra=()):
+    from swarmsim import load_scenario
+
+    return load_scenario("scenarios/continuous.yaml", [
+        f"swarm.count={robots}", f"arena.size={paper_density_side(robots)}", f"planner.movement={movement}",
+        "decision.strategy=dmmd", "run.stop_at_consensus=false", *extra])
+
+
+def _timed_run(scenario, warmup: int, steps: int, record: bool = False):
+    """(CPU s per step, the simulation, its positions before the timed steps, the velocities the
+    timed steps set if ``record``)."""
+    from floor import record_velocities
+
+    from swarmsim import Simulation
+
+    sim = Simulation(scenario, seed=1)
+    for _ in range(warmup):
+        sim.step()
+    start = sim.positions.copy()
+    velocities = record_velocities(sim.arena) if record else []
+    cpu = time.process_time()
+    for _ in range(steps):
+        sim.step()
+    cpu = (time.process_time() - cpu) / steps
+    return cpu, sim, start, velocities
+
+
+def _one(name: str) -> dict:
+    """One row, in this process."""
+    from floor import measure_floor, physics
+
+    from swarmsim.process import one_blas_thread
+
+    out: dict = {"load": os.getloadavg()[0]}
+    if name in ("paper", "caco1000"):
+        robots, warmup, steps = (36, 0, 9000) if name == "paper" else (1000, 500, 100)
+        with one_blas_thread():
+            out["measured_s"], sim, _, _ = _timed_run(_scenario(robots, "caco"), warmup, steps)
+        out["hash"] = sim.trajectory_hash
+        floor = measure_floor(robots, warmup, steps, seed=1, repeats=300 if robots <= 100 else 30)
+        out.update(floor_s=floor["floor_s"], physics_s=floor["physics_s"])
+    else:
+        robots, warmup, steps = (1000, 150, 100) if name == "rb1000" else (10000, 0, 100)
+        with one_blas_thread():
+            for label, extra in (("", ()), ("_off", ("run.map_error_every=0",))):
+                out[f"measured{label}_s"], sim, start, velocities = _timed_run(_scenario(robots, "rb", extra),
+                                                                               warmup, steps, record=True)
+                out[f"hash{label}"] = sim.trajectory_hash
+            out["floor_s"] = out["physics_s"] = physics(sim, start, velocities)
+    out["peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    return out
+
+
+def _row(name: str, r: dict) -> str:
+    floor, target = r["floor_s"], TARGETS[name]
+    what = {"paper": "36 robots, DMMD + CA-Co, 9000 steps", "caco1000": "1000 robots, CA-Co, steps 500-600",
+            "rb1000": "1000 robots, RB, steps 150-250", "rb10000": "10,000 robots, RB, steps 0-100"}[name]
+    lines = []
+    for label, key in (("", "measured_s"), (", map error off", "measured_off_s")):
+        if key in r:
+            ratio = floor / r[key]
+            lines.append(f"| {what}{label} | {1 / r[key]:.1f} | {1 / floor:.1f} | {ratio:.2f} | >= {target:.2f}: "
+                         f"{'met' if ratio >= target else 'not met'} | {r['peak_mb']:.0f} | {r['load']:.1f} |")
+    if name == "rb10000":
+        lines.append(f"| {what}, peak memory | {r['peak_mb']:.0f} MB | | | <= {PEAK_MB} MB: "
+                     f"{'met' if r['peak_mb'] <= PEAK_MB else 'not met'} | | |")
+    return "\n".join(lines)
+
+
+def grid(out: str) -> None:
+    start = time.perf_counter()
+    subprocess.run([sys.executable, "benchmarks/grid.py", "--out", out, "--workers", "2"], check=True)
+    minutes = (time.perf_counter() - start) / 60
+    print(f"| the paper's grid, 900 runs, 2 workers | {minutes:.1f} min | | | <= 8 min: "
+          f"{'met' if minutes <= 8 else 'not met'} | | {os.getloadavg()[0]:.1f} |")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("rows", nargs="*", metavar="ROW", help=f"of {', '.join([*TARGETS, 'grid'])} (default: all but grid)")
+    parser.add_argument("--out", default="results/targets-grid", help="the grid's results folder (it resumes)")
+    parser.add_argument("--one", help=argparse.SUPPRESS)  # a row in this process (the parent's child)
+    args = parser.parse_args()
+    if args.one:
+        print(json.dumps(_one(args.one)))
+        return
+    print("| run | steps/s (CPU time) | floor steps/s | floor / measured | target | peak MB | load |")
+    print("|---|---:|---:|---:|---|---:|---:|")
+    for name in args.rows or TARGETS:
+        if name not in [*TARGETS, "grid"]:
+            parser.error(f"unknown row {name!r}")
+        if name == "grid":
+            grid(args.out)
+            continue
+        done = subprocess.run([sys.executable, __file__, "--one", name], stdout=subprocess.PIPE, text=True, check=True)
+        print(_row(name, json.loads(done.stdout.strip().splitlines()[-1])), flush=True)
+
+
+if __name__ == "__main__":
+    main()
