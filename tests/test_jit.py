@@ -6,6 +6,7 @@ The subprocess tests compile every kernel from scratch into a temporary cache (a
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -65,6 +66,34 @@ def test_first_run_compiles_once_into_the_user_cache_then_loads_it(tmp_path):
     assert second.stdout.split("hash")[-1] == first.stdout.split("hash")[-1]  # the same run
     # Never beside the sources (the repository or site-packages).
     assert not _cache_files(REPO / "swarmsim")
+
+
+def _cpu_targets() -> list[str]:
+    """LLVM CPU names this machine can run, from the x86-64 baseline (SSE2) up: AVX2, AVX-512."""
+    try:
+        flags = set(Path("/proc/cpuinfo").read_text().split())
+    except OSError:
+        flags = set()
+    return ["x86-64", *(["haswell"] if {"avx2", "fma"} <= flags else []),
+            *(["skylake-avx512"] if "avx512f" in flags else [])]
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not sys.platform.startswith("linux") or os.uname().machine != "x86_64", reason="x86-64 Linux")
+def test_the_same_seed_gives_the_same_run_whatever_cpu_the_kernels_are_compiled_for(tmp_path):
+    # Each target compiles every kernel afresh into its own cache (NUMBA_CPU_NAME): vector widths
+    # and fused multiply-adds differ, and the GP's sums may round differently; the runs may not.
+    run = [*RUN[:-3], "--set", "run.max_steps=400", "--set", "run.stop_at_consensus=false", "--json", "--no-progress"]
+    rows = {}
+    for cpu in _cpu_targets():
+        proc = subprocess.run(run, capture_output=True, text=True, cwd=tmp_path, timeout=900,
+                              env=_env(NUMBA_CPU_NAME=cpu, **{jit.CACHE_ENV: str(tmp_path / cpu)}))
+        assert proc.returncode == 0, proc.stderr
+        rows[cpu] = json.loads(proc.stdout)
+    base = rows["x86-64"]
+    for cpu, row in rows.items():
+        assert row["trajectory_hash"] == base["trajectory_hash"], cpu
+        assert row["map_error"] == pytest.approx(base["map_error"], rel=0, abs=1e-12), cpu
 
 
 @pytest.mark.slow
