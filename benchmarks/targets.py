@@ -4,15 +4,17 @@
     python benchmarks/targets.py paper rb1000    # some rows
     python benchmarks/targets.py grid            # the 900-run grid: needs an idle machine (long)
 
-Each row runs in a fresh process (its peak memory is its own) on one BLAS thread; the run and
-its floor are measured in that same process, one after the other:
+Each row (and its map-error-off variant) runs in a fresh process on one BLAS thread; the run and
+its floor are measured in that same process, one after the other (peak memory: the run's own):
 
 - ``paper``: 36 robots, DMMD + CA-Co, continuous, the whole 9000-step run, against
   ``floor.py``'s floor of the same run (the exact GP's kernels on OpenBLAS + pymunk's C step);
-- ``rb1000``, ``rb10000``: RB at the paper's density (1000 robots: steps 150-250; 10,000 robots:
-  steps 0-100), against the physics floor (chipmunk's C step x sub-steps replaying the run's
-  velocities), with the map error at its default and off (``run.map_error_every=0``);
-- ``caco1000``: 1000 robots CA-Co, steps 500-600, against ``floor.py``'s floor of those steps;
+- ``rb1000``, ``rb10000``, ``rb10000-late``: RB at the paper's density (1000 robots: steps
+  150-250; 10,000 robots: steps 0-100, the issue's row, and 300-400, once every store is full and
+  B's pages are touched), against the physics floor (chipmunk's C step x sub-steps replaying the
+  run's velocities), with the map error at its default and off (``run.map_error_every=0``);
+- ``caco1000``: 1000 robots CA-Co, steps 500-600, against ``floor.py``'s floor of those steps,
+  also with the map error off (under CA that may change the trajectory: the row says);
 - ``grid``: the paper's grid (``benchmarks/grid.py --workers 2``); its target is a wall time.
 
 The ratio is floor time / measured time (1.0 = at the floor). Prints the load average with every row.
@@ -30,7 +32,7 @@ import time
 
 from common import paper_density_side
 
-TARGETS = {"paper": 0.75, "rb1000": 0.80, "caco1000": 0.80, "rb10000": 0.70}
+TARGETS = {"paper": 0.75, "rb1000": 0.80, "caco1000": 0.80, "rb10000": 0.70, "rb10000-late": 0.70}
 PEAK_MB = 4096  # rb10000's memory target
 
 
@@ -62,45 +64,58 @@ def _timed_run(scenario, warmup: int, steps: int, record: bool = False):
 
 
 def _one(name: str) -> dict:
-    """One row, in this process."""
+    """One row, in this process (``NAME:off``: with ``run.map_error_every=0``)."""
     from floor import measure_floor, physics
 
     from swarmsim.process import one_blas_thread
 
+    name, _, off = name.partition(":")
+    extra = ("run.map_error_every=0",) if off else ()
     out: dict = {"load": os.getloadavg()[0]}
     if name in ("paper", "caco1000"):
         robots, warmup, steps = (36, 0, 9000) if name == "paper" else (1000, 500, 100)
         with one_blas_thread():
-            out["measured_s"], sim, _, _ = _timed_run(_scenario(robots, "caco"), warmup, steps)
+            out["measured_s"], sim, _, _ = _timed_run(_scenario(robots, "caco", extra), warmup, steps)
         out["hash"] = sim.trajectory_hash
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         floor = measure_floor(robots, warmup, steps, seed=1, repeats=300 if robots <= 100 else 30)
         out.update(floor_s=floor["floor_s"], physics_s=floor["physics_s"])
     else:
-        robots, warmup, steps = (1000, 150, 100) if name == "rb1000" else (10000, 0, 100)
+        robots, warmup, steps = {"rb1000": (1000, 150, 100), "rb10000": (10000, 0, 100),
+                                 "rb10000-late": (10000, 300, 100)}[name]
         with one_blas_thread():
-            for label, extra in (("", ()), ("_off", ("run.map_error_every=0",))):
-                out[f"measured{label}_s"], sim, start, velocities = _timed_run(_scenario(robots, "rb", extra),
-                                                                               warmup, steps, record=True)
-                out[f"hash{label}"] = sim.trajectory_hash
+            out["measured_s"], sim, start, velocities = _timed_run(_scenario(robots, "rb", extra), warmup, steps,
+                                                                   record=True)
+            out["hash"] = sim.trajectory_hash
+            peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
             out["floor_s"] = out["physics_s"] = physics(sim, start, velocities)
-    out["peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    out["peak_mb"] = peak  # the run's own (the floor's replay comes after)
     return out
 
 
-def _row(name: str, r: dict) -> str:
-    floor, target = r["floor_s"], TARGETS[name]
+def _row(name: str, r: dict, off: dict | None) -> str:
+    """The row's lines: the default scenario, and with the map error off where measured."""
+    target = TARGETS[name]
     what = {"paper": "36 robots, DMMD + CA-Co, 9000 steps", "caco1000": "1000 robots, CA-Co, steps 500-600",
-            "rb1000": "1000 robots, RB, steps 150-250", "rb10000": "10,000 robots, RB, steps 0-100"}[name]
+            "rb1000": "1000 robots, RB, steps 150-250", "rb10000": "10,000 robots, RB, steps 0-100",
+            "rb10000-late": "10,000 robots, RB, steps 300-400"}[name]
     lines = []
-    for label, key in (("", "measured_s"), (", map error off", "measured_off_s")):
-        if key in r:
-            ratio = floor / r[key]
-            lines.append(f"| {what}{label} | {1 / r[key]:.1f} | {1 / floor:.1f} | {ratio:.2f} | >= {target:.2f}: "
-                         f"{'met' if ratio >= target else 'not met'} | {r['peak_mb']:.0f} | {r['load']:.1f} |")
-    if name == "rb10000":
+    for label, row in (("", r), (", map error off", off)):
+        if row is not None:
+            ratio = row["floor_s"] / row["measured_s"]
+            same = "" if row is r else f" (hash {'as' if row['hash'] == r['hash'] else 'unlike'} the default's)"
+            lines.append(f"| {what}{label}{same} | {1 / row['measured_s']:.1f} | {1 / row['floor_s']:.1f} | "
+                         f"{ratio:.2f} | >= {target:.2f}: {'met' if ratio >= target else 'not met'} | "
+                         f"{row['peak_mb']:.0f} | {row['load']:.1f} |")
+    if name.startswith("rb10000"):
         lines.append(f"| {what}, peak memory | {r['peak_mb']:.0f} MB | | | <= {PEAK_MB} MB: "
                      f"{'met' if r['peak_mb'] <= PEAK_MB else 'not met'} | | |")
     return "\n".join(lines)
+
+
+def _child(name: str) -> dict:
+    done = subprocess.run([sys.executable, __file__, "--one", name], stdout=subprocess.PIPE, text=True, check=True)
+    return json.loads(done.stdout.strip().splitlines()[-1])
 
 
 def grid(out: str) -> None:
@@ -128,8 +143,8 @@ def main() -> None:
         if name == "grid":
             grid(args.out)
             continue
-        done = subprocess.run([sys.executable, __file__, "--one", name], stdout=subprocess.PIPE, text=True, check=True)
-        print(_row(name, json.loads(done.stdout.strip().splitlines()[-1])), flush=True)
+        rows = [_child(name), None if name == "paper" else _child(f"{name}:off")]
+        print(_row(name, *rows), flush=True)
 
 
 if __name__ == "__main__":
