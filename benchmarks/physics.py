@@ -14,7 +14,11 @@ with each other):
   with whether the replayed positions are bit for bit the tree's (collisions are solved in
   the order the index reports the pairs, so they need not be);
 - reading positions and writing velocities through pymunk's batch API (what ``Arena`` does),
-  per timestep, beside the floor.
+  per timestep, beside the floor;
+- with ``--substeps``: the same replay at other sub-step counts (a model change: measured,
+  not a setting to take), and the worst overlap of tests/test_physics.py's crowd (50 robots
+  driven into each other for 2000 steps) at each count, against the slop that
+  ``robot.substeps: auto`` guarantees.
 
 All times are the process's CPU time, best of ``--rounds`` replays.
 """
@@ -22,15 +26,17 @@ All times are the process's CPU time, best of ``--rounds`` replays.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
 import time
+from pathlib import Path
 
 import numpy as np
 from common import paper_density_side
 from pymunk._chipmunk import lib
 
 from swarmsim import Simulation, load_scenario
-from swarmsim.physics import Arena
+from swarmsim.physics import COLLISION_SLOP, Arena
 from swarmsim.process import one_blas_thread
 
 
@@ -55,10 +61,19 @@ def record(robots: int, warmup: int, steps: int) -> tuple[Simulation, np.ndarray
     return sim, start, seen
 
 
+def crowd_overlap(substeps: int) -> tuple[float, float]:
+    """The worst robot-robot and robot-wall overlap of tests/test_physics.py's crowd run."""
+    path = Path(__file__).resolve().parents[1] / "tests" / "test_physics.py"
+    spec = importlib.util.spec_from_file_location("physics_tests", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.crowd_run(substeps=substeps)
+
+
 def replay(sim: Simulation, start: np.ndarray, velocities: list[np.ndarray], hash_dim: float | None,
-           rounds: int) -> tuple[float, np.ndarray]:
+           rounds: int, substeps: int | None = None) -> tuple[float, np.ndarray]:
     """CPU seconds per timestep of the C steps alone (best of ``rounds``), and the final positions."""
-    sc, substeps = sim.scenario, sim.arena.substeps
+    sc, substeps = sim.scenario, substeps or sim.arena.substeps
     dt, best = 1.0 / substeps, float("inf")
     for _ in range(rounds):
         arena = Arena(sc.arena.size, start, sc.robot.radius, substeps)
@@ -99,6 +114,8 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--dims", type=float, nargs="+", default=[1.0, 1.5, 2.0, 3.0],
                         help="spatial-hash cell sizes (the robots' diameter is 1)")
+    parser.add_argument("--substeps", type=int, nargs="*", default=[],
+                        help="other sub-step counts to price, with the crowd's worst overlap")
     args = parser.parse_args()
     print(f"load average {os.getloadavg()[0]:.1f}; RB, paper density, steps {args.warmup}-"
           f"{args.warmup + args.steps} replayed; CPU time per timestep, best of {args.rounds}\n")
@@ -117,6 +134,15 @@ def main() -> None:
             print(f"| {robots} | write velocities (batch API) | {writes * 1e6:.1f} | {writes / floor:.3f} | |")
             print(f"| {robots} | read positions (batch API) | {reads * 1e6:.1f} | {reads / floor:.3f} | |",
                   flush=True)
+            for substeps in args.substeps:
+                spent, _ = replay(sim, start, velocities, None, args.rounds, substeps)
+                print(f"| {robots} | tree, {substeps} sub-steps (a model change) | {spent * 1e6:.0f} | "
+                      f"{spent / floor:.2f} | no |", flush=True)
+    if args.substeps:
+        print(f"\n| sub-steps | crowd's worst overlap, robots / wall (slop {COLLISION_SLOP}) |\n|---:|---|")
+        for substeps in [sim.arena.substeps, *args.substeps]:
+            robots_overlap, wall = crowd_overlap(substeps)
+            print(f"| {substeps} | {robots_overlap:.4f} / {wall:.4f} |", flush=True)
 
 
 if __name__ == "__main__":

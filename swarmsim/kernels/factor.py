@@ -52,53 +52,54 @@ _BLOCK = 8  # columns whose rotations are applied together, row by row (see remo
 def remove(L: np.ndarray, n: int, p: int, x: np.ndarray) -> None:
     """Take point ``p`` out of the factor of ``n`` points (``x`` is scratch of length n)."""
     m = n - 1
-    for k in range(p, m):  # rows below p move up by one and lose column p
+    for k in range(p, m):  # rows below p move up by one and lose column p: here their first p columns
         row, below = L[k], L[k + 1]
         x[k] = below[p]
         for j in range(p):
             row[j] = below[j]
-        for j in range(p, k + 1):
-            row[j] = below[j + 1]
-        row[k + 1] = 0.0
-    L[m, :n] = 0.0
-    # The trailing block now holds L22 with L22 L22^T = K22 - x x^T: update it by x x^T, one
-    # rotation per column (c, s from the diagonal and x). Rotations are applied a block of
-    # columns at a time, row by row: rows are contiguous, and independent of each other.
+    # The trailing block, shifted up and left by one (S[i, j] = L[i + 1, j + 1], p <= j <= i < m),
+    # holds L22 with L22 L22^T = K22 - x x^T: update it by x x^T, one rotation per column (c, s
+    # from the diagonal and x). Each rotation reads its column of S where it lies and writes it
+    # in place, moved: an element is read before the one written over it (rows and columns go up).
+    # Rotations are applied a block of columns at a time, row by row: rows are contiguous, and
+    # independent of each other.
     cos, inv_c, sin = np.empty(_BLOCK), np.empty(_BLOCK), np.empty(_BLOCK)
     for k0 in range(p, m, _BLOCK):
         k1 = min(k0 + _BLOCK, m)
         for k in range(k0, k1):  # the block's own rows: its rotations
             b = k - k0
-            lkk = L[k, k]
+            lkk = L[k + 1, k + 1]
             r = math.sqrt(lkk * lkk + x[k] * x[k])
             cos[b], inv_c[b], sin[b] = r / lkk, lkk / r, x[k] / lkk
             L[k, k] = r
             for i in range(k + 1, k1):
-                lik = (L[i, k] + sin[b] * x[i]) * inv_c[b]
+                lik = (L[i + 1, k + 1] + sin[b] * x[i]) * inv_c[b]
                 L[i, k] = lik
                 x[i] = cos[b] * x[i] - sin[b] * lik
         i = k1
         while i + 4 <= m:  # every row below: the block's rotations in order, four rows at a time
             r0, r1, r2, r3 = L[i], L[i + 1], L[i + 2], L[i + 3]
+            s0, s1, s2, s3 = r1, r2, r3, L[i + 4]  # the rows S[i..i + 3] lie in
             x0, x1, x2, x3 = x[i], x[i + 1], x[i + 2], x[i + 3]
             for k in range(k0, k1):
                 b = k - k0
                 c, ic, sk = cos[b], inv_c[b], sin[b]
-                l0, l1 = (r0[k] + sk * x0) * ic, (r1[k] + sk * x1) * ic
-                l2, l3 = (r2[k] + sk * x2) * ic, (r3[k] + sk * x3) * ic
+                l0, l1 = (s0[k + 1] + sk * x0) * ic, (s1[k + 1] + sk * x1) * ic
+                l2, l3 = (s2[k + 1] + sk * x2) * ic, (s3[k + 1] + sk * x3) * ic
                 r0[k], r1[k], r2[k], r3[k] = l0, l1, l2, l3
                 x0, x1, x2, x3 = c * x0 - sk * l0, c * x1 - sk * l1, c * x2 - sk * l2, c * x3 - sk * l3
             x[i], x[i + 1], x[i + 2], x[i + 3] = x0, x1, x2, x3
             i += 4
         for rest in range(i, m):
-            row = L[rest]
+            row, source = L[rest], L[rest + 1]
             xi = x[rest]
             for k in range(k0, k1):
                 b = k - k0
-                lik = (row[k] + sin[b] * xi) * inv_c[b]
+                lik = (source[k + 1] + sin[b] * xi) * inv_c[b]
                 row[k] = lik
                 xi = cos[b] * xi - sin[b] * lik
             x[rest] = xi
+    L[m, :n] = 0.0  # the last row, read above as S's last row
 
 
 @inner(fastmath=_DOT)

@@ -18,6 +18,10 @@ expired slot joins it, so a robot is synced when its store changed *or* an obser
 in its factor expired. With ``rate = 1 / time_scale > 0`` every kernel entry is multiplied
 by ``exp(-|t - t'| * rate)``: between stored points at their own times, and from a
 predicted point at ``now``. ``max_age = -1`` and ``rate = 0`` are the paper's GP.
+
+numba's compile cache keys a kernel on its own file only: a change to a helper compiled into
+these kernels (:mod:`swarmsim.kernels.factor`, :mod:`swarmsim.kernels.matern`) takes effect in a
+cache made before it only once this file changes too (or the cache is cleared).
 """
 
 from __future__ import annotations
