@@ -9,7 +9,10 @@ is an error instead of a silent recompilation.
 
 The cache lives in a per-user directory: ``$SWARMSIM_CACHE_DIR``, else
 ``$XDG_CACHE_HOME/swarmsim/numba``, else ``~/.cache/swarmsim/numba``; never beside
-the sources, so a read-only install works. If that directory is not writable the
+the sources, so a read-only install works. Within it, each version of the kernels'
+sources has a folder of its own (:func:`sources_digest`): numba keys a cached kernel
+on its own file only, so an edited helper in another file (``factor.py`` called from
+``gp.py``) would otherwise keep running from the cache. If that directory is not writable the
 kernels are compiled in memory, every process. The first compilation says
 "compiling kernels, once" on stderr. If numba cannot be imported or a kernel does
 not compile, :func:`load` raises :class:`EngineUnavailable`, whose message is one
@@ -18,6 +21,7 @@ line naming the platform and the package versions.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import platform
 import sys
@@ -59,6 +63,15 @@ def cache_dir() -> Path:
     return Path(base) / "swarmsim" / "numba"
 
 
+def sources_digest(folder: Path = Path(__file__).parent / "kernels") -> str:
+    """A short digest of every kernel source (``folder/*.py``) and of this module: the name of
+    their cache folder, so that a change to any of them compiles afresh."""
+    digest = hashlib.sha256()
+    for path in sorted(Path(folder).glob("*.py")) + [Path(__file__)]:
+        digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    return digest.hexdigest()[:16]
+
+
 def _writable(path: Path) -> bool:
     try:
         path.mkdir(parents=True, exist_ok=True)
@@ -72,7 +85,7 @@ def _writable(path: Path) -> bool:
 def _cache() -> str | None:
     """The cache directory if it is usable, else None (compile in memory). Decided once."""
     if _state["cache"] is None:
-        path = cache_dir()
+        path = cache_dir() / sources_digest()
         _state["cache"] = str(path) if _writable(path) else ""
     return _state["cache"] or None
 

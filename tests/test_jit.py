@@ -43,6 +43,20 @@ def test_cache_dir_is_per_user(monkeypatch, tmp_path):
     assert jit.cache_dir() == tmp_path / "mine"
 
 
+def test_an_edited_kernel_helper_gets_a_cache_folder_of_its_own(tmp_path):
+    """numba keys a cached kernel on its own file: a change to a helper in another file must
+    still miss the cache, so the cache folder is named by every kernel source."""
+    kernels = Path(jit.__file__).parent / "kernels"
+    copy = tmp_path / "kernels"
+    copy.mkdir()
+    for path in kernels.glob("*.py"):
+        (copy / path.name).write_bytes(path.read_bytes())
+    assert jit.sources_digest(copy) == jit.sources_digest()
+    (copy / "factor.py").write_text((copy / "factor.py").read_text() + "\n# edited\n")
+    assert jit.sources_digest(copy) != jit.sources_digest()
+    assert Path(jit._cache() or jit.cache_dir() / jit.sources_digest()).name == jit.sources_digest()
+
+
 def test_the_versions_line_names_platform_and_packages():
     line = jit.versions()
     for word in ("platform", "Python", "numba", "llvmlite", "numpy"):
@@ -144,9 +158,11 @@ def test_a_kernel_that_does_not_compile_is_reported_in_one_line(tmp_path):
 
 
 def test_load_raises_engine_unavailable_for_a_kernel_that_does_not_compile(monkeypatch):
+    # every real kernel first: the state put back after this test must say they are compiled
+    # (they are, and disabled), or the next load() would try to compile them again
+    jit.load()
     monkeypatch.setattr(jit, "_KERNELS", list(jit._KERNELS))
     monkeypatch.setattr(jit, "_state", dict(jit._state))
-    jit.load()
 
     @jit.kernel("i8(i8)")
     def broken(x):
