@@ -75,7 +75,10 @@ def _settled(page, app, names, points):
     if len(clients) != 1 or abs(where["aspect"] / aspect - 1) > 0.01:
         return None
     server = clients[0].camera  # framed for the canvas it reported (its pixels, rounded: not quite the CSS box)
-    full = app.scene.full_view(canvas_aspect(server) or 0.0)
+    reported = canvas_aspect(server)
+    if not reported or abs(reported / aspect - 1) > 0.01:
+        return None  # the server has not heard of this canvas yet: the page's pose is the last canvas's
+    full = app.scene.full_view(reported)
     framed = all(abs(a - b) <= 1e-3 * max(1.0, abs(b)) for a, b in zip(where["camera"], full.position, strict=True))
     return where if framed else None  # the page draws with the camera the server framed for this canvas
 
