@@ -1,5 +1,6 @@
 """README's two commands stay true: CI runs the very test command README gives."""
 
+import code
 import re
 from pathlib import Path
 
@@ -33,11 +34,18 @@ def test_readme_python_example_pastes_into_an_interactive_prompt(monkeypatch, tm
 
     A block needs a blank line after it at a prompt; the example runs a whole run to the end.
     """
-    import code
-
     text = (ROOT / "README.md").read_text(encoding="utf-8")
     snippet = re.search(r"```python\n(.+?)\n```", text, re.S).group(1)
     monkeypatch.chdir(tmp_path)
+    console, errors = _pasted(snippet)
+    assert not errors, f"pasting README's example into a Python prompt fails: {errors}"
+    sim = console.locals["sim"]
+    assert sim.done and console.locals["snap"].t == sim.t
+    assert console.locals["mean"].shape == (1, 2)  # robot 0, two points
+
+
+def _pasted(snippet: str):
+    """``snippet`` pasted line by line into a Python prompt: the console, and what went wrong."""
     console = code.InteractiveConsole()
     errors = []
     console.showsyntaxerror = lambda *args, **kwargs: errors.append("syntax error")
@@ -45,17 +53,13 @@ def test_readme_python_example_pastes_into_an_interactive_prompt(monkeypatch, tm
     for line in snippet.splitlines():
         console.push(line)
     console.push("")
-    assert not errors, f"pasting README's example into a Python prompt fails: {errors}"
-    sim = console.locals["sim"]
-    assert sim.done and console.locals["snap"].t == sim.t
-    assert console.locals["mean"].shape == (1, 2)  # robot 0, two points
+    return console, errors
 
 
 @pytest.mark.slow
 def test_readme_dataframe_example_makes_its_folder_and_plots_from_it(monkeypatch, tmp_path):
     """README's second Python example (results as DataFrames) runs as pasted, from any folder: it
     runs its own two-replicate batch into a temporary folder (here under tmp_path) and plots from it."""
-    import code
     import tempfile
 
     text = (ROOT / "README.md").read_text(encoding="utf-8")
@@ -63,13 +67,7 @@ def test_readme_dataframe_example_makes_its_folder_and_plots_from_it(monkeypatch
     monkeypatch.chdir(tmp_path)  # from anywhere, as the first example
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
     monkeypatch.setenv("MPLBACKEND", "Agg")
-    console = code.InteractiveConsole()
-    errors = []
-    console.showsyntaxerror = lambda *args, **kwargs: errors.append("syntax error")
-    console.showtraceback = lambda *args, **kwargs: errors.append("exception")
-    for line in snippet.splitlines():
-        console.push(line)
-    console.push("")
+    console, errors = _pasted(snippet)
     assert not errors, f"pasting README's DataFrame example into a Python prompt fails: {errors}"
     out = console.locals["out"]
     assert out.startswith(str(tmp_path))

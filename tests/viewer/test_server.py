@@ -100,6 +100,14 @@ def test_a_swarm_too_big_to_watch_is_one_line_and_exit_2():
     assert "http://" not in proc.stdout
 
 
+def _ctrl_c_once_streaming(proc, port: int) -> int:
+    """Wait until the served run streams a timestep, press Ctrl-C; the exit code."""
+    with Probe("127.0.0.1", port) as probe:
+        assert probe.wait_for(lambda: probe.timestep() is not None)
+    proc.send_signal(signal.SIGINT)
+    return proc.wait(timeout=60)  # a loaded machine takes a while; this checks the exit, not its speed
+
+
 def test_viser_moving_to_another_port_is_an_error(scenario, monkeypatch):
     import swarmsim.viewer.server as server_module
 
@@ -130,10 +138,7 @@ def test_non_loopback_host_warns_and_ctrl_c_shuts_down_cleanly():
             if line.startswith("swarmsim viewer: "):
                 url = line.split()[2]
         assert url == f"http://0.0.0.0:{port}/"
-        with Probe("127.0.0.1", port) as probe:
-            assert probe.wait_for(lambda: probe.timestep() is not None)
-        proc.send_signal(signal.SIGINT)
-        code = proc.wait(timeout=60)  # a loaded machine takes a while; this checks the exit, not its speed
+        code = _ctrl_c_once_streaming(proc, port)
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -151,10 +156,7 @@ def test_serve_a_shipped_scenario_by_name_from_any_folder(tmp_path):
     try:
         url = next((line.split()[2] for line in proc.stdout if line.startswith("swarmsim viewer: ")), None)
         assert url == f"http://127.0.0.1:{port}/", proc.stderr.read()
-        with Probe("127.0.0.1", port) as probe:
-            assert probe.wait_for(lambda: probe.timestep() is not None)
-        proc.send_signal(signal.SIGINT)
-        code = proc.wait(timeout=60)  # a loaded machine takes a while; this checks the exit, not its speed
+        code = _ctrl_c_once_streaming(proc, port)
     finally:
         if proc.poll() is None:
             proc.kill()
