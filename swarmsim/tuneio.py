@@ -82,9 +82,8 @@ def read_study(out_dir: Path) -> tuple[Study, dict]:
         raise UsageError(f"--validate {out_dir}: not a tune folder (no {TUNE_STUDY})")
     manifest = json.loads(manifest_path.read_text())
     where = Path(manifest["study_file"])
-    if not where.is_absolute() and not (out_dir / where).is_file() and where.is_file():
-        pass  # a folder written before the path was kept relative to it: relative to the working folder
-    elif not where.is_absolute():
+    # relative to the folder; a folder written before that was relative to the working folder
+    if not where.is_absolute() and ((out_dir / where).is_file() or not where.is_file()):
         where = out_dir / where
     spec = load_study(where, manifest.get("overrides") or ())
     return spec, manifest

@@ -127,7 +127,8 @@ def report(spec: Study, configs: list[tuple[str, dict]], plan: Plan, out: Path) 
         offset = k * len(grid)
         stats = [cell_stats(by_cell.get(offset + i, []), plan.cells[offset + i].scenario["run"]["max_steps"])
                  for i in range(len(grid))]
-        defaults = defaults or stats
+        if k == 0:  # the defaults come first
+            defaults = stats
         for i, point in enumerate(grid):
             s, here = stats[i], by_cell.get(offset + i, [])
             entry: dict[str, Any] = {"configuration": label, "cell": cell_label(point), "n": s.n, **s.counts,
