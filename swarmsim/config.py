@@ -254,16 +254,17 @@ class PlannerConfig(Section):
 
 
 class RunConfig(Section):
-    """How long a run lasts, how it is seeded, and how often it samples the map error."""
+    """How long a run lasts, how it is seeded, and how often and on how many robots it samples the map error."""
 
     max_steps: int = Field(9000, ge=1, le=100_000_000)
     stop_at_consensus: bool = True
     seed: int = Field(0, ge=0, le=2**63 - 1)
     map_error_every: int = Field(10, ge=0, le=100_000_000)  # steps between samples; 0: never (docs/model.md)
+    map_error_robots: int = Field(36, ge=1, le=100_000_000)  # at most this many robots per sample, evenly spread
 
 
 #: Keys to_dict lists only off their defaults: added after stored scenarios (results, run caches) lacked them.
-LISTED_WHEN_SET = ("run.map_error_every",)
+LISTED_WHEN_SET = ("run.map_error_every", "run.map_error_robots")
 
 
 class Scenario(Section):
@@ -389,9 +390,8 @@ def check_patches(scenario: Scenario) -> None:
 
 def check_dynamics(scenario: Scenario) -> None:
     """The ``dynamics`` checks that need other keys (:meth:`swarmsim.dynamics.base.MapDynamics.check`), by key."""
-    dyn = scenario.dynamics
+    dyn, defaults = scenario.dynamics, DynamicsConfig()
     kind = DYNAMICS[dyn.kind]
-    defaults = DynamicsConfig()
     for key in DynamicsConfig.model_fields:
         # A key at its default is harmless, and must be: a resolved scenario (to_dict) lists every key.
         if key != "kind" and key not in kind.keys and getattr(dyn, key) != getattr(defaults, key):

@@ -114,15 +114,21 @@ class Diagnostics:
 
 
 class MapError:
-    """``map_error``: the mean of |clip(GP mean, 0, 1) - q_c| over robots and sampled steps.
+    """``map_error``: the mean of |clip(GP mean, 0, 1) - q_c| over the sampled robots and steps.
 
     Sampled at t = 0, k, 2k, ... completed steps with k = ``every`` (``run.map_error_every``);
-    never with ``every`` = 0. Each sample fits every robot's GP whose store changed, which is
-    most of them: docs/model.md gives the cost.
+    never with ``every`` = 0. A sample reads at most ``most`` robots (``run.map_error_robots``),
+    the same ones every time, evenly spread over the robot ids (:attr:`robots`): every robot of
+    a swarm of at most ``most``. Each sample fits the GPs of those robots whose store changed:
+    docs/model.md gives the cost.
     """
 
-    def __init__(self, every: int):
+    def __init__(self, every: int, count: int, most: int):
         self.every = int(every)
+        take = min(int(most), count)
+        #: The sampled robots' ids, ascending (``take`` of ``count`` at even spacing; all if ``take = count``).
+        self.robots = (np.arange(count, dtype=np.int64) if take >= count
+                       else np.round(np.linspace(0, count - 1, take)).astype(np.int64))
         self._sum = 0.0
         self._samples = 0  # robot-samples
 

@@ -143,7 +143,7 @@ class Simulation:
         self.trace = Trace(maps=self.map_history) if record_trace else None
         self._cells = cells_of(self.positions, size)
         self.diagnostics = Diagnostics(n, size, *self._cells)
-        self.map_error = MapError(sc.run.map_error_every)
+        self.map_error = MapError(sc.run.map_error_every, n, sc.run.map_error_robots)
         self._hash = TrajectoryHash()
         self._hash.update(self.positions, self.decisions.state, self.decisions.belief)
         self.consensus_step: int | None = None
@@ -222,9 +222,10 @@ class Simulation:
         """This step's map error (NaN on a step that is not sampled); draws no random number."""
         if not self.map_error.due(self.t):
             return float("nan")
-        here = np.ascontiguousarray(self.positions[:, None, :])
-        mean = self.gp.predict_mean(self.store, self._all, here)[:, 0]
-        return self.map_error.observe(mean, quality)
+        robots = self.map_error.robots
+        here = np.ascontiguousarray(self.positions[robots, None, :])
+        mean = self.gp.predict_mean(self.store, robots, here)[:, 0]
+        return self.map_error.observe(mean, quality[robots])
 
     def _change_map(self) -> None:
         """Apply the dynamics after ``t`` completed steps (docs/model.md, "Dynamic maps")."""

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from swarmsim import Simulation
-from swarmsim.diagnostics import DIAGNOSTIC_FIELDS, Diagnostics, largest_component
+from swarmsim.diagnostics import DIAGNOSTIC_FIELDS, Diagnostics, MapError, largest_component
 from swarmsim.kernels.decision import DISSEMINATION
 from swarmsim.outcomes import TRACE_COLUMNS
 from swarmsim.overrides import get_dotted
@@ -168,11 +168,12 @@ def test_run_diagnostics_match_brute_force(make_scenario, layout):
     assert max(trace["largest_cluster"]) > 3 / 14 and min(trace["mean_neighbours"]) < max(trace["mean_neighbours"])
 
 
-@pytest.mark.parametrize("every", [0, 1, 7])
-def test_map_error_is_sampled_every_k_steps_and_never_at_zero(make_scenario, every):
+@pytest.mark.parametrize("every, most", [(0, 36), (1, 36), (7, 36), (7, 3)])
+def test_map_error_is_sampled_every_k_steps_and_never_at_zero(make_scenario, every, most):
     flat = {"arena.size": 16, "swarm.count": 8, "run.stop_at_consensus": False, "run.max_steps": 30}
     default = Simulation(make_scenario(flat), seed=2, record_trace=True)
-    sim = Simulation(make_scenario({**flat, "run.map_error_every": every}), seed=2, record_trace=True)
+    sim = Simulation(make_scenario({**flat, "run.map_error_every": every, "run.map_error_robots": most}), seed=2,
+                     record_trace=True)
     for run in (default, sim):
         run.run()
     sampled = np.flatnonzero(~np.isnan(sim.trace.as_arrays()["map_error"]))  # row r: the step after t = r
@@ -182,10 +183,35 @@ def test_map_error_is_sampled_every_k_steps_and_never_at_zero(make_scenario, eve
     assert sim.trajectory_hash == default.trajectory_hash
 
 
-def test_map_error_every_is_listed_only_when_set(make_scenario):
-    # the key came after stored scenarios (results, run caches) that lack it: its default leaves them valid
-    default, other = make_scenario({}), make_scenario({"run.map_error_every": 0})
-    assert "map_error_every" not in default.to_dict()["run"] and other.to_dict()["run"]["map_error_every"] == 0
-    assert get_dotted(default.to_dict(), "run.map_error_every") == 10
-    assert make_scenario({"run.map_error_every": 10}) == default
+@pytest.mark.parametrize("key, default_value, value", [("map_error_every", 10, 0), ("map_error_robots", 36, 5)])
+def test_map_error_keys_are_listed_only_when_set(make_scenario, key, default_value, value):
+    # the keys came after stored scenarios (results, run caches) that lack them: their defaults leave them valid
+    default, other = make_scenario({}), make_scenario({f"run.{key}": value})
+    assert key not in default.to_dict()["run"] and other.to_dict()["run"][key] == value
+    assert get_dotted(default.to_dict(), f"run.{key}") == default_value
+    assert make_scenario({f"run.{key}": default_value}) == default
     assert run_key(default.to_dict(), 0, 0) != run_key(other.to_dict(), 0, 0)
+
+
+@pytest.mark.parametrize("count, most, robots", [(8, 3, [0, 4, 7]), (8, 8, list(range(8))), (5, 36, list(range(5))),
+                                                 (10, 4, [0, 3, 6, 9]), (7, 1, [0])])
+def test_map_error_samples_at_most_most_robots_evenly_spread(count, most, robots):
+    assert MapError(10, count, most).robots.tolist() == robots
+
+
+def test_map_error_of_a_subset_is_the_mean_over_those_robots_alone(make_scenario):
+    # 8 robots, 3 sampled (ids 0, 4 and 7): each sample is the mean of their own |clip(mean) - q_c|
+    flat = {"arena.size": 16, "swarm.count": 8, "run.stop_at_consensus": False, "run.map_error_every": 1,
+            "run.map_error_robots": 3, "decision.strategy": "dmmd"}
+    sim = Simulation(make_scenario(flat), seed=4, record_trace=True)
+    expected = []
+    for _ in range(25):
+        pos = sim.positions
+        ix, iy = cells_of(pos, 16)
+        q = sim.quality_map[ix, iy]
+        mean = np.array([sim.predict_mean_map([r], pos[r][None])[0, 0] for r in (0, 4, 7)])
+        expected.append(np.abs(np.clip(mean, 0, 1) - q[[0, 4, 7]]).mean())
+        sim.step()
+    np.testing.assert_allclose(sim.trace.as_arrays()["map_error"], expected, rtol=0, atol=1e-12)
+    assert sim.result().map_error == pytest.approx(np.mean(expected), abs=1e-12)
+    assert len(set(np.round(expected, 9))) > 5  # the maps learn: not a constant
