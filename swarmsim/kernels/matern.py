@@ -5,7 +5,9 @@ being vectorised (5 ns per value against about 1 ns here). :func:`exp_neg` reduc
 argument by powers of two (Cody-Waite, ``x = k ln 2 + r`` with ``|r| <= ln 2 / 2``) and
 evaluates a degree-11 near-minimax polynomial of ``exp(r)`` (error below ``1.7e-17``);
 the result is within one unit in the last place of the correctly rounded value (tests
-check it against numpy). Arguments below -708 give 0.
+check it against numpy). Arguments below -708 give 0. The power of two is built from
+the bits of a float, never by converting a float to a 64-bit integer: AVX2 has no such
+conversion, and one in a loop is done lane by lane (the Matern row took 1.6x as long).
 
 ``nu`` is passed as a code: 0 for 1/2, 1 for 3/2, 2 for 5/2 (:func:`nu_code`).
 """
@@ -55,15 +57,32 @@ try:
             return builder.bitcast(args[0], ir.DoubleType())
 
         return types.float64(types.int64), codegen
+
+    @intrinsic
+    def _float_as_bits(typingctx, value):
+        """Reinterpret a float64 as the int64 with the same bits."""
+        if value != types.float64:
+            return None
+
+        def codegen(context, builder, signature, args):
+            return builder.bitcast(args[0], ir.IntType(64))
+
+        return types.int64(types.float64), codegen
 except ImportError:  # no numba: swarmsim.jit reports it when the kernels are loaded
-    _bits_as_float = None
+    _bits_as_float = _float_as_bits = None
+
+# An integer-valued float k with |k| < 2^51, added to 1.5 * 2^52, has the bits of
+# _SHIFT_BITS + k: k's integer value without a float-to-integer conversion (AVX2 has
+# none for 64-bit integers, so one in a loop is done lane by lane).
+_SHIFT = 6755399441055744.0
+_SHIFT_BITS = 0x4338000000000000
 
 
 @inner(fastmath=_FAST)
 def exp_neg(x: float) -> float:
     """``exp(x)`` for ``x <= 0`` (within 1 ulp; 0 below -708), written so that loops vectorise."""
     y = max(x, -708.0)
-    k = math.floor(y * _LOG2E + 0.5)
+    k = np.floor(y * _LOG2E + 0.5)  # a float: numba's math.floor gives an int64
     r = (y - k * _LN2_HI) - k * _LN2_LO
     p = _P11
     p = p * r + _P10
@@ -77,7 +96,7 @@ def exp_neg(x: float) -> float:
     p = p * r + _P2
     p = p * r + _P1
     p = p * r + _P0
-    v = p * _bits_as_float((np.int64(k) + 1023) << 52)
+    v = p * _bits_as_float((_float_as_bits(k + _SHIFT) - _SHIFT_BITS + 1023) << 52)
     return v if x >= -708.0 else 0.0
 
 
