@@ -51,7 +51,7 @@ else:
 CACHE_ENV = "SWARMSIM_CACHE_DIR"
 COMPILING_MESSAGE = "swarmsim: compiling kernels, once"
 
-_KERNELS: list[tuple[object, str, str]] = []  # (dispatcher, signature, qualified name)
+_KERNELS: list[tuple[object, str, str, bool]] = []  # (dispatcher, signature, qualified name, slp)
 _state = {"loaded": 0, "cache": None}  # kernels compiled so far; the cache directory
 
 
@@ -132,18 +132,21 @@ class _Unavailable:
         raise unavailable(f"numba cannot be imported ({_IMPORT_ERROR})")
 
 
-def kernel(signature: str, **options):
+def kernel(signature: str, slp: bool = False, **options):
     """Decorator: ``fn`` becomes a compiled kernel with exactly this numba ``signature``
     (a string such as ``"f8(i8[::1], ro(f8[:, ::1]))"``; see :func:`_parse`).
 
-    ``options`` go to ``numba.njit`` (e.g. ``fastmath``). Compiled by :func:`load`.
+    ``options`` go to ``numba.njit`` (e.g. ``fastmath``). Compiled by :func:`load`, with LLVM's
+    SLP vectoriser if ``slp`` (numba leaves it off): it packs straight-line code over
+    neighbouring elements, such as named accumulators, into vectors; the loop vectoriser,
+    always on, does loops.
     """
 
     def wrap(fn):
         if numba is None:
             return _Unavailable(fn.__qualname__)
         dispatcher = numba.njit(**_numba_options(options))(fn)
-        _KERNELS.append((dispatcher, signature, f"{fn.__module__}.{fn.__qualname__}"))
+        _KERNELS.append((dispatcher, signature, f"{fn.__module__}.{fn.__qualname__}", slp))
         return dispatcher
 
     return wrap
@@ -192,11 +195,15 @@ def load() -> None:
     if numba is None:
         raise unavailable(f"numba cannot be imported ({type(_IMPORT_ERROR).__name__}: {_IMPORT_ERROR})")
     with _event.install_listener("numba:compile", _CompileNotice()):
-        for dispatcher, signature, name in _KERNELS[_state["loaded"]:]:
+        for dispatcher, signature, name, slp in _KERNELS[_state["loaded"]:]:
+            default = numba.config.SLP_VECTORIZE  # read when a kernel's code is optimised
+            numba.config.SLP_VECTORIZE = 1 if slp else default
             try:
                 dispatcher.compile(_parse(signature))
             except Exception as exc:
                 first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
                 raise unavailable(f"kernel {name} failed to compile ({type(exc).__name__}: {first})") from exc
+            finally:
+                numba.config.SLP_VECTORIZE = default
             dispatcher.disable_compile()
             _state["loaded"] += 1

@@ -256,3 +256,28 @@ def test_a_forgotten_gp_fits_afresh_to_the_same_predictions():
     again = gp.predict(store, np.arange(2), points)
     assert np.array_equal(first[0][0], again[0][0])  # robot 0 untouched
     assert np.abs(first[0][1] - again[0][1]).max() < 1e-10 and np.abs(first[1][1] - again[1][1]).max() < 1e-10
+
+
+@pytest.mark.parametrize("stored", [1, 2, 4, 5, 29])
+def test_each_points_variance_is_its_own_and_the_solves(stored):
+    """The variance solve runs over blocks of points and of rows (kernels/factor.solved_squares):
+    a point's std is bit for bit the same whichever points are predicted with it, and agrees
+    with a numpy triangular solve, for stores that fill no whole block of rows."""
+    cfg = GpConfig()
+    store = walk_store(1, 30, stored, seed=16)
+    gp = BatchedGP(cfg, 1, 30)
+    points = np.random.default_rng(17).uniform(0, 64, (1, 37, 2))
+    mean, std = gp.predict(store, np.arange(1), points)
+    for cut in (1, 15, 16, 17, 33):
+        _, first = gp.predict(store, np.arange(1), np.ascontiguousarray(points[:, :cut]))
+        _, rest = gp.predict(store, np.arange(1), np.ascontiguousarray(points[:, cut:]))
+        assert np.array_equal(np.concatenate([first, rest], axis=1), std)
+    # the mean alone is summed in another order (a dot product per point): the same to rounding
+    assert np.abs(gp.predict_mean(store, np.arange(1), points) - mean).max() < 1e-12
+    n = int(gp.size[0])
+    xy = np.stack([gp.px[0, :n], gp.py[0, :n]], axis=1)
+    ks = matern(np.hypot(*(points[0][:, None] - xy[None]).transpose(2, 0, 1)), cfg)
+    solved = np.linalg.solve(gp.L[0, :n, :n], ks.T)
+    want = np.sqrt(np.maximum(cfg.variance - (solved ** 2).sum(axis=0), 0.0))
+    assert np.abs(std[0] - want).max() < 1e-10
+    assert np.abs(mean[0] - ks @ gp.alpha[0, :n]).max() < 1e-10

@@ -115,79 +115,96 @@ def solve(L: np.ndarray, n: int, y: np.ndarray, out: np.ndarray) -> None:
             out[j] -= row[j] * a
 
 
-@inner(fastmath=_DOT)
-def sum_of_squares_solved(L: np.ndarray, n: int, ks: np.ndarray, count: int, out: np.ndarray) -> None:
-    """``out[p] = |L^-1 ks[p, :n]|^2`` for ``p < count``; ``ks`` is overwritten by ``L^-1 ks``.
+_ROWS, POINTS = 3, 16  # a block of rows of L, and the points solved together (see solved_squares)
+_FMA = {"contract"}  # fused multiply-adds only: the order of every sum is the one written
 
-    Forward substitution by rows, written for the loads: a triangular solve of this size is
-    bound by them, not by the arithmetic. Eight right-hand sides at a time share each load
-    of a row of ``L``, and two rows of ``L`` at a time share each load of the solution;
-    the sixteen dot products are vectorised (summed in another order).
+
+@inner(fastmath=_FMA)
+def _solved_row(lj: np.ndarray, kt: np.ndarray, i0: int, j: int, p0: int) -> None:
+    """Row ``j`` of ``L^-1 kt`` at the 16 points from ``p0``, in place, once its terms of the rows
+    before ``i0`` are taken off (``lj`` is row ``j`` of ``L``)."""
+    t = kt[j, p0:p0 + POINTS]
+    a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15 = (
+        t[0], t[1], t[2], t[3], t[4], t[5], t[6], t[7], t[8], t[9], t[10], t[11], t[12], t[13], t[14], t[15])
+    for i in range(i0, j):
+        v, x = kt[i, p0:p0 + POINTS], lj[i]
+        a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15 = (
+            a0 - x * v[0], a1 - x * v[1], a2 - x * v[2], a3 - x * v[3], a4 - x * v[4], a5 - x * v[5],
+            a6 - x * v[6], a7 - x * v[7], a8 - x * v[8], a9 - x * v[9], a10 - x * v[10], a11 - x * v[11],
+            a12 - x * v[12], a13 - x * v[13], a14 - x * v[14], a15 - x * v[15])
+    x = 1.0 / lj[j]
+    t[0], t[1], t[2], t[3], t[4], t[5], t[6], t[7], t[8], t[9], t[10], t[11], t[12], t[13], t[14], t[15] = (
+        a0 * x, a1 * x, a2 * x, a3 * x, a4 * x, a5 * x, a6 * x, a7 * x, a8 * x, a9 * x, a10 * x, a11 * x,
+        a12 * x, a13 * x, a14 * x, a15 * x)
+
+
+@inner(fastmath=_FMA)
+def solved_squares(L: np.ndarray, n: int, kt: np.ndarray, m: int, out: np.ndarray) -> None:
+    """``out[p] = |L^-1 kt[:n, p]|^2`` for ``p < m``, ``m`` a multiple of :data:`POINTS`; ``kt`` (the
+    cross-covariances of the points, one row per stored point) is overwritten by ``L^-1 kt``.
+
+    Forward substitution, vectorised over the points: each point's sums run in the order of
+    the rows, so a point's result does not depend on the others or on the vector width.
+    The rows before a block of :data:`_ROWS` rows are taken off its :data:`POINTS` points in
+    registers (3 x 16 accumulators: each load of a row of ``kt`` serves three rows of ``L``,
+    each load of ``L`` sixteen points); then the block's own triangle, row by row. Written
+    for LLVM's SLP vectoriser (the kernel that calls it is compiled with it,
+    :func:`swarmsim.jit.kernel`): the sixteen named lanes are four AVX2 vectors.
     """
-    p = 0
-    while p + 8 <= count:
-        v0, v1, v2, v3 = ks[p], ks[p + 1], ks[p + 2], ks[p + 3]
-        v4, v5, v6, v7 = ks[p + 4], ks[p + 5], ks[p + 6], ks[p + 7]
-        s0 = s1 = s2 = s3 = s4 = s5 = s6 = s7 = 0.0
-        for j in range(0, n, 2):
-            pair = j + 1 < n
-            la, lb = L[j], L[j + 1] if pair else L[j]
-            jb = j + 1 if pair else j
-            a0, a1, a2, a3, a4, a5, a6, a7 = v0[j], v1[j], v2[j], v3[j], v4[j], v5[j], v6[j], v7[j]
-            b0, b1, b2, b3, b4, b5, b6, b7 = v0[jb], v1[jb], v2[jb], v3[jb], v4[jb], v5[jb], v6[jb], v7[jb]
-            for k in range(j):
-                x, y = la[k], lb[k]
-                w0, w1, w2, w3, w4, w5, w6, w7 = v0[k], v1[k], v2[k], v3[k], v4[k], v5[k], v6[k], v7[k]
-                a0 -= x * w0
-                a1 -= x * w1
-                a2 -= x * w2
-                a3 -= x * w3
-                a4 -= x * w4
-                a5 -= x * w5
-                a6 -= x * w6
-                a7 -= x * w7
-                b0 -= y * w0
-                b1 -= y * w1
-                b2 -= y * w2
-                b3 -= y * w3
-                b4 -= y * w4
-                b5 -= y * w5
-                b6 -= y * w6
-                b7 -= y * w7
-            d = 1.0 / la[j]
-            a0, a1, a2, a3, a4, a5, a6, a7 = a0 * d, a1 * d, a2 * d, a3 * d, a4 * d, a5 * d, a6 * d, a7 * d
-            v0[j], v1[j], v2[j], v3[j], v4[j], v5[j], v6[j], v7[j] = a0, a1, a2, a3, a4, a5, a6, a7
-            s0 += a0 * a0
-            s1 += a1 * a1
-            s2 += a2 * a2
-            s3 += a3 * a3
-            s4 += a4 * a4
-            s5 += a5 * a5
-            s6 += a6 * a6
-            s7 += a7 * a7
-            if not pair:
-                break
-            y, d = lb[j], 1.0 / lb[j + 1]
-            b0, b1, b2, b3 = (b0 - y * a0) * d, (b1 - y * a1) * d, (b2 - y * a2) * d, (b3 - y * a3) * d
-            b4, b5, b6, b7 = (b4 - y * a4) * d, (b5 - y * a5) * d, (b6 - y * a6) * d, (b7 - y * a7) * d
-            v0[jb], v1[jb], v2[jb], v3[jb], v4[jb], v5[jb], v6[jb], v7[jb] = b0, b1, b2, b3, b4, b5, b6, b7
-            s0 += b0 * b0
-            s1 += b1 * b1
-            s2 += b2 * b2
-            s3 += b3 * b3
-            s4 += b4 * b4
-            s5 += b5 * b5
-            s6 += b6 * b6
-            s7 += b7 * b7
-        out[p], out[p + 1], out[p + 2], out[p + 3] = s0, s1, s2, s3
-        out[p + 4], out[p + 5], out[p + 6], out[p + 7] = s4, s5, s6, s7
-        p += 8
-    while p < count:
-        v = ks[p]
-        s = 0.0
-        for j in range(n):
-            a = (v[j] - dot(L[j], v, j)) / L[j, j]
-            v[j] = a
-            s += a * a
-        out[p] = s
-        p += 1
+    for p0 in range(0, m, POINTS):
+        s0, s1, s2, s3, s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s14, s15 = (
+            0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        j0 = 0
+        while j0 < n:
+            rows = min(_ROWS, n - j0)
+            if rows == _ROWS:  # the block's terms of the rows before it, in registers
+                la, lb, lc = L[j0], L[j0 + 1], L[j0 + 2]
+                ta, tb, tc = kt[j0, p0:p0 + POINTS], kt[j0 + 1, p0:p0 + POINTS], kt[j0 + 2, p0:p0 + POINTS]
+                a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15 = (
+                    ta[0], ta[1], ta[2], ta[3], ta[4], ta[5], ta[6], ta[7], ta[8], ta[9], ta[10], ta[11],
+                    ta[12], ta[13], ta[14], ta[15])
+                b0, b1, b2, b3, b4, b5, b6, b7, b8, b9, b10, b11, b12, b13, b14, b15 = (
+                    tb[0], tb[1], tb[2], tb[3], tb[4], tb[5], tb[6], tb[7], tb[8], tb[9], tb[10], tb[11],
+                    tb[12], tb[13], tb[14], tb[15])
+                c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11, c12, c13, c14, c15 = (
+                    tc[0], tc[1], tc[2], tc[3], tc[4], tc[5], tc[6], tc[7], tc[8], tc[9], tc[10], tc[11],
+                    tc[12], tc[13], tc[14], tc[15])
+                for i in range(j0):
+                    v = kt[i, p0:p0 + POINTS]
+                    w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15 = (
+                        v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9], v[10], v[11], v[12],
+                        v[13], v[14], v[15])
+                    x = la[i]
+                    a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15 = (
+                        a0 - x * w0, a1 - x * w1, a2 - x * w2, a3 - x * w3, a4 - x * w4, a5 - x * w5,
+                        a6 - x * w6, a7 - x * w7, a8 - x * w8, a9 - x * w9, a10 - x * w10, a11 - x * w11,
+                        a12 - x * w12, a13 - x * w13, a14 - x * w14, a15 - x * w15)
+                    x = lb[i]
+                    b0, b1, b2, b3, b4, b5, b6, b7, b8, b9, b10, b11, b12, b13, b14, b15 = (
+                        b0 - x * w0, b1 - x * w1, b2 - x * w2, b3 - x * w3, b4 - x * w4, b5 - x * w5,
+                        b6 - x * w6, b7 - x * w7, b8 - x * w8, b9 - x * w9, b10 - x * w10, b11 - x * w11,
+                        b12 - x * w12, b13 - x * w13, b14 - x * w14, b15 - x * w15)
+                    x = lc[i]
+                    c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11, c12, c13, c14, c15 = (
+                        c0 - x * w0, c1 - x * w1, c2 - x * w2, c3 - x * w3, c4 - x * w4, c5 - x * w5,
+                        c6 - x * w6, c7 - x * w7, c8 - x * w8, c9 - x * w9, c10 - x * w10, c11 - x * w11,
+                        c12 - x * w12, c13 - x * w13, c14 - x * w14, c15 - x * w15)
+                ta[0], ta[1], ta[2], ta[3], ta[4], ta[5], ta[6], ta[7], ta[8], ta[9], ta[10], ta[11], ta[12], ta[13], ta[14], ta[15] = (
+                    a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15)
+                tb[0], tb[1], tb[2], tb[3], tb[4], tb[5], tb[6], tb[7], tb[8], tb[9], tb[10], tb[11], tb[12], tb[13], tb[14], tb[15] = (
+                    b0, b1, b2, b3, b4, b5, b6, b7, b8, b9, b10, b11, b12, b13, b14, b15)
+                tc[0], tc[1], tc[2], tc[3], tc[4], tc[5], tc[6], tc[7], tc[8], tc[9], tc[10], tc[11], tc[12], tc[13], tc[14], tc[15] = (
+                    c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11, c12, c13, c14, c15)
+            for j in range(j0, j0 + rows):  # the block's own triangle (all of a last, shorter block)
+                _solved_row(L[j], kt, j0 if rows == _ROWS else 0, j, p0)
+                t = kt[j, p0:p0 + POINTS]
+                s0, s1, s2, s3, s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s14, s15 = (
+                    s0 + t[0] * t[0], s1 + t[1] * t[1], s2 + t[2] * t[2], s3 + t[3] * t[3], s4 + t[4] * t[4],
+                    s5 + t[5] * t[5], s6 + t[6] * t[6], s7 + t[7] * t[7], s8 + t[8] * t[8], s9 + t[9] * t[9],
+                    s10 + t[10] * t[10], s11 + t[11] * t[11], s12 + t[12] * t[12], s13 + t[13] * t[13],
+                    s14 + t[14] * t[14], s15 + t[15] * t[15])
+            j0 += rows
+        t = out[p0:p0 + POINTS]
+        t[0], t[1], t[2], t[3], t[4], t[5], t[6], t[7], t[8], t[9], t[10], t[11], t[12], t[13], t[14], t[15] = (
+            s0, s1, s2, s3, s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s14, s15)
+

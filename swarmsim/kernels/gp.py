@@ -115,37 +115,72 @@ def sync(robots, store_pos, store_value, store_time, count, version, slot_versio
 
 @inner(fastmath={"reassoc", "contract"})
 def predict_robot(qx, qy, count, px, py, pt, L, alpha, n, scale, variance, code, now, rate, with_mean, with_std, ks,
-                  mean, var):
+                  kt, mean, var):
     """Mean (if ``with_mean``) and variance (if ``with_std``) of one robot's GP at the ``count``
-    points ``qx, qy`` at time ``now``. ``ks`` is scratch of at least ``count x capacity``.
+    points ``qx, qy`` at time ``now``. ``ks`` is scratch of at least ``count x capacity``, ``kt``
+    of ``capacity x padded(count)``; ``qx, qy`` hold ``padded(count)`` points (:func:`padded`).
+
+    The mean alone takes each point's cross-covariances as a row of ``ks`` and a dot product
+    with ``alpha``. With the variance they are columns of ``kt`` (one row per stored point),
+    whose forward substitution is vectorised over the points
+    (:func:`swarmsim.kernels.factor.solved_squares`); the mean is then summed in the order
+    of the stored points.
     """
-    for p in range(count):
-        kp = ks[p]
-        matern.row(qx[p], qy[p], px, py, n, scale, variance, code, kp)
-        matern.decay(now, pt, n, rate, kp)
+    if not with_std:
         if with_mean:
-            mean[p] = factor.dot(kp, alpha, n)
-    if with_std:
-        factor.sum_of_squares_solved(L, n, ks, count, var)
+            for p in range(count):
+                kp = ks[p]
+                matern.row(qx[p], qy[p], px, py, n, scale, variance, code, kp)
+                matern.decay(now, pt, n, rate, kp)
+                mean[p] = factor.dot(kp, alpha, n)
+        return
+    m = padded(count)
+    for j in range(n):
+        row = kt[j]
+        matern.row(px[j], py[j], qx, qy, m, scale, variance, code, row)  # |x - q| = |q - x|, bit for bit
+        if rate != 0.0:
+            d = matern.exp_neg(-abs(now - pt[j]) * rate)
+            for p in range(m):
+                row[p] *= d
+    if with_mean:
         for p in range(count):
-            var[p] = variance - var[p]
+            mean[p] = 0.0
+        for j in range(n):
+            row, a = kt[j], alpha[j]
+            for p in range(count):
+                mean[p] += row[p] * a
+    factor.solved_squares(L, n, kt, m, var)
+    for p in range(count):
+        var[p] = variance - var[p]
+
+
+@inner
+def padded(count: int) -> int:
+    """``count`` rounded up to whole blocks of :data:`swarmsim.kernels.factor.POINTS`."""
+    return (count + factor.POINTS - 1) // factor.POINTS * factor.POINTS
 
 
 @kernel("void(i8[::1], f8[:, :, ::1], i8[::1], b1[::1], b1[::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], "
-        "f8[:, :, ::1], f8[:, ::1], i8[::1], f8, f8, i8, f8, f8, f8[:, ::1], f8[:, ::1])")
+        "f8[:, :, ::1], f8[:, ::1], i8[::1], f8, f8, i8, f8, f8, f8[:, ::1], f8[:, ::1])", slp=True)
 def predict(robots, points, counts, want_mean, want_std, px, py, pt, L, alpha, size, scale, variance, code, now,
             rate, mean, std):
     """GP of robot ``robots[r]`` (synced) at its first ``counts[r]`` points ``points[r]`` at time
     ``now``: the mean into ``mean[r]`` if ``want_mean[r]``, the std into ``std[r]`` if ``want_std[r]``."""
     most = points.shape[1]
-    ks = np.empty((most, px.shape[1]))
-    qx, qy, var = np.empty(most), np.empty(most), np.empty(most)
+    cap = px.shape[1]
+    wide = padded(most)
+    ks, kt = np.empty((most, cap)), np.empty((cap, wide))
+    qx, qy, var = np.empty(wide), np.empty(wide), np.empty(wide)
     for r in range(len(robots)):
         i, count = robots[r], counts[r]
+        if count == 0:
+            continue
         for p in range(count):
             qx[p], qy[p] = points[r, p, 0], points[r, p, 1]
+        for p in range(count, padded(count)):  # the last block's spare lanes: any point will do
+            qx[p], qy[p] = qx[count - 1], qy[count - 1]
         predict_robot(qx, qy, count, px[i], py[i], pt[i], L[i], alpha[i], size[i], scale, variance, code, now,
-                      rate, want_mean[r], want_std[r], ks, mean[r], var)
+                      rate, want_mean[r], want_std[r], ks, kt, mean[r], var)
         if want_std[r]:
             for p in range(count):
                 std[r, p] = math.sqrt(max(var[p], 0.0))
