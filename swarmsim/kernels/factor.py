@@ -147,19 +147,21 @@ def solved_squares(L: np.ndarray, n: int, kt: np.ndarray, m: int, out: np.ndarra
     the rows, so a point's result does not depend on the others or on the vector width.
     The rows before a block of :data:`_ROWS` rows are taken off its :data:`POINTS` points in
     registers (3 x 16 accumulators: each load of a row of ``kt`` serves three rows of ``L``,
-    each load of ``L`` sixteen points); then the block's own triangle, row by row. Written
-    for LLVM's SLP vectoriser (the kernel that calls it is compiled with it,
+    each load of ``L`` sixteen points); then the block's own triangle, row by row. A block of
+    rows is done for every block of points before the next block of rows: the triangle of one
+    block of points (a chain of dependent loads and stores) overlaps the next block's work.
+    Written for LLVM's SLP vectoriser (the kernel that calls it is compiled with it,
     :func:`swarmsim.jit.kernel`): the sixteen named lanes are four AVX2 vectors.
     """
-    for p0 in range(0, m, POINTS):
-        s0, s1, s2, s3, s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s14, s15 = (
-            0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-        j0 = 0
-        while j0 < n:
-            rows = min(_ROWS, n - j0)
+    for p in range(m):
+        out[p] = 0.0
+    j0 = 0
+    while j0 < n:
+        rows = min(_ROWS, n - j0)
+        for p0 in range(0, m, POINTS):
             if rows == _ROWS:  # the block's terms of the rows before it, in registers
-                la, lb, lc = L[j0], L[j0 + 1], L[j0 + 2]
-                ta, tb, tc = kt[j0, p0:p0 + POINTS], kt[j0 + 1, p0:p0 + POINTS], kt[j0 + 2, p0:p0 + POINTS]
+                la, lb, lc = L[j0 + 0], L[j0 + 1], L[j0 + 2]
+                ta, tb, tc = kt[j0 + 0, p0:p0 + POINTS], kt[j0 + 1, p0:p0 + POINTS], kt[j0 + 2, p0:p0 + POINTS]
                 a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15 = (
                     ta[0], ta[1], ta[2], ta[3], ta[4], ta[5], ta[6], ta[7], ta[8], ta[9], ta[10], ta[11],
                     ta[12], ta[13], ta[14], ta[15])
@@ -197,14 +199,12 @@ def solved_squares(L: np.ndarray, n: int, kt: np.ndarray, m: int, out: np.ndarra
                     c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11, c12, c13, c14, c15)
             for j in range(j0, j0 + rows):  # the block's own triangle (all of a last, shorter block)
                 _solved_row(L[j], kt, j0 if rows == _ROWS else 0, j, p0)
-                t = kt[j, p0:p0 + POINTS]
-                s0, s1, s2, s3, s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s14, s15 = (
-                    s0 + t[0] * t[0], s1 + t[1] * t[1], s2 + t[2] * t[2], s3 + t[3] * t[3], s4 + t[4] * t[4],
-                    s5 + t[5] * t[5], s6 + t[6] * t[6], s7 + t[7] * t[7], s8 + t[8] * t[8], s9 + t[9] * t[9],
-                    s10 + t[10] * t[10], s11 + t[11] * t[11], s12 + t[12] * t[12], s13 + t[13] * t[13],
-                    s14 + t[14] * t[14], s15 + t[15] * t[15])
-            j0 += rows
-        t = out[p0:p0 + POINTS]
-        t[0], t[1], t[2], t[3], t[4], t[5], t[6], t[7], t[8], t[9], t[10], t[11], t[12], t[13], t[14], t[15] = (
-            s0, s1, s2, s3, s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s14, s15)
+                t, s = kt[j, p0:p0 + POINTS], out[p0:p0 + POINTS]
+                s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10], s[11], s[12], s[13], s[14], s[15] = (
+                    s[0] + t[0] * t[0], s[1] + t[1] * t[1], s[2] + t[2] * t[2], s[3] + t[3] * t[3],
+                    s[4] + t[4] * t[4], s[5] + t[5] * t[5], s[6] + t[6] * t[6], s[7] + t[7] * t[7],
+                    s[8] + t[8] * t[8], s[9] + t[9] * t[9], s[10] + t[10] * t[10], s[11] + t[11] * t[11],
+                    s[12] + t[12] * t[12], s[13] + t[13] * t[13], s[14] + t[14] * t[14],
+                    s[15] + t[15] * t[15])
+        j0 += rows
 
