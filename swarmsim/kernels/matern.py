@@ -114,25 +114,27 @@ def matern_of_s(s: float, code: int) -> float:
 @inner(fastmath=_FAST)
 def row(x: float, y: float, px: np.ndarray, py: np.ndarray, n: int, scale: float, variance: float,
         code: int, out: np.ndarray) -> None:
-    """``out[j] = variance * Matern(|(x, y) - (px[j], py[j])|)`` for ``j < n``."""
+    """``out[j] = variance * Matern(|(x, y) - (px[j], py[j])|)`` for ``j < n``.
+
+    Two passes over ``out``: the scaled distances ``s``, then Matern's formula of them (one pass
+    with both took 1.15x as long: the square root's and the polynomial's chains of dependent
+    operations in one loop leave fewer loop iterations in flight).
+    """
+    for j in range(n):
+        dx = x - px[j]
+        dy = y - py[j]
+        out[j] = math.sqrt(dx * dx + dy * dy) * scale
     if code == 1:
         for j in range(n):
-            dx = x - px[j]
-            dy = y - py[j]
-            s = math.sqrt(dx * dx + dy * dy) * scale
+            s = out[j]
             out[j] = variance * ((1.0 + s) * exp_neg(-s))
     elif code == 2:
         for j in range(n):
-            dx = x - px[j]
-            dy = y - py[j]
-            s = math.sqrt(dx * dx + dy * dy) * scale
+            s = out[j]
             out[j] = variance * ((1.0 + s + s * s / 3.0) * exp_neg(-s))
     else:
         for j in range(n):
-            dx = x - px[j]
-            dy = y - py[j]
-            s = math.sqrt(dx * dx + dy * dy) * scale
-            out[j] = variance * exp_neg(-s)
+            out[j] = variance * exp_neg(-out[j])
 
 
 @inner(fastmath=_FAST)
