@@ -39,7 +39,9 @@ from scipy.spatial.distance import cdist
 
 from swarmsim import Simulation, load_scenario
 from swarmsim.commsmap import matern
+from swarmsim.kernels import matern as kmatern
 from swarmsim.kernels import planning as kplanning
+from swarmsim.kernels.matern import nu_code, scale_of
 from swarmsim.physics import Arena
 from swarmsim.process import one_blas_thread
 
@@ -173,6 +175,8 @@ def kernels(sim: Simulation, n: int, points: int, repeats: int) -> dict:
     alpha = gen.random(n)
     dist = cdist(lattice, stored)
     buffer = np.empty_like(dist)
+    flat, flat_out = dist.reshape(-1), buffer.reshape(-1)
+    scale, code = scale_of(cfg.nu, cfg.length_scale), nu_code(cfg.nu)
     solves = {
         "dtrsm, right side": lambda: blas.dtrsm(1.0, u, ks, side=1, lower=0),
         "dtrsm, left side": lambda: blas.dtrsm(1.0, lower, kst, lower=1),
@@ -190,7 +194,9 @@ def kernels(sim: Simulation, n: int, points: int, repeats: int) -> dict:
         "dtrtri": min(timed(lambda: lapack.dtrtri(lower, lower=1)), timed(lambda: lapack.dtrtri(upper, lower=0))),
         "chol": min(timed(lambda: lapack.dpotrf(k, lower=0)), timed(lambda: lapack.dpotrf(kf, lower=1))),
         "dtrsv": timed(lambda: blas.dtrsv(lower, vector, lower=1)),
-        "exp": timed(lambda: np.exp(dist, out=buffer)),
+        # per entry, the cheaper of numpy's exp alone and the compiled Matern formula of the distances
+        "exp": min(timed(lambda: np.exp(dist, out=buffer)),
+                   timed(lambda: kmatern.of_distances(flat, scale, cfg.variance, code, flat_out))),
         "solve_variants": solve_times,
         "gemv": timed(lambda: ks @ alpha),
     }
@@ -246,7 +252,7 @@ def floor_table(r: dict, kt: dict, phys: float, peak: float) -> tuple[list[tuple
     rows = [  # label, per step, seconds each, seconds per step at peak
         (f"refit of a changed store ({np.mean(changed):.2f} slots changed): dpotrf or slot updates",
          r["fits"], refit, r["fits"] * refit_peak),
-        ("cross-kernel: one exp per entry (E and D)", r["e"] + r["d"], kt["exp"], (r["e"] + r["d"]) * kt["exp"]),
+        ("cross-kernel: one exp (or compiled Matern) per entry (E and D)", r["e"] + r["d"], kt["exp"], (r["e"] + r["d"]) * kt["exp"]),
         ("mean: one gemv (E and D)", r["e"] + r["d"], kt["gemv"], (r["e"] + r["d"]) * 2 * n * m / peak),
         (f"variance: L^-1 K* (E), cheapest: {how}", r["e"], solve / e, solve_peak),
         (f"pymunk C step x {r['sim'].arena.substeps} sub-steps, the run's velocities", 1, phys, phys),
