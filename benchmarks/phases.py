@@ -71,7 +71,7 @@ def overhead_ns() -> float:
 
 def instrument(sim: Simulation, timers: Timers) -> None:
     """Wrap every call of the step (module functions in the simulation's namespace, the components' methods)."""
-    for name in ("neighbour_pairs", "sample_maps", "exchange", "steer", "cells_of"):
+    for name in ("sample_maps", "exchange", "steer", "cells_of"):
         setattr(simmodule, name, timers.wrap(name, getattr(simmodule, name)))
     for name in ("need_plan", "candidate_flags", "set_waypoints"):
         setattr(kmotion, name, timers.wrap(name, getattr(kmotion, name)))
@@ -80,9 +80,10 @@ def instrument(sim: Simulation, timers: Timers) -> None:
         sim.diagnostics: ("observe", "visit"), sim.store: ("add",), sim.loop: ("step",),
         sim.planner: ("plan", "on_links"), sim.gp: ("window_rewards", "sync", "_predict_kernel"),
         sim.arena: ("set_velocities", "step", "positions"), sim._hash: ("update",),
+        sim._near: ("pairs",),
     }
     labels = {sim.diagnostics: "diagnostics.", sim.store: "store.", sim.loop: "decisions.", sim.planner: "planner.",
-              sim.gp: "gp.", sim.arena: "arena.", sim._hash: "hash.", sim: ""}
+              sim.gp: "gp.", sim.arena: "arena.", sim._hash: "hash.", sim._near: "neighbours.", sim: ""}
     for obj, names in targets.items():
         for name in names:
             if hasattr(obj, name):

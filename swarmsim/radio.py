@@ -55,6 +55,35 @@ def neighbour_pairs(positions: np.ndarray, radius: float) -> Neighbours:
     return Neighbours(i, j, distance)
 
 
+class NeighbourSearch:
+    """:func:`neighbour_pairs` at one radius, step after step, from a list of candidates.
+
+    The candidates are the pairs within ``radius + skin`` of the positions at the last
+    rebuild; while no robot has moved ``skin / 2`` from there (a small margin less), they
+    include every pair within ``radius``, so filtering them gives exactly the pairs,
+    order and distances of :func:`neighbour_pairs`. Otherwise the list is rebuilt.
+    """
+
+    def __init__(self, radius: float, skin: float | None = None):
+        self.radius = float(radius)
+        self.skin = self.radius if skin is None else float(skin)
+        self._limit = 0.5 * self.skin * (1.0 - 1e-6)
+        self._built: np.ndarray | None = None
+        self._cand_i = self._cand_j = np.empty(0, dtype=np.int64)
+        self.rebuilds = 0
+
+    def pairs(self, positions: np.ndarray) -> Neighbours:
+        """The unordered pairs within :attr:`radius` of ``positions`` (N, 2)."""
+        positions = arg(positions, np.float64)
+        built = self._built
+        if built is None or built.shape != positions.shape or not kradio.moved_within(positions, built,
+                                                                                       self._limit):
+            self._cand_i, self._cand_j = kradio.pairs_only(positions, self.radius + self.skin)
+            self._built = positions.copy()
+            self.rebuilds += 1
+        return Neighbours(*kradio.pairs_among(self._cand_i, self._cand_j, positions, self.radius))
+
+
 @dataclass(slots=True)
 class Exchange:
     """What happened on the radio in one timestep.

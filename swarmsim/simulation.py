@@ -39,7 +39,7 @@ from swarmsim.outcomes import (
 )
 from swarmsim.physics import Arena, place_robots, steer, substeps_for
 from swarmsim.planners import PLANNERS
-from swarmsim.radio import exchange, neighbour_pairs
+from swarmsim.radio import NeighbourSearch, exchange
 from swarmsim.rng import Streams, as_seed_sequence
 from swarmsim.strategies import STRATEGIES
 from swarmsim.world import WorldMaps, cells_of, make_world, sample_maps
@@ -138,6 +138,7 @@ class Simulation:
         self.obs_c = np.full(n, np.nan)
         self._link_sender = self._link_receiver = np.empty(0, dtype=np.int64)
         self._all = np.arange(n, dtype=np.int64)
+        self._near = NeighbourSearch(max(sc.radio.range, sc.robot.avoid_distance))
         self.messages_delivered = 0
         self.total_messages = 0
         self.trace = Trace(maps=self.map_history) if record_trace else None
@@ -165,8 +166,7 @@ class Simulation:
         d = self.decisions
         pos = self.positions
         self.store.now = self.t  # maps are read at the current step (forgetting, docs/model.md)
-        reach = max(sc.radio.range, sc.robot.avoid_distance)
-        near = neighbour_pairs(pos, reach)
+        near = self._near.pairs(pos)
         radio_pairs = near.within(sc.radio.range) if sc.robot.avoid_distance > sc.radio.range else near
 
         ix, iy = self._cells

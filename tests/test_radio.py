@@ -8,7 +8,13 @@ import numpy as np
 import pytest
 from scipy.stats import binomtest
 
-from swarmsim.radio import Neighbours, delivery_probabilities, exchange, neighbour_pairs
+from swarmsim.radio import (
+    Neighbours,
+    NeighbourSearch,
+    delivery_probabilities,
+    exchange,
+    neighbour_pairs,
+)
 
 
 def brute_pairs(positions: np.ndarray, radius: float) -> set[tuple[int, int]]:
@@ -281,3 +287,19 @@ def test_every_registered_loss_model_gives_probabilities():
         assert np.all((p >= 0) & (p <= 1)) and np.all(p <= q_from)
     with pytest.raises(ValueError, match="unknown loss model 'air'"):
         delivery_probabilities(q_from, q_to, "air")
+
+
+def test_neighbour_search_gives_the_pairs_of_neighbour_pairs_as_robots_move():
+    """The candidate list (rebuilt once a robot moved half its skin) never misses a pair:
+    the same pairs, order and distances as a fresh search, step after step."""
+    rng = np.random.default_rng(5)
+    pos = rng.uniform(0, 40, (120, 2))
+    search = NeighbourSearch(5.0, skin=2.0)
+    for step in range(200):
+        got, want = search.pairs(pos), neighbour_pairs(pos, 5.0)
+        assert np.array_equal(got.i, want.i) and np.array_equal(got.j, want.j)
+        assert np.array_equal(got.distance, want.distance)
+        speed = 2.5 if step % 50 == 0 else 0.3  # now and then a jump past the skin
+        pos = pos + rng.uniform(-speed, speed, pos.shape)
+    assert 1 < search.rebuilds < 200
+    assert len(search.pairs(pos[:1])) == 0  # another swarm size: rebuilt

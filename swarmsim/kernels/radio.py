@@ -40,12 +40,20 @@ def _neighbours_above(i, positions, r2, cx, cy, nx, ny, start, members, found):
     return count
 
 
-@kernel("Tuple((i8[::1], i8[::1], f8[::1]))(f8[:, ::1], f8)")
-def pairs_within(positions, radius):
-    """Unordered pairs ``i < j`` at distance <= radius, sorted, with their distances."""
+@inner
+def _grown(a, used, size):
+    """A copy of ``a[:used]`` in a buffer of ``size``."""
+    out = np.empty(size, a.dtype)
+    out[:used] = a[:used]
+    return out
+
+
+@inner
+def _pairs(positions, radius):
+    """Unordered pairs ``i < j`` at distance <= radius, sorted."""
     n = positions.shape[0]
     if n < 2:
-        return np.empty(0, np.int64), np.empty(0, np.int64), np.empty(0)
+        return np.empty(0, np.int64), np.empty(0, np.int64)
     x0, x1 = positions[0, 0], positions[0, 0]
     y0, y1 = positions[0, 1], positions[0, 1]
     for k in range(n):
@@ -70,17 +78,68 @@ def pairs_within(positions, radius):
         fill[c] += 1
     r2 = radius * radius
     found = np.empty(n, np.int64)
+    pi, pj = np.empty(4 * n, np.int64), np.empty(4 * n, np.int64)
     m = 0
-    for i in range(n):  # first count, then fill: no buffer to grow
-        m += _neighbours_above(i, positions, r2, cx, cy, nx, ny, start, members, found)
-    pi, pj, pd = np.empty(m, np.int64), np.empty(m, np.int64), np.empty(m)
-    m = 0
-    for i in range(n):
-        for q in range(_neighbours_above(i, positions, r2, cx, cy, nx, ny, start, members, found)):
-            j = found[q]
-            pi[m], pj[m] = i, j
-            pd[m] = math.hypot(positions[i, 0] - positions[j, 0], positions[i, 1] - positions[j, 1])
+    for i in range(n):  # one pass; the buffers double when full
+        count = _neighbours_above(i, positions, r2, cx, cy, nx, ny, start, members, found)
+        if m + count > len(pi):
+            grown = max(2 * len(pi), m + count)
+            pi, pj = _grown(pi, m, grown), _grown(pj, m, grown)
+        for q in range(count):
+            pi[m], pj[m] = i, found[q]
             m += 1
+    return pi[:m].copy(), pj[:m].copy()
+
+
+@kernel("Tuple((i8[::1], i8[::1], f8[::1]))(f8[:, ::1], f8)")
+def pairs_within(positions, radius):
+    """Unordered pairs ``i < j`` at distance <= radius, sorted, with their distances."""
+    pi, pj = _pairs(positions, radius)
+    pd = np.empty(len(pi))
+    for q in range(len(pi)):
+        i, j = pi[q], pj[q]
+        pd[q] = math.hypot(positions[i, 0] - positions[j, 0], positions[i, 1] - positions[j, 1])
+    return pi, pj, pd
+
+
+@kernel("Tuple((i8[::1], i8[::1]))(f8[:, ::1], f8)")
+def pairs_only(positions, radius):
+    """The pairs of :func:`pairs_within` without their distances."""
+    return _pairs(positions, radius)
+
+
+@kernel("b1(f8[:, ::1], f8[:, ::1], f8)")
+def moved_within(positions, built, limit):
+    """Whether every robot is within ``limit`` of where it was in ``built`` (squared distances)."""
+    limit2 = limit * limit
+    for k in range(positions.shape[0]):
+        dx = positions[k, 0] - built[k, 0]
+        dy = positions[k, 1] - built[k, 1]
+        if not dx * dx + dy * dy <= limit2:
+            return False
+    return True
+
+
+@kernel("Tuple((i8[::1], i8[::1], f8[::1]))(i8[::1], i8[::1], f8[:, ::1], f8)")
+def pairs_among(cand_i, cand_j, positions, radius):
+    """The candidate pairs (ascending ``i < j``) at distance <= radius, with their distances:
+    the test and the distances of :func:`pairs_within`, so the same pairs wherever the
+    candidates include them all."""
+    r2 = radius * radius
+    m = 0
+    keep = np.empty(len(cand_i), np.int64)
+    for k in range(len(cand_i)):
+        i, j = cand_i[k], cand_j[k]
+        dx = positions[i, 0] - positions[j, 0]
+        dy = positions[i, 1] - positions[j, 1]
+        if dx * dx + dy * dy <= r2:
+            keep[m] = k
+            m += 1
+    pi, pj, pd = np.empty(m, np.int64), np.empty(m, np.int64), np.empty(m)
+    for q in range(m):
+        i, j = cand_i[keep[q]], cand_j[keep[q]]
+        pi[q], pj[q] = i, j
+        pd[q] = math.hypot(positions[i, 0] - positions[j, 0], positions[i, 1] - positions[j, 1])
     return pi, pj, pd
 
 
