@@ -10,7 +10,9 @@ Most comparisons need no square root: the kernels compare the squared distance
 ``dx * dx + dy * dy`` with the square of the distance it is compared to, widened by a
 relative margin (:func:`_low`, :func:`_high`), and take the root only inside that margin. Because the
 rounded root is monotone, the root of the smallest squared distance is the smallest
-distance, and every result is the one the roots alone would give, bit for bit.
+distance, and every result is the one the roots alone would give, bit for bit. The passes
+over a store (squares, their least, counts) have no branch, so that they run as vector code;
+the few slots within a margin are then settled one by one.
 """
 
 from __future__ import annotations
@@ -38,83 +40,79 @@ def _high(near: float) -> float:
 
 
 @inner
-def _square(pos: np.ndarray, k: int, x: float, y: float) -> float:
-    dx = pos[k, 0] - x
-    dy = pos[k, 1] - y
-    return dx * dx + dy * dy
-
-
-@inner
 def _squares(pos: np.ndarray, n: int, x: float, y: float, out: np.ndarray) -> None:
     """``out[k]`` = squared distance from ``(x, y)`` to ``pos[k]`` for ``k < n``."""
     for k in range(n):
-        out[k] = _square(pos, k, x, y)
+        dx = pos[k, 0] - x
+        dy = pos[k, 1] - y
+        out[k] = dx * dx + dy * dy
 
 
 @inner
-def _nearest_to_slot(pos: np.ndarray, n: int, j: int) -> tuple[int, float]:
-    """The first slot nearest to slot ``j`` (other than ``j``) and its distance."""
-    best, where = np.inf, -1
-    hi = np.inf
-    xj, yj = pos[j, 0], pos[j, 1]
+def _least(values: np.ndarray, n: int) -> float:
+    """The smallest of ``values[:n]`` (inf if n = 0); four running minima, so that the
+    comparisons do not wait on each other (a min is exact in any order)."""
+    a = b = c = d = np.inf
+    k = 0
+    while k + 4 <= n:
+        a = min(a, values[k])
+        b = min(b, values[k + 1])
+        c = min(c, values[k + 2])
+        d = min(d, values[k + 3])
+        k += 4
+    while k < n:
+        a = min(a, values[k])
+        k += 1
+    return min(min(a, b), min(c, d))
+
+
+@inner
+def _first_min(values: np.ndarray, n: int) -> int:
+    """The first index of the smallest of ``values[:n]`` (0 if n = 0)."""
+    least = _least(values, n)
     for k in range(n):
-        if k == j:
-            continue
-        s = _square(pos, k, xj, yj)
-        if s > hi:
-            continue
-        d = math.sqrt(s)
-        if d < best:
-            best, where = d, k
-            hi = _high(best)
-    return where, best
+        if values[k] == least:
+            return k
+    return 0
 
 
 @inner
-def _nearest_distance(pos: np.ndarray, n: int, j: int) -> float:
-    """The distance from slot ``j`` to its nearest other slot (inf if none)."""
-    xj, yj = pos[j, 0], pos[j, 1]
-    least = np.inf
+def _count_below(values: np.ndarray, n: int, bound: float) -> int:
+    count = 0
     for k in range(n):
-        if k != j:
-            least = min(least, _square(pos, k, xj, yj))
-    return math.sqrt(least)
+        count += values[k] <= bound
+    return count
 
 
 @inner
-def _farther_than(pos: np.ndarray, n: int, x: float, y: float, limit: float, out: np.ndarray) -> bool:
-    """Whether ``(x, y)`` is farther than ``limit`` from each of the first n points; then
-    ``out[:n]`` holds the squared distances (the scan stops at the first point within ``limit``)."""
+def _within(square: np.ndarray, n: int, limit: float) -> bool:
+    """Whether some ``sqrt(square[k])`` (k < n) is not greater than ``limit``."""
     lo, hi = _low(limit), _high(limit)
+    if _count_below(square, n, hi) == 0:
+        return False
     for k in range(n):
-        s = _square(pos, k, x, y)
-        if s < lo or (s <= hi and not math.sqrt(s) > limit):
-            return False
-        out[k] = s
-    return True
-
-
-@inner
-def _fold(nn: np.ndarray, n: int, square: np.ndarray, skip: int) -> float:
-    """``nn[k] = min(nn[k], sqrt(square[k]))`` for ``k < n`` but ``skip``; returns the least
-    distance ``sqrt(min square)`` over those k (inf if none)."""
-    least = np.inf
-    for k in range(n):
-        if k == skip:
-            continue
         s = square[k]
-        least = min(least, s)
-        if s <= _high(nn[k]):
-            nn[k] = min(nn[k], math.sqrt(s))
-    return math.sqrt(least)
+        if s < lo or (s <= hi and not math.sqrt(s) > limit):
+            return True
+    return False
 
 
 @inner
-def _earlier(value: float, at: int, other: float, where: int) -> tuple[float, int]:
-    """The smaller of two (value, slot) pairs, the earlier slot on a tie (``at = -1``: none yet)."""
-    if at < 0 or other < value or (other == value and where < at):
-        return other, where
-    return value, at
+def _first_root(square: np.ndarray, n: int, d: float) -> int:
+    """The first k < n with ``sqrt(square[k]) == d`` (-1 if none)."""
+    hi = _high(d)
+    for k in range(n):
+        if square[k] <= hi and math.sqrt(square[k]) == d:
+            return k
+    return -1
+
+
+@inner
+def _nearest_distance(pos: np.ndarray, n: int, j: int, buffer: np.ndarray) -> float:
+    """The distance from slot ``j`` to its nearest other slot (inf if none)."""
+    _squares(pos, n, pos[j, 0], pos[j, 1], buffer)
+    buffer[j] = np.inf
+    return math.sqrt(_least(buffer, n))
 
 
 @inner
@@ -137,16 +135,6 @@ def count_full(idx, count, capacity):
     return full
 
 
-@inner
-def _first_min(values: np.ndarray, n: int) -> int:
-    """The first index of the smallest of ``values[:n]``."""
-    a = 0
-    for k in range(1, n):
-        if values[k] < values[a]:
-            a = k
-    return a
-
-
 @kernel("void(i8[::1], f8[:, ::1], f8[::1], i8, f8[::1], f8[:, :, ::1], f8[:, ::1], i8[:, ::1], "
         "i8[::1], i8[::1], i8[:, ::1], f8[:, ::1], i8[::1], i8)")
 def add(idx, points, values, t, u, pos, value, time, count, version, slot_version, nn_dist, closest, max_age):
@@ -157,7 +145,8 @@ def add(idx, points, values, t, u, pos, value, time, count, version, slot_versio
     observation first if that is older than ``max_age`` steps (the first slot among equally
     old ones); Algorithm 4 decides otherwise."""
     capacity = pos.shape[1]
-    square = np.empty(capacity)
+    square = np.empty(capacity)  # from the new point
+    other = np.empty(capacity)  # from a stored point
     lost = np.empty(capacity, dtype=np.int64)
     drawn = 0
     for m in range(len(idx)):
@@ -166,11 +155,13 @@ def add(idx, points, values, t, u, pos, value, time, count, version, slot_versio
         n = count[i]
         nn = nn_dist[i]
         here = pos[i]
-        if n < capacity:  # append
-            _squares(here, n, x, y, square)
-            nearest = _fold(nn, n, square, -1)
+        _squares(here, n, x, y, square)
+        if n < capacity:  # append: the new point can only bring the others closer
+            for k in range(n):
+                if square[k] <= _high(nn[k]):
+                    nn[k] = min(nn[k], math.sqrt(square[k]))
             _write(i, n, x, y, v, t, pos, value, time, version, slot_version)
-            nn[n] = nearest
+            nn[n] = math.sqrt(_least(square, n))
             count[i] = n + 1
             closest[i] = _first_min(nn, n + 1)
             continue
@@ -181,46 +172,36 @@ def add(idx, points, values, t, u, pos, value, time, count, version, slot_versio
             oldest = _first_min(time[i], n)
             if t - time[i, oldest] > max_age:
                 slot = oldest
-                _squares(here, n, x, y, square)
         if slot < 0:
             a = closest[i]  # the first slot of the closest pair
-            if not _farther_than(here, n, x, y, nn[a], square):
+            if _within(square, n, nn[a]):
                 continue
             slot = a
-            if not draw < 0.5:
-                slot = _nearest_to_slot(here, n, a)[0]
-        # One pass over the others: the slots whose nearest point was the replaced one (their
-        # distance to it equals nn: recomputed below), then the new point's distances folded in.
-        sx, sy = here[slot, 0], here[slot, 1]
-        nlost = 0
-        least = np.inf
-        best, first = np.inf, -1  # the smallest nn among the slots kept, and its first slot
+            if not draw < 0.5:  # the first slot nearest to a
+                _squares(here, n, here[a, 0], here[a, 1], other)
+                other[a] = np.inf
+                slot = _first_root(other, n, math.sqrt(_least(other, n)))
+        # The slots whose nearest point was the replaced one (their distance to it equals
+        # nn) are recomputed below; the others fold the new point's distance in.
+        _squares(here, n, here[slot, 0], here[slot, 1], other)
+        other[slot] = square[slot] = np.inf
+        near = 0  # the slots within the margin of their nn from either point, listed
         for k in range(n):
+            high = _high(nn[k])
+            lost[near] = k
+            near += (other[k] <= high) | (square[k] <= high)
+        nlost = 0
+        for r in range(near):
+            k = lost[r]
             if k == slot:
                 continue
-            s = _square(here, k, sx, sy)
-            near = nn[k]
-            if s <= _high(near) and math.sqrt(s) == near:
+            if other[k] <= _high(nn[k]) and math.sqrt(other[k]) == nn[k]:
                 lost[nlost] = k
                 nlost += 1
-                continue
-            s = square[k]
-            least = min(least, s)
-            if s <= _high(near):
-                near = min(near, math.sqrt(s))
-                nn[k] = near
-            if near < best:
-                best, first = near, k
+            elif square[k] <= _high(nn[k]):
+                nn[k] = min(nn[k], math.sqrt(square[k]))
         _write(i, slot, x, y, v, t, pos, value, time, version, slot_version)
-        for r in range(nlost):  # their nearest may be the new point: fold it in first
-            k = lost[r]
-            s = square[k]
-            least = min(least, s)
-        nearest = math.sqrt(least)
-        nn[slot] = nearest
-        best, first = _earlier(best, first, nearest, slot)
+        nn[slot] = math.sqrt(_least(square, n))
         for r in range(nlost):
-            k = lost[r]
-            nn[k] = _nearest_distance(here, n, k)
-            best, first = _earlier(best, first, nn[k], k)
-        closest[i] = first
+            nn[lost[r]] = _nearest_distance(here, n, lost[r], other)
+        closest[i] = _first_min(nn, n)
