@@ -116,6 +116,8 @@ class Arena:
         self._is_robot = self._order >= 0
         self._robot_order = self._order[self._is_robot]
         self._rows = np.zeros((len(self._order), 2))
+        self._velocities = pbatch.Buffer()  # reads the velocities from _rows itself (set in place)
+        self._velocities.set_float_buf(self._rows)
         # The usual case: the robots' records come first, in order, and then the static body's.
         self._in_order = bool(np.array_equal(self._order[: self.count], np.arange(self.count))
                               and (self._order[self.count:] < 0).all())
@@ -156,9 +158,7 @@ class Arena:
             self._rows[: self.count] = velocity
         else:
             self._rows[self._is_robot] = velocity[self._robot_order]
-        buf = pbatch.Buffer()
-        buf.set_float_buf(self._rows.tobytes())
-        pbatch.set_space_bodies(self.space, self._vel_fields, buf)
+        pbatch.set_space_bodies(self.space, self._vel_fields, self._velocities)
 
     def step(self) -> None:
         """Advance one timestep: ``substeps`` calls of chipmunk's ``cpSpaceStep``.
