@@ -126,6 +126,16 @@ def _stream_states(sim) -> str:
     return hashlib.sha256(json.dumps(states, sort_keys=True, default=str).encode()).hexdigest()
 
 
+def _received(b) -> tuple[np.ndarray, ...]:
+    """Every robot's B as (receiver, sender, opinion, rho) arrays, sorted by receiver and sender
+    (the order senders were first heard in does not change a run)."""
+    held = np.arange(b.sender.shape[1]) < b.size[:, None]
+    receivers = np.broadcast_to(np.arange(b.count)[:, None], held.shape)[held]
+    senders = b.sender[held]
+    order = np.lexsort((senders, receivers))
+    return receivers[order], senders[order], b.opinion[held][order], b.rho[held][order]
+
+
 def state_digests(sim, include_maps: bool = False) -> dict[str, str]:
     """One sha256 per field of a simulation's state (reads only; the run is not changed)."""
     d = sim.decisions
@@ -137,7 +147,7 @@ def state_digests(sim, include_maps: bool = False) -> dict[str, str]:
         "belief": _digest(d.belief),
         "samples": _digest(d.samples_one, d.samples_total),
         "estimate": _digest(d.estimate, d.g),
-        "received": _digest(d.b_has, np.where(d.b_has, d.b_belief, 0), np.where(d.b_has, d.b_rho, 0.0)),
+        "received": _digest(*_received(d.beliefs)),
         "concentration": _digest(d.concentration, d.locked),
         "obs_c": _digest(sim.obs_c),
         "store": _digest(store.count, store.pos, store.value, store.time),

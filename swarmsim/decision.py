@@ -29,6 +29,96 @@ from swarmsim.kernels import decision as kdecision
 from swarmsim.kernels.decision import EXPLORATION
 
 
+class BeliefSet:
+    """The belief sets B of all robots, sparse: robot i's B is ``size[i]`` slots of
+    ``sender[i]``, ``opinion[i]`` and ``rho[i]``, in the order the senders were first heard.
+
+    Its memory is N x (the largest B held so far, doubled when a robot's B outgrows it), never
+    N x N; clearing a B is ``size[i] = 0``. :meth:`opinion_of` and :meth:`rho_of` read
+    entries by (receiver, sender); :class:`DenseView` gives the dense (N, N) reading.
+    """
+
+    def __init__(self, count: int, slots: int = 8):
+        self.count = int(count)
+        slots = max(1, min(int(slots), self.count))
+        self.sender = np.zeros((count, slots), dtype=np.int64)
+        self.opinion = np.zeros((count, slots), dtype=np.int8)
+        self.rho = np.zeros((count, slots))
+        self.size = np.zeros(count, dtype=np.int64)
+
+    def grow(self) -> None:
+        """Double the slots per robot (up to N), keeping every entry."""
+        old = self.sender.shape[1]
+        slots = min(2 * old, self.count)
+        for name in ("sender", "opinion", "rho"):
+            a = getattr(self, name)
+            b = np.zeros((self.count, slots), dtype=a.dtype)
+            b[:, :old] = a
+            setattr(self, name, b)
+
+    def slots_of(self, receivers: np.ndarray, senders: np.ndarray) -> np.ndarray:
+        """The slot of each (receiver, sender) pair, -1 where the sender is not in that B."""
+        return kdecision.slots_of(arg(receivers, np.int64), arg(senders, np.int64), self.sender, self.size)
+
+    def opinion_of(self, receivers: np.ndarray, senders: np.ndarray) -> np.ndarray:
+        """The recorded opinion of each (receiver, sender) pair; every sender must be in that B."""
+        receivers = arg(receivers, np.int64)
+        return self.opinion[receivers, self.slots_of(receivers, senders)]
+
+    def rho_of(self, receivers: np.ndarray, senders: np.ndarray) -> np.ndarray:
+        """The recorded rho of each (receiver, sender) pair; every sender must be in that B."""
+        receivers = arg(receivers, np.int64)
+        return self.rho[receivers, self.slots_of(receivers, senders)]
+
+    def put(self, receivers, senders, opinions, rhos=0.5) -> None:
+        """Set entries of B (tests and tools; the loop records through :func:`record_beliefs`)."""
+        receivers, senders = np.broadcast_arrays(np.atleast_1d(receivers), np.atleast_1d(senders))
+        opinions, rhos = np.broadcast_to(opinions, receivers.shape), np.broadcast_to(rhos, receivers.shape)
+        while int(self.size.max(initial=0)) + len(receivers) > self.sender.shape[1] < self.count:
+            self.grow()
+        kdecision.put(arg(receivers, np.int64), arg(senders, np.int64), arg(opinions, np.int8),
+                      arg(rhos, np.float64), self.sender, self.opinion, self.rho, self.size)
+
+    def dense(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Rows ``rows`` of B as dense (len(rows), N) has, opinion and rho arrays."""
+        rows = arg(rows, np.int64)
+        has = np.zeros((len(rows), self.count), dtype=bool)
+        opinion = np.zeros((len(rows), self.count), dtype=np.int8)
+        rho = np.zeros((len(rows), self.count))
+        kdecision.dense_rows(rows, self.sender, self.opinion, self.rho, self.size, has, opinion, rho)
+        return has, opinion, rho
+
+
+class DenseView:
+    """A read-only (N, N) reading of B (``d.b_has``, ``d.b_belief``, ``d.b_rho``): indexing it
+    as a numpy array builds only the rows asked for; ``np.asarray`` builds all N x N."""
+
+    def __init__(self, beliefs: BeliefSet, which: int):
+        self._beliefs, self._which = beliefs, which
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (self._beliefs.count, self._beliefs.count)
+
+    def __getitem__(self, key):
+        key = key if isinstance(key, tuple) else (key,)
+        rows = np.arange(self._beliefs.count)[key[0]]
+        block = self._beliefs.dense(np.ravel(rows))[self._which]
+        return block[(np.arange(block.shape[0]).reshape(np.shape(rows)), *key[1:])]
+
+    def __setitem__(self, key, value):
+        raise TypeError("B is read-only here: record with swarmsim.decision.record_beliefs or BeliefSet.put")
+
+    def __array__(self, dtype=None, copy=None):
+        block = self._beliefs.dense(np.arange(self._beliefs.count))[self._which]
+        return block if dtype is None else block.astype(dtype)
+
+    def __getattr__(self, name):  # .any(), .sum(), .copy(), ...: those of the dense array
+        if name.startswith("__"):
+            raise AttributeError(name)
+        return getattr(np.asarray(self), name)
+
+
 @dataclass
 class DecisionState:
     """Per-robot decision arrays (structure of arrays over robots)."""
@@ -41,9 +131,7 @@ class DecisionState:
     samples_total: np.ndarray  # int64, samples in the current E period
     estimate: np.ndarray  # float64, the robot's estimate of the feature-1 ratio
     g: np.ndarray  # float64, last modulation
-    b_has: np.ndarray  # bool (N, N): B[i] holds a message from sender j
-    b_belief: np.ndarray  # int8 (N, N): latest opinion (belief or vote) of sender j recorded by i
-    b_rho: np.ndarray  # float64 (N, N): latest estimate (rho) of sender j recorded by i
+    beliefs: BeliefSet  # B: per robot, the latest opinion and rho of each distinct sender heard
     concentration: np.ndarray  # float64, MFDM's C (NaN for other strategies)
     locked: np.ndarray  # bool, MFDM's locked decision
 
@@ -59,12 +147,25 @@ class DecisionState:
             samples_total=np.zeros(count, dtype=np.int64),
             estimate=np.full(count, 0.5),
             g=np.ones(count),
-            b_has=np.zeros((count, count), dtype=bool),
-            b_belief=np.zeros((count, count), dtype=np.int8),
-            b_rho=np.zeros((count, count)),
+            beliefs=BeliefSet(count),
             concentration=np.full(count, np.nan),
             locked=np.zeros(count, dtype=bool),
         )
+
+    @property
+    def b_has(self) -> DenseView:
+        """B as a read-only (N, N) view: ``b_has[i, j]``, robot i holds a message from sender j."""
+        return DenseView(self.beliefs, 0)
+
+    @property
+    def b_belief(self) -> DenseView:
+        """``b_belief[i, j]``: the latest opinion (belief or vote) of sender j in i's B (0 if none)."""
+        return DenseView(self.beliefs, 1)
+
+    @property
+    def b_rho(self) -> DenseView:
+        """``b_rho[i, j]``: the latest estimate (rho) of sender j in i's B (0 if none)."""
+        return DenseView(self.beliefs, 2)
 
     @property
     def rho(self) -> np.ndarray:
@@ -104,9 +205,17 @@ def record_beliefs(
     (N,) is the opinion each robot's heartbeat carries (the strategy's
     :meth:`~swarmsim.strategies.base.Strategy.vote`); its belief when not given.
     """
-    carried = d.belief if carried is None else carried
-    return kdecision.record(arg(sender, np.int64), arg(receiver, np.int64), arg(carried, np.int8), d.state,
-                            d.belief, d.estimate, d.b_has, d.b_belief, d.b_rho)
+    carried = arg(d.belief if carried is None else carried, np.int8)
+    sender, receiver = arg(sender, np.int64), arg(receiver, np.int64)
+    b = d.beliefs
+    taken = np.empty(len(sender), dtype=bool)
+    start = 0
+    while True:  # a receiver's B full: grow B, record on from that heartbeat
+        start = kdecision.record(sender, receiver, carried, d.state, d.belief, d.estimate, b.sender, b.opinion,
+                                 b.rho, b.size, taken, start)
+        if start == len(sender):
+            return taken
+        b.grow()
 
 
 class DecisionLoop:
@@ -139,7 +248,7 @@ class DecisionLoop:
 
         if len(end_d):
             self.strategy.end_dissemination(d, end_d, rng)
-            kdecision.begin_exploration(end_d, d.b_has, d.state, d.phase_t, d.phase_len, d.samples_one,
+            kdecision.begin_exploration(end_d, d.beliefs.size, d.state, d.phase_t, d.phase_len, d.samples_one,
                                         d.samples_total, self.explore_steps)
 
         self.strategy.after_step(d, t)

@@ -20,9 +20,7 @@ NONE = np.empty(0, dtype=np.intp)
 
 
 def put_b(d, receiver: int, sender: int, belief: int, rho: float = 0.5) -> None:
-    d.b_has[receiver, sender] = True
-    d.b_belief[receiver, sender] = belief
-    d.b_rho[receiver, sender] = rho
+    d.beliefs.put(receiver, sender, belief, rho)
 
 
 def test_registry():
@@ -222,8 +220,7 @@ def test_mfdm_estimate_is_cumulative_and_g_is_the_confidence(decision_state, mak
 def hear(strategy, d, receivers, senders, votes, t):
     """Record the votes in B (as the loop does before the strategy sees them) and pass them on."""
     receivers, senders = np.asarray(receivers), np.asarray(senders)
-    d.b_has[receivers, senders] = True
-    d.b_belief[receivers, senders] = votes
+    d.beliefs.put(receivers, senders, votes)
     strategy.on_beliefs(d, receivers, senders, t)
 
 

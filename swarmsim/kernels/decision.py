@@ -10,30 +10,83 @@ from __future__ import annotations
 
 import numpy as np
 
-from swarmsim.jit import kernel
-from swarmsim.kernels.choice import nth_true
+from swarmsim.jit import inner, kernel
 
 #: The two states of the E/D machine (``DecisionState.state``), defined here once: the
 #: compiled code needs them as constants, and :mod:`swarmsim.decision` imports them.
 EXPLORATION, DISSEMINATION = 0, 1
 
 
-@kernel("b1[::1](i8[::1], i8[::1], ro(i1[::1]), i1[::1], i1[::1], f8[::1], b1[:, ::1], i1[:, ::1], f8[:, ::1])")
-def record(sender, receiver, carried, state, belief, estimate, b_has, b_opinion, b_rho):
-    """Record in B the opinion and rho of every delivered heartbeat whose sender is in D.
+@inner
+def find(row_sender, size, s):
+    """The slot of sender ``s`` among the first ``size`` of one robot's B (-1 if absent)."""
+    for k in range(size):
+        if row_sender[k] == s:
+            return k
+    return -1
 
-    Returns the mask of the heartbeats taken. rho is the estimate of the sender's belief.
+
+@kernel("i8(i8[::1], i8[::1], ro(i1[::1]), i1[::1], i1[::1], f8[::1], i8[:, ::1], i1[:, ::1], f8[:, ::1], "
+        "i8[::1], b1[::1], i8)")
+def record(sender, receiver, carried, state, belief, estimate, b_sender, b_opinion, b_rho, b_size, taken, start):
+    """Record in B the opinion and rho of every delivered heartbeat ``k >= start`` whose sender
+    is in D (``taken[k]`` says which); rho is the estimate of the sender's belief.
+
+    B holds, per robot, ``b_size`` slots of (sender, opinion, rho) in the order the senders
+    were first heard. Returns ``len(sender)``, or the first k whose receiver's B is full: the
+    caller then grows B and records from there.
     """
-    taken = np.zeros(len(sender), np.bool_)
-    for k in range(len(sender)):
+    for k in range(start, len(sender)):
         s, r = sender[k], receiver[k]
         if state[s] != DISSEMINATION:
+            taken[k] = False
             continue
+        slot = find(b_sender[r], b_size[r], s)
+        if slot < 0:
+            slot = b_size[r]
+            if slot == b_sender.shape[1]:
+                return k
+            b_sender[r, slot] = s
+            b_size[r] = slot + 1
         taken[k] = True
-        b_has[r, s] = True
-        b_opinion[r, s] = carried[s]
-        b_rho[r, s] = estimate[s] if belief[s] == 1 else 1.0 - estimate[s]
-    return taken
+        b_opinion[r, slot] = carried[s]
+        b_rho[r, slot] = estimate[s] if belief[s] == 1 else 1.0 - estimate[s]
+    return len(sender)
+
+
+@kernel("void(i8[::1], i8[::1], i1[::1], f8[::1], i8[:, ::1], i1[:, ::1], f8[:, ::1], i8[::1])")
+def put(receivers, senders, opinions, rhos, b_sender, b_opinion, b_rho, b_size):
+    """Set B's entries (receiver, sender) to the given opinions and rhos (B must have room)."""
+    for k in range(len(receivers)):
+        r, s = receivers[k], senders[k]
+        slot = find(b_sender[r], b_size[r], s)
+        if slot < 0:
+            slot = b_size[r]
+            b_sender[r, slot] = s
+            b_size[r] = slot + 1
+        b_opinion[r, slot] = opinions[k]
+        b_rho[r, slot] = rhos[k]
+
+
+@kernel("i8[::1](i8[::1], i8[::1], i8[:, ::1], i8[::1])")
+def slots_of(receivers, senders, b_sender, b_size):
+    """The slot of each (receiver, sender) in B, -1 where the receiver's B lacks the sender."""
+    out = np.empty(len(receivers), np.int64)
+    for k in range(len(receivers)):
+        out[k] = find(b_sender[receivers[k]], b_size[receivers[k]], senders[k])
+    return out
+
+
+@kernel("void(i8[::1], i8[:, ::1], i1[:, ::1], f8[:, ::1], i8[::1], b1[:, ::1], i1[:, ::1], f8[:, ::1])")
+def dense_rows(rows, b_sender, b_opinion, b_rho, b_size, has, opinion, rho):
+    """Rows of B as dense (len(rows), N) arrays (zeros where a sender is absent)."""
+    for r in range(len(rows)):
+        i = rows[r]
+        for k in range(b_size[i]):
+            s = b_sender[i, k]
+            has[r, s] = True
+            opinion[r, s] = b_opinion[i, k]
+            rho[r, s] = b_rho[i, k]
 
 
 @kernel("Tuple((i8[::1], i8[::1]))(i1[::1], i8[::1], i8[::1], i8[::1], i8[::1], ro(i1[::1]))")
@@ -59,33 +112,44 @@ def advance(state, phase_t, phase_len, samples_one, samples_total, features):
     return end_e[:ne].copy(), end_d[:nd].copy()
 
 
-@kernel("i1[::1](i8[::1], i1[::1], i1[::1], b1[:, ::1], i1[:, ::1], b1)")
-def majority(idx, belief, own, b_has, b_opinion, tie_one):
+@kernel("i1[::1](i8[::1], i1[::1], i1[::1], i1[:, ::1], i8[::1], b1)")
+def majority(idx, belief, own, b_opinion, b_size, tie_one):
     """Per robot of ``idx``: the majority of the opinions in its B plus its own vote ``own``;
     a tie keeps its belief, or gives 1 if ``tie_one``."""
     out = np.empty(len(idx), np.int8)
     for r in range(len(idx)):
         i = idx[r]
         ones = zeros = 0
-        has, opinion = b_has[i], b_opinion[i]
-        for j in range(len(has)):
-            if has[j]:
-                if opinion[j] == 1:
-                    ones += 1
-                elif opinion[j] == 0:
-                    zeros += 1
+        for k in range(b_size[i]):
+            if b_opinion[i, k] == 1:
+                ones += 1
+            elif b_opinion[i, k] == 0:
+                zeros += 1
         ones += own[r] == 1
         zeros += own[r] == 0
         out[r] = 1 if ones > zeros else (0 if zeros > ones else (1 if tie_one else belief[i]))
     return out
 
 
-@kernel("i8[::1](i8[::1], f8[::1], b1[:, ::1])")
-def random_sender(idx, u, b_has):
-    """Per robot of ``idx``: the ``floor(u * |B|)``-th sender of its B (-1 if B is empty)."""
+@kernel("i8[::1](i8[::1], f8[::1], i8[:, ::1], i8[::1])")
+def random_sender(idx, u, b_sender, b_size):
+    """Per robot of ``idx``: the ``floor(u * |B|)``-th sender of its B in ascending sender
+    order (-1 if B is empty)."""
     out = np.empty(len(idx), np.int64)
     for r in range(len(idx)):
-        out[r] = nth_true(b_has[idx[r]], u[r], -1)
+        i = idx[r]
+        count = b_size[i]
+        if count == 0:
+            out[r] = -1
+            continue
+        rank = min(int(u[r] * count), count - 1)
+        for k in range(count):  # the sender with exactly ``rank`` smaller ones (senders are distinct)
+            s, below = b_sender[i, k], 0
+            for q in range(count):
+                below += b_sender[i, q] < s
+            if below == rank:
+                out[r] = s
+                break
     return out
 
 
@@ -100,11 +164,11 @@ def begin_dissemination(idx, g, last_g, state, phase_t, phase_len, disseminate_s
         phase_len[i] = max(1, round(disseminate_steps * g[r]))
 
 
-@kernel("void(i8[::1], b1[:, ::1], i1[::1], i8[::1], i8[::1], i8[::1], i8[::1], i8)")
-def begin_exploration(idx, b_has, state, phase_t, phase_len, samples_one, samples_total, explore_steps):
+@kernel("void(i8[::1], i8[::1], i1[::1], i8[::1], i8[::1], i8[::1], i8[::1], i8)")
+def begin_exploration(idx, b_size, state, phase_t, phase_len, samples_one, samples_total, explore_steps):
     """Robots ``idx`` clear B and enter E (counters restart)."""
     for i in idx:
-        b_has[i, :] = False
+        b_size[i] = 0
         state[i] = EXPLORATION
         phase_t[i] = 0
         phase_len[i] = explore_steps

@@ -52,8 +52,8 @@ class Strategy:
 
     def on_beliefs(self, d: DecisionState, receivers: np.ndarray, senders: np.ndarray, t: int) -> None:
         """Called with the opinions taken this step (senders in D), in ascending pair order,
-        after they are recorded: ``d.b_belief[receivers, senders]`` holds them (only if
-        :attr:`hears_beliefs`)."""
+        after they are recorded: ``d.beliefs.opinion_of(receivers, senders)`` gives them (only
+        if :attr:`hears_beliefs`)."""
 
     def after_step(self, d: DecisionState, t: int) -> None:
         """Called at the end of every timestep."""
@@ -72,7 +72,7 @@ def majority(d: DecisionState, idx: np.ndarray, tie: str, own: np.ndarray | None
     """
     idx = arg(idx, np.int64)
     own = d.belief[idx] if own is None else arg(own, np.int8)
-    return kdecision.majority(idx, d.belief, own, d.b_has, d.b_belief, tie == "one")
+    return kdecision.majority(idx, d.belief, own, d.beliefs.opinion, d.beliefs.size, tie == "one")
 
 
 def pick_random_sender(d: DecisionState, idx: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -81,4 +81,4 @@ def pick_random_sender(d: DecisionState, idx: np.ndarray, rng: np.random.Generat
     Draws one uniform per robot in ``idx`` whether or not its B is empty.
     """
     u = rng.random(len(idx))
-    return kdecision.random_sender(arg(idx, np.int64), u, d.b_has)
+    return kdecision.random_sender(arg(idx, np.int64), u, d.beliefs.sender, d.beliefs.size)

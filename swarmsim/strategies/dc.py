@@ -25,5 +25,5 @@ class DirectComparison(Strategy):
         chosen = pick_random_sender(d, idx, rng)
         ok = chosen >= 0
         rows, cols = idx[ok], chosen[ok]
-        better = d.b_rho[rows, cols] > d.rho_at(rows)
-        d.belief[rows[better]] = d.b_belief[rows[better], cols[better]]
+        better = d.beliefs.rho_of(rows, cols) > d.rho_at(rows)
+        d.belief[rows[better]] = d.beliefs.opinion_of(rows[better], cols[better])

@@ -27,4 +27,4 @@ class DirectModulationVoter(Strategy):
     def end_dissemination(self, d: DecisionState, idx: np.ndarray, rng: np.random.Generator) -> None:
         chosen = pick_random_sender(d, idx, rng)
         ok = chosen >= 0
-        d.belief[idx[ok]] = d.b_belief[idx[ok], chosen[ok]]
+        d.belief[idx[ok]] = d.beliefs.opinion_of(idx[ok], chosen[ok])

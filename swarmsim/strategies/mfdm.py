@@ -31,6 +31,7 @@ import numpy as np
 
 from swarmsim.decision import DecisionState
 from swarmsim.jit import arg, kernel
+from swarmsim.kernels.decision import find
 from swarmsim.strategies.base import Strategy, majority
 
 NEVER = np.iinfo(np.int64).min // 2
@@ -82,7 +83,8 @@ class MultiFeature(Strategy):
     def on_beliefs(self, d: DecisionState, receivers: np.ndarray, senders: np.ndarray, t: int) -> None:
         cfg = self.scenario.mfdm
         _concentrate(arg(receivers, np.int64), arg(senders, np.int64), int(t), int(cfg.memory),
-                     float(cfg.concentration_rate), self.last_heard, d.b_belief, d.concentration)
+                     float(cfg.concentration_rate), self.last_heard, d.beliefs.sender, d.beliefs.opinion,
+                     d.beliefs.size, d.concentration)
 
     def after_step(self, d: DecisionState, t: int) -> None:
         cfg = self.scenario.mfdm
@@ -102,8 +104,8 @@ def _votes(estimate, belief, locked):
     return out
 
 
-@kernel("void(i8[::1], i8[::1], i8, i8, f8, i8[:, ::1], i1[:, ::1], f8[::1])")
-def _concentrate(receivers, senders, t, memory, rate, last_heard, opinion, concentration):
+@kernel("void(i8[::1], i8[::1], i8, i8, f8, i8[:, ::1], i8[:, ::1], i1[:, ::1], i8[::1], f8[::1])")
+def _concentrate(receivers, senders, t, memory, rate, last_heard, b_sender, b_opinion, b_size, concentration):
     """Refresh the memory of every reception; fold the votes from senders not heard within
     ``memory`` steps into C, in ascending (receiver, sender) order."""
     n = concentration.shape[0]
@@ -121,7 +123,8 @@ def _concentrate(receivers, senders, t, memory, rate, last_heard, opinion, conce
         last_heard[r, s] = t
     for k in range(fresh):
         r, s = keys[k] // n, keys[k] % n
-        concentration[r] = (1.0 - rate) * concentration[r] + rate * opinion[r, s]
+        vote = b_opinion[r, find(b_sender[r], b_size[r], s)]  # just recorded: in B
+        concentration[r] = (1.0 - rate) * concentration[r] + rate * vote
 
 
 @kernel("void(f8[::1], f8, i8, i1[::1], i8[::1], b1[::1])")
