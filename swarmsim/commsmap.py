@@ -39,21 +39,31 @@ class ObservationStore:
     ``version[i]`` is bumped on every change of robot i's store and ``slot_version[i, s]``
     whenever slot s is written; ``nn_dist[i, s]`` is the distance from slot s to its
     nearest other stored point (inf if none). Distances are ``sqrt(dx^2 + dy^2)``.
+
+    Offers are applied late: :meth:`add` draws the step's uniforms and logs the offers, and
+    the log is applied robot by robot (:func:`swarmsim.kernels.store.add_logged`) when any
+    array is read, or every :attr:`LOG_STEPS` steps. A robot's store is then read once for
+    many offers; the arrays read are those step-by-step offers would have left.
     """
+
+    LOG_STEPS = 32
+    _ARRAYS = ("pos", "value", "time", "count", "version", "slot_version", "nn_dist", "closest")
 
     def __init__(self, count: int, capacity: int, max_age: int | None = None):
         jit.load()
         self.capacity = int(capacity)
         self.max_age = max_age  # gp.max_age: a full store replaces its oldest expired observation first
-        self.pos = np.zeros((count, capacity, 2))
-        self.value = np.zeros((count, capacity))
-        self.time = np.zeros((count, capacity), dtype=np.int64)
-        self.count = np.zeros(count, dtype=np.int64)
         self.now = 0  # the step the maps are read at (set by the simulation; forgetting uses it)
-        self.version = np.zeros(count, dtype=np.int64)
-        self.slot_version = np.zeros((count, capacity), dtype=np.int64)
-        self.nn_dist = np.full((count, capacity), np.inf)
-        self.closest = np.zeros(count, dtype=np.int64)  # first slot of the smallest nn_dist
+        self._pos = np.zeros((count, capacity, 2))
+        self._value = np.zeros((count, capacity))
+        self._time = np.zeros((count, capacity), dtype=np.int64)
+        self._count = np.zeros(count, dtype=np.int64)
+        self._version = np.zeros(count, dtype=np.int64)
+        self._slot_version = np.zeros((count, capacity), dtype=np.int64)
+        self._nn_dist = np.full((count, capacity), np.inf)
+        self._closest = np.zeros(count, dtype=np.int64)  # first slot of the smallest nn_dist
+        self._held = np.zeros(count, dtype=np.int64)  # count once the log is applied
+        self._log: list[tuple] = []
 
     def add(self, idx: np.ndarray, points: np.ndarray, values: np.ndarray, t: int, rng: np.random.Generator) -> None:
         """Offer one observation to each robot in ``idx`` (distinct robots; Algorithm 4).
@@ -63,16 +73,50 @@ class ObservationStore:
         if len(idx) == 0:
             return
         idx = arg(idx, np.int64)
-        full = kstore.count_full(idx, self.count, self.capacity)
+        full = kstore.count_full(idx, self._held, self.capacity)
         u = rng.random(full) if full else _NO_DRAWS
-        kstore.add(idx, arg(points, np.float64), arg(values, np.float64),
-                   int(t), u, self.pos, self.value, self.time, self.count, self.version, self.slot_version,
-                   self.nn_dist, self.closest, -1 if self.max_age is None else int(self.max_age))
+        self._log.append((idx.copy(), np.array(points, dtype=np.float64), np.array(values, dtype=np.float64),
+                          np.full(len(idx), int(t), dtype=np.int64), kstore.spread_draws(idx, self._held,
+                                                                                          self.capacity, u)))
+        if len(self._log) >= self.LOG_STEPS:
+            self.flush()
+
+    def flush(self) -> None:
+        """Apply the logged offers (reading any array does)."""
+        if not self._log:
+            return
+        log, self._log = self._log, []
+        robots, points, values, times, draws = (np.concatenate(part) for part in zip(*log, strict=True))
+        kstore.add_logged(robots, points, values, times, draws, self._pos, self._value, self._time, self._count,
+                          self._version, self._slot_version, self._nn_dist, self._closest,
+                          -1 if self.max_age is None else int(self.max_age))
+
+    def view(self, idx: np.ndarray) -> ObservationStore:
+        """The stores of robots ``idx`` (row r: robot idx[r]), copied."""
+        out = object.__new__(ObservationStore)
+        out.capacity, out.now, out.max_age, out._log = self.capacity, self.now, self.max_age, []
+        for name in self._ARRAYS:
+            setattr(out, "_" + name, getattr(self, name)[idx])
+        out._held = out._count.copy()
+        return out
 
     def observations(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Copies of robot i's stored positions, values and times."""
         n = int(self.count[i])
         return self.pos[i, :n].copy(), self.value[i, :n].copy(), self.time[i, :n].copy()
+
+
+def _read(name: str) -> property:
+    def get(self):
+        if self._log:
+            self.flush()
+        return getattr(self, "_" + name)
+
+    return property(get, doc=f"The stores' ``{name}`` array (the logged offers applied first).")
+
+
+for _name in ObservationStore._ARRAYS:
+    setattr(ObservationStore, _name, _read(_name))
 
 
 _NO_DRAWS = np.empty(0)
@@ -252,11 +296,7 @@ class BatchedGP(GPBackend):
         copy._max_age, copy._rate = self._max_age, self._rate
         for name in self._FACTOR:
             setattr(copy, name, getattr(self, name)[idx])
-        view = object.__new__(ObservationStore)
-        view.capacity, view.now, view.max_age = store.capacity, store.now, store.max_age
-        for name in ("pos", "value", "time", "count", "version", "slot_version", "nn_dist", "closest"):
-            setattr(view, name, getattr(store, name)[idx])
-        copy.sync(view, np.arange(len(idx), dtype=np.int64))
+        copy.sync(store.view(idx), np.arange(len(idx), dtype=np.int64))
         return copy
 
 
