@@ -91,7 +91,7 @@ class Diagnostics:
 
     def visit(self, ix: np.ndarray, iy: np.ndarray) -> None:
         """Mark the cells the robots stand on after a step."""
-        self.visited[ix, iy] = True
+        kdiag.mark(arg(ix, np.int64), arg(iy, np.int64), self.visited)
 
     @property
     def coverage(self) -> float:

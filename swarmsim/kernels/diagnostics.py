@@ -7,6 +7,13 @@ import numpy as np
 from swarmsim.jit import kernel
 
 
+@kernel("void(i8[::1], i8[::1], b1[:, ::1])")
+def mark(ix, iy, visited):
+    """``visited[ix[k], iy[k]] = True`` for every k."""
+    for k in range(len(ix)):
+        visited[ix[k], iy[k]] = True
+
+
 @kernel("i8(i8, i8[::1], i8[::1])")
 def largest_component(count, pair_i, pair_j):
     """Size of the largest connected component of the graph on ``count`` nodes with edges (i, j).

@@ -2,7 +2,9 @@
 
 They repeat the definitions' floating-point operations in the same order (``hypot``
 for distances, the avoidance pushes added first for every pair's lower index, then for
-its upper one), so that trajectories stay bit for bit what they were.
+its upper one), so that trajectories stay bit for bit what they were. Where a distance is
+only compared with a bound, its square is compared first and the ``hypot`` taken only
+within a relative margin of 1e-9 (the same answer: hypot is exact to an ulp).
 """
 
 from __future__ import annotations
@@ -20,10 +22,15 @@ def need_plan(positions, waypoints, has_waypoint, since_plan, tolerance, replan_
     their last plan (ascending)."""
     n = positions.shape[0]
     out = np.empty(n, np.int64)
+    low, high = tolerance * tolerance * (1.0 - 1e-9), tolerance * tolerance * (1.0 + 1e-9)
     k = 0
     for i in range(n):
-        gap = math.hypot(waypoints[i, 0] - positions[i, 0], waypoints[i, 1] - positions[i, 1])
-        if not has_waypoint[i] or gap <= tolerance or since_plan[i] >= replan_after:
+        plan = not has_waypoint[i] or since_plan[i] >= replan_after
+        if not plan:  # the gap's hypot only where its square is within a margin of the tolerance's
+            dx, dy = waypoints[i, 0] - positions[i, 0], waypoints[i, 1] - positions[i, 1]
+            square = dx * dx + dy * dy
+            plan = square < low or (square <= high and math.hypot(dx, dy) <= tolerance)
+        if plan:
             out[k] = i
             k += 1
     return out[:k].copy()
