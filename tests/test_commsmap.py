@@ -374,3 +374,26 @@ def test_cached_nearest_neighbours_stay_exact_under_replacement():
         has = store.count > 0  # the closest pair's first slot is kept with them
         assert np.array_equal(store.closest[has], np.argmin(store.nn_dist[has], axis=1))
     assert (store.count == cap).all()
+
+
+@pytest.mark.parametrize("max_age", [None, 30])
+def test_offers_applied_late_leave_the_arrays_of_offers_applied_at_once(max_age):
+    # A store read after every step (its log applied each time) and one read at a few random
+    # steps only (its log applied robot by robot, up to LOG_STEPS steps at a time) end alike.
+    gen = np.random.default_rng(7)
+    robots, cap = 9, 10
+    eager, late = ObservationStore(robots, cap, max_age), ObservationStore(robots, cap, max_age)
+    late.LOG_STEPS = 7
+    tracks = np.cumsum(gen.normal(0, 0.6, (300, robots, 2)), axis=0)
+    rng_eager, rng_late = np.random.default_rng(8), np.random.default_rng(8)
+    for t in range(300):
+        idx = np.flatnonzero(gen.random(robots) < 0.7)
+        values = gen.random(len(idx))
+        eager.add(idx, tracks[t, idx], values, t, rng_eager)
+        late.add(idx, tracks[t, idx], values, t, rng_late)
+        eager.flush()
+        if gen.random() < 0.05:
+            assert np.array_equal(late.count, eager.count)
+    for name in ObservationStore._ARRAYS:
+        assert np.array_equal(getattr(late, name), getattr(eager, name)), name
+    assert rng_eager.random() == rng_late.random()  # the same draws, in the same order

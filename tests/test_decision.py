@@ -234,3 +234,33 @@ def test_only_a_strategy_that_declares_it_hears_the_opinions_taken(hears):
     strategy = Listening(hears)
     drive(d, DecisionLoop(strategy, 5, 2), 2, messages=lambda t: ([1], [0]))
     assert strategy.heard == ([(0, [0], [1]), (1, [0], [1])] if hears else [])
+
+
+def test_b_grows_past_its_slots_and_reads_as_the_dense_set():
+    # 30 senders in D heard by robot 0 (B starts with 8 slots a robot), some twice: B holds the
+    # latest opinion and rho of each, and its views and picks are those of a dense N x N B.
+    from swarmsim.kernels.choice import nth_true
+    from swarmsim.strategies.base import pick_random_sender
+
+    n = 40
+    gen = np.random.default_rng(3)
+    d = DecisionState.initial(n, gen.integers(0, 2, n), np.zeros(n, dtype=np.int64), 10)
+    d.state[1:31] = DISSEMINATION
+    d.estimate[:] = gen.random(n)
+    senders = gen.permutation(np.concatenate([np.arange(1, 35), np.arange(5, 15)]))
+    has, opinion = np.zeros(n, dtype=bool), np.zeros(n, dtype=np.int8)
+    for s in senders:
+        d.belief[s] = gen.integers(0, 2)
+        record_beliefs(d, np.array([s]), np.array([0]))
+        if s <= 30:
+            has[s], opinion[s] = True, d.belief[s]
+    assert d.beliefs.sender.shape[1] >= 30 and d.beliefs.size[0] == 30
+    assert np.array_equal(d.b_has[0], has) and np.array_equal(d.b_belief[0], opinion)
+    assert np.array_equal(d.b_has[[0, 2]], np.stack([has, np.zeros(n, dtype=bool)]))
+    assert d.b_belief[np.array([0, 0]), np.array([3, 33])].tolist() == [opinion[3], 0]
+    assert np.asarray(d.b_has).sum() == 30 and d.b_has.shape == (n, n)
+    u = np.random.default_rng(4).random(50)
+    picked = pick_random_sender(d, np.zeros(50, dtype=np.int64), np.random.default_rng(4))
+    assert picked.tolist() == [nth_true(has, x, -1) for x in u]
+    with pytest.raises(TypeError):
+        d.b_has[0, 1] = False
