@@ -113,10 +113,27 @@ class DenseView:
         block = self._beliefs.dense(np.arange(self._beliefs.count))[self._which]
         return block if dtype is None else block.astype(dtype)
 
+    def __len__(self) -> int:
+        return self._beliefs.count
+
     def __getattr__(self, name):  # .any(), .sum(), .copy(), ...: those of the dense array
         if name.startswith("__"):
             raise AttributeError(name)
         return getattr(np.asarray(self), name)
+
+
+def _dense_operator(name: str):
+    def op(self, *args):
+        return getattr(np.asarray(self), name)(*args)
+
+    op.__name__ = name
+    return op
+
+
+for _name in ("__lt__", "__le__", "__gt__", "__ge__", "__eq__", "__ne__", "__add__", "__radd__", "__sub__",
+              "__rsub__", "__mul__", "__rmul__", "__truediv__", "__rtruediv__", "__pow__", "__and__", "__rand__",
+              "__or__", "__ror__", "__xor__", "__invert__", "__neg__", "__iter__"):
+    setattr(DenseView, _name, _dense_operator(_name))
 
 
 @dataclass
