@@ -23,6 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.lib.mixins import NDArrayOperatorsMixin
 
 from swarmsim.jit import arg
 from swarmsim.kernels import decision as kdecision
@@ -89,7 +90,7 @@ class BeliefSet:
         return has, opinion, rho
 
 
-class DenseView:
+class DenseView(NDArrayOperatorsMixin):
     """A read-only (N, N) reading of B (``d.b_has``, ``d.b_belief``, ``d.b_rho``): indexing it
     as a numpy array builds only the rows asked for; ``np.asarray`` builds all N x N."""
 
@@ -113,27 +114,20 @@ class DenseView:
         block = self._beliefs.dense(np.arange(self._beliefs.count))[self._which]
         return block if dtype is None else block.astype(dtype)
 
+    def __array_ufunc__(self, ufunc, method, *inputs, **kwargs):  # operators: those of the dense array
+        inputs = tuple(np.asarray(x) if isinstance(x, DenseView) else x for x in inputs)
+        return getattr(ufunc, method)(*inputs, **kwargs)
+
     def __len__(self) -> int:
         return self._beliefs.count
+
+    def __iter__(self):
+        return iter(np.asarray(self))
 
     def __getattr__(self, name):  # .any(), .sum(), .copy(), ...: those of the dense array
         if name.startswith("__"):
             raise AttributeError(name)
         return getattr(np.asarray(self), name)
-
-
-def _dense_operator(name: str):
-    def op(self, *args):
-        return getattr(np.asarray(self), name)(*args)
-
-    op.__name__ = name
-    return op
-
-
-for _name in ("__lt__", "__le__", "__gt__", "__ge__", "__eq__", "__ne__", "__add__", "__radd__", "__sub__",
-              "__rsub__", "__mul__", "__rmul__", "__truediv__", "__rtruediv__", "__pow__", "__and__", "__rand__",
-              "__or__", "__ror__", "__xor__", "__invert__", "__neg__", "__iter__"):
-    setattr(DenseView, _name, _dense_operator(_name))
 
 
 @dataclass
