@@ -155,7 +155,11 @@ def spread_draws(idx, held, capacity, u):
 def _offer(i, x, y, v, t, draw, pos, value, time, count, version, slot_version, nn_dist, closest, max_age, square,
            other, lost):
     """Offer the point (x, y) with value v, observed at step t, to robot i's store (Algorithm 4);
-    ``draw`` is its uniform if the store is full. ``square``, ``other``, ``lost``: scratch."""
+    ``draw`` is its uniform if the store is full. ``closest[i]`` is the first slot of robot i's
+    smallest nearest-neighbour distance (the closest pair), kept up to date with ``nn_dist``.
+    With ``max_age >= 0`` a full store replaces its oldest observation first if that is older
+    than ``max_age`` steps (the first slot among equally old ones); Algorithm 4 decides
+    otherwise. ``square``, ``other``, ``lost``: scratch."""
     capacity = pos.shape[1]
     n = count[i]
     nn = nn_dist[i]
@@ -210,28 +214,6 @@ def _offer(i, x, y, v, t, draw, pos, value, time, count, version, slot_version, 
     closest[i] = _first_min(nn, n)
 
 
-@kernel("void(i8[::1], f8[:, ::1], f8[::1], i8, f8[::1], f8[:, :, ::1], f8[:, ::1], i8[:, ::1], "
-        "i8[::1], i8[::1], i8[:, ::1], f8[:, ::1], i8[::1], i8)")
-def add(idx, points, values, t, u, pos, value, time, count, version, slot_version, nn_dist, closest, max_age):
-    """Offer ``points[m]`` (value ``values[m]``) to robot ``idx[m]``; ``u`` has one uniform per
-    robot at capacity, in the order of ``idx``. Robots in ``idx`` are distinct. ``closest[i]``
-    is the first slot of robot i's smallest nearest-neighbour distance (the closest pair),
-    kept up to date with ``nn_dist``. With ``max_age >= 0`` a full store replaces its oldest
-    observation first if that is older than ``max_age`` steps (the first slot among equally
-    old ones); Algorithm 4 decides otherwise."""
-    capacity = pos.shape[1]
-    square, other, lost = np.empty(capacity), np.empty(capacity), np.empty(capacity, dtype=np.int64)
-    drawn = 0
-    for m in range(len(idx)):
-        i = idx[m]
-        draw = np.nan
-        if count[i] >= capacity:
-            draw = u[drawn]
-            drawn += 1
-        _offer(i, points[m, 0], points[m, 1], values[m], t, draw, pos, value, time, count, version, slot_version,
-               nn_dist, closest, max_age, square, other, lost)
-
-
 @kernel("void(i8[::1], f8[:, ::1], f8[::1], i8[::1], f8[::1], f8[:, :, ::1], f8[:, ::1], i8[:, ::1], "
         "i8[::1], i8[::1], i8[:, ::1], f8[:, ::1], i8[::1], i8)")
 def add_logged(robots, points, values, times, draws, pos, value, time, count, version, slot_version, nn_dist,
@@ -239,7 +221,7 @@ def add_logged(robots, points, values, times, draws, pos, value, time, count, ve
     """The offers of several steps at once: offer m goes to robot ``robots[m]`` at step
     ``times[m]`` with the uniform ``draws[m]`` (drawn if its store was full then). Each robot's
     offers are applied in their order here, robot after robot (its store stays in cache); the
-    stores end as :func:`add` step by step would leave them."""
+    stores end as the same offers applied step by step would leave them (tests/test_commsmap.py)."""
     capacity = pos.shape[1]
     square, other, lost = np.empty(capacity), np.empty(capacity), np.empty(capacity, dtype=np.int64)
     start = np.zeros(count.shape[0] + 1, np.int64)
