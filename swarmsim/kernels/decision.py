@@ -26,6 +26,20 @@ def find(row_sender, size, s):
     return -1
 
 
+@inner
+def _slot_for(b_sender, b_size, r, s):
+    """The slot of sender ``s`` in robot ``r``'s B, appended if absent; -1 if it is absent and
+    that B is full."""
+    slot = find(b_sender[r], b_size[r], s)
+    if slot < 0:
+        slot = b_size[r]
+        if slot == b_sender.shape[1]:
+            return -1
+        b_sender[r, slot] = s
+        b_size[r] = slot + 1
+    return slot
+
+
 @kernel("i8(i8[::1], i8[::1], ro(i1[::1]), i1[::1], i1[::1], f8[::1], i8[:, ::1], i1[:, ::1], f8[:, ::1], "
         "i8[::1], b1[::1], i8)")
 def record(sender, receiver, carried, state, belief, estimate, b_sender, b_opinion, b_rho, b_size, taken, start):
@@ -41,13 +55,9 @@ def record(sender, receiver, carried, state, belief, estimate, b_sender, b_opini
         if state[s] != DISSEMINATION:
             taken[k] = False
             continue
-        slot = find(b_sender[r], b_size[r], s)
+        slot = _slot_for(b_sender, b_size, r, s)
         if slot < 0:
-            slot = b_size[r]
-            if slot == b_sender.shape[1]:
-                return k
-            b_sender[r, slot] = s
-            b_size[r] = slot + 1
+            return k
         taken[k] = True
         b_opinion[r, slot] = carried[s]
         b_rho[r, slot] = estimate[s] if belief[s] == 1 else 1.0 - estimate[s]
@@ -58,14 +68,9 @@ def record(sender, receiver, carried, state, belief, estimate, b_sender, b_opini
 def put(receivers, senders, opinions, rhos, b_sender, b_opinion, b_rho, b_size):
     """Set B's entries (receiver, sender) to the given opinions and rhos (B must have room)."""
     for k in range(len(receivers)):
-        r, s = receivers[k], senders[k]
-        slot = find(b_sender[r], b_size[r], s)
-        if slot < 0:
-            slot = b_size[r]
-            b_sender[r, slot] = s
-            b_size[r] = slot + 1
-        b_opinion[r, slot] = opinions[k]
-        b_rho[r, slot] = rhos[k]
+        slot = _slot_for(b_sender, b_size, receivers[k], senders[k])
+        b_opinion[receivers[k], slot] = opinions[k]
+        b_rho[receivers[k], slot] = rhos[k]
 
 
 @kernel("i8[::1](i8[::1], i8[::1], i8[:, ::1], i8[::1])")
