@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from scipy.stats import chisquare
 
 from swarmsim.decision import DecisionLoop
@@ -14,7 +16,7 @@ from swarmsim.strategies.base import Strategy, majority, pick_random_sender
 from swarmsim.strategies.dc import DirectComparison
 from swarmsim.strategies.dmmd import DirectModulationMajority
 from swarmsim.strategies.dmvd import DirectModulationVoter
-from swarmsim.strategies.mfdm import MultiFeature
+from swarmsim.strategies.mfdm import HeardMemory, MultiFeature
 
 NONE = np.empty(0, dtype=np.intp)
 
@@ -257,6 +259,50 @@ def test_mfdm_every_reception_refreshes_the_memory(decision_state, make_scenario
     for t in (0, 150, 300, 450):  # gaps of 150: only the first reception is fresh
         hear(strategy, d, [0], [1], [1], t=t)
     assert d.concentration[0] == pytest.approx(0.55)
+
+
+def dense_concentration(n, steps, memory, rate=0.1, start=0.5):
+    """The concentration by the rule itself: a dense last-heard table, fresh senders of a step in
+    ascending (receiver, sender) order."""
+    last = {}
+    c = [start] * n
+    for t, receptions in steps:
+        fresh = sorted({(r, s) for r, s, _ in receptions if t - last.get((r, s), -10**9) > memory})
+        votes = {(r, s): v for r, s, v in receptions}  # B keeps a sender's latest vote
+        for r, s, _ in receptions:
+            last[(r, s)] = t
+        for r, s in fresh:
+            c[r] = (1 - rate) * c[r] + rate * votes[(r, s)]
+    return c
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(memory=st.integers(0, 6), slots=st.integers(1, 3), steps=st.lists(
+    st.lists(st.tuples(st.integers(0, 4), st.integers(0, 4), st.integers(0, 1)), max_size=8), max_size=25))
+def test_mfdm_sparse_memory_is_the_dense_rule(decision_state, make_scenario, memory, slots, steps):
+    # rows start narrow, so that they drop stale entries and widen; C must be the dense rule's
+    strategy, d = mfdm(decision_state, make_scenario, [0] * 5, memory=memory)
+    strategy.heard = HeardMemory(5, slots)
+    timeline = []
+    for t, receptions in enumerate(steps):
+        receptions = [(r, s, v) for r, s, v in receptions if r != s]
+        timeline.append((2 * t, receptions))
+        if receptions:
+            r, s, v = (np.array(x) for x in zip(*receptions, strict=True))
+            hear(strategy, d, r, s, v, t=2 * t)
+    assert d.concentration.tolist() == pytest.approx(dense_concentration(5, timeline, memory))
+
+
+def test_mfdm_memory_holds_only_recent_senders(decision_state, make_scenario):
+    # 50 robots, each hearing a new sender every step: within a memory of 5 steps a robot has
+    # heard at most 6 senders, so its row stays narrow (a dense table would be 50 x 50)
+    strategy, d = mfdm(decision_state, make_scenario, [0] * 50, memory=5)
+    receivers = np.arange(50)
+    for t in range(200):
+        hear(strategy, d, receivers, (receivers + 1 + t % 49) % 50, np.ones(50, dtype=np.int8), t=t)
+    assert strategy.heard.sender.shape[1] <= 8
+    # every reception was fresh (each sender comes back after 49 steps > 5): C = 1 - 0.5 * 0.9^200
+    assert d.concentration == pytest.approx(1 - 0.5 * 0.9 ** 200)
 
 
 def test_mfdm_fresh_senders_of_one_step_apply_in_ascending_order(decision_state, make_scenario):

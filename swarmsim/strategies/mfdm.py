@@ -30,11 +30,38 @@ from __future__ import annotations
 import numpy as np
 
 from swarmsim.decision import DecisionState
-from swarmsim.jit import arg, kernel
+from swarmsim.jit import arg, inner, kernel
 from swarmsim.kernels.decision import find
 from swarmsim.strategies.base import Strategy, majority
 
-NEVER = np.iinfo(np.int64).min // 2
+
+class HeardMemory:
+    """Per robot, the senders it took a vote from and the last step it did (``mfdm.memory``),
+    sparse: robot i's entries are ``sender[i, :size[i]]`` and ``at[i, :size[i]]``.
+
+    An entry older than the memory acts as no entry (the sender is fresh either way), so a
+    full row first drops those; a row that is still too small doubles every row's slots. The
+    memory is N x (the most senders a robot heard within ``mfdm.memory`` steps), never N x N.
+    """
+
+    def __init__(self, count: int, slots: int = 8):
+        slots = max(1, min(int(slots), int(count)))
+        self.sender = np.zeros((count, slots), dtype=np.int64)
+        self.at = np.zeros((count, slots), dtype=np.int64)
+        self.size = np.zeros(count, dtype=np.int64)
+        self._need = np.zeros(count, dtype=np.int64)  # scratch of the room check, zero between calls
+
+    def grow(self, slots: int) -> None:
+        """Widen every row to at least ``slots`` (by doubling), keeping every entry."""
+        old = self.sender.shape[1]
+        new = old
+        while new < slots:
+            new *= 2
+        for name in ("sender", "at"):
+            a = getattr(self, name)
+            b = np.zeros((a.shape[0], new), dtype=a.dtype)
+            b[:, :old] = a
+            setattr(self, name, b)
 
 
 class MultiFeature(Strategy):
@@ -51,7 +78,7 @@ class MultiFeature(Strategy):
         d.concentration[:] = cfg.concentration_init
         self.cum_one = np.zeros(n, dtype=np.int64)
         self.cum_total = np.zeros(n, dtype=np.int64)
-        self.last_heard = np.full((n, n), NEVER, dtype=np.int64)
+        self.heard = HeardMemory(n)
         self.side = np.full(n, -1, dtype=np.int8)
         self.streak = np.zeros(n, dtype=np.int64)
 
@@ -82,9 +109,14 @@ class MultiFeature(Strategy):
 
     def on_beliefs(self, d: DecisionState, receivers: np.ndarray, senders: np.ndarray, t: int) -> None:
         cfg = self.scenario.mfdm
-        _concentrate(arg(receivers, np.int64), arg(senders, np.int64), int(t), int(cfg.memory),
-                     float(cfg.concentration_rate), self.last_heard, d.beliefs.sender, d.beliefs.opinion,
-                     d.beliefs.size, d.concentration)
+        receivers, senders, heard = arg(receivers, np.int64), arg(senders, np.int64), self.heard
+        while True:
+            need = _concentrate(receivers, senders, int(t), int(cfg.memory), float(cfg.concentration_rate),
+                                heard.sender, heard.at, heard.size, heard._need, d.beliefs.sender,
+                                d.beliefs.opinion, d.beliefs.size, d.concentration)
+            if need == 0:
+                return
+            heard.grow(need)
 
     def after_step(self, d: DecisionState, t: int) -> None:
         cfg = self.scenario.mfdm
@@ -104,27 +136,81 @@ def _votes(estimate, belief, locked):
     return out
 
 
-@kernel("void(i8[::1], i8[::1], i8, i8, f8, i8[:, ::1], i8[:, ::1], i1[:, ::1], i8[::1], f8[::1])")
-def _concentrate(receivers, senders, t, memory, rate, last_heard, b_sender, b_opinion, b_size, concentration):
+@inner
+def _slot(row, size, s):
+    """The slot of sender ``s`` in a row of ``size`` entries, -1 if none."""
+    for k in range(size):
+        if row[k] == s:
+            return k
+    return -1
+
+
+@inner
+def _drop_stale(sender, at, size, r, t, memory):
+    """Remove robot r's entries older than ``memory`` at step t (they act as none)."""
+    kept = 0
+    for k in range(size[r]):
+        if t - at[r, k] <= memory:
+            sender[r, kept], at[r, kept] = sender[r, k], at[r, k]
+            kept += 1
+    size[r] = kept
+
+
+@kernel("i8(i8[::1], i8[::1], i8, i8, f8, i8[:, ::1], i8[:, ::1], i8[::1], i8[::1], i8[:, ::1], i1[:, ::1], "
+        "i8[::1], f8[::1])")
+def _concentrate(receivers, senders, t, memory, rate, heard_sender, heard_at, heard_size, need, b_sender,
+                 b_opinion, b_size, concentration):
     """Refresh the memory of every reception; fold the votes from senders not heard within
-    ``memory`` steps into C, in ascending (receiver, sender) order."""
-    n = concentration.shape[0]
+    ``memory`` steps into C, in ascending (receiver, sender) order.
+
+    Returns 0, or, changing nothing but dropping stale entries, the slots a row needs first
+    (the caller widens the rows and calls again). ``need`` is zero scratch of N entries."""
+    n, slots = concentration.shape[0], heard_sender.shape[1]
+    for k in range(len(receivers)):  # at most this many senders join each row
+        need[receivers[k]] += 1
+    for k in range(len(receivers)):  # a row that may overflow drops its stale entries, once
+        r = receivers[k]
+        if need[r] > 0 and heard_size[r] + need[r] > slots:
+            _drop_stale(heard_sender, heard_at, heard_size, r, t, memory)
+        need[r] = -1
+    for k in range(len(receivers)):
+        need[receivers[k]] = 0
+    for k in range(len(receivers)):  # the senders not in their row (a repeated one counts twice)
+        r = receivers[k]
+        if _slot(heard_sender[r], heard_size[r], senders[k]) < 0:
+            need[r] += 1
+    most = 0
+    for k in range(len(receivers)):
+        r = receivers[k]
+        most = max(most, heard_size[r] + need[r])
+    for k in range(len(receivers)):
+        need[receivers[k]] = 0
+    if most > slots:
+        return most
     keys = np.empty(len(receivers), np.int64)
     fresh = 0
     for k in range(len(receivers)):
         r, s = receivers[k], senders[k]
-        if t - last_heard[r, s] > memory:  # insertion: keys[:fresh] stays sorted (few per step)
-            key, at = r * n + s, fresh
-            while at > 0 and keys[at - 1] > key:
-                keys[at] = keys[at - 1]
-                at -= 1
-            keys[at] = key
-            fresh += 1
-        last_heard[r, s] = t
+        slot = _slot(heard_sender[r], heard_size[r], s)
+        if slot < 0:
+            slot = heard_size[r]
+            heard_sender[r, slot] = s
+            heard_size[r] += 1
+        elif t - heard_at[r, slot] <= memory:
+            heard_at[r, slot] = t
+            continue
+        heard_at[r, slot] = t
+        key, at = r * n + s, fresh  # insertion: keys[:fresh] stays sorted (few per step)
+        while at > 0 and keys[at - 1] > key:
+            keys[at] = keys[at - 1]
+            at -= 1
+        keys[at] = key
+        fresh += 1
     for k in range(fresh):
         r, s = keys[k] // n, keys[k] % n
         vote = b_opinion[r, find(b_sender[r], b_size[r], s)]  # just recorded: in B
         concentration[r] = (1.0 - rate) * concentration[r] + rate * vote
+    return 0
 
 
 @kernel("void(f8[::1], f8, i8, i1[::1], i8[::1], b1[::1])")
