@@ -266,11 +266,16 @@ class BatchedGP(GPBackend):
         self.fits += self._check(kgp.sync(arg(idx, np.int64), *self._state(store)))
 
     def predict_lattice(self, store, idx, points, counts, exploring):
-        self.sync(store, idx)  # the step's own predictions: in step with the stores for good
+        # The step's own predictions (in step with the stores for good): each robot synced and
+        # predicted in one compiled call, its factor read once. E needs the std, D the mean.
         mean, std = np.empty(points.shape[:2]), np.empty(points.shape[:2])
-        # E needs the std, D the mean
-        self._predict_kernel(self, idx, points, counts, ~exploring, exploring, store.now, mean, std)
+        self._sync_predict(store, arg(idx, np.int64), points, counts, ~exploring, exploring, mean, std)
         return mean, std
+
+    def _sync_predict(self, store, idx, points, counts, want_mean, want_std, mean, std) -> None:
+        """:meth:`sync` and the predict kernel, robot by robot in one call (:func:`swarmsim.kernels.gp.sync_predict`)."""
+        self.fits += self._check(kgp.sync_predict(idx, points, counts, want_mean, want_std, *self._state(store), mean,
+                                                  std))
 
     def _predict(self, store, idx, points, with_std: bool, update: bool):
         idx = arg(idx, np.int64)
