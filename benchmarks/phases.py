@@ -78,7 +78,7 @@ def instrument(sim: Simulation, timers: Timers) -> None:
     targets = {
         sim: ("_observe_map_error", "_plan", "_check_consensus", "_change_map"),
         sim.diagnostics: ("observe", "visit"), sim.store: ("add",), sim.loop: ("step",),
-        sim.planner: ("plan", "on_links"), sim.gp: ("window_rewards", "sync", "_predict_kernel", "_sync_predict"),
+        sim.planner: ("plan", "on_links"), sim.gp: ("window_rewards", "sync", "_predict_kernel", "_rewards_kernel"),
         sim.arena: ("set_velocities", "step", "positions"), sim._hash: ("update",),
         sim._near: ("pairs",),
     }

@@ -100,6 +100,12 @@ class ObservationStore:
         out._held = out._count.copy()
         return out
 
+    def gp_arrays(self) -> tuple:
+        """``pos, value, time, count, version, slot_version``, the logged offers applied first (the GP kernels' arguments)."""
+        if self._log:
+            self.flush()
+        return self._pos, self._value, self._time, self._count, self._version, self._slot_version
+
     def observations(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Copies of robot i's stored positions, values and times."""
         n = int(self.count[i])
@@ -193,7 +199,7 @@ class GPBackend:
         """The step's predictions for planning: row r at ``points[r, :counts[r]]``, the std where
         ``exploring[r]`` (E plans with it), else the mean (D); arrays shaped like ``points[..., 0]``,
         only the first ``counts[r]`` entries of a row meaningful. Robot by robot over :meth:`predict`
-        here; the batched backend does it in one compiled call."""
+        (the batched backend plans in one compiled call instead: :meth:`BatchedGP.window_rewards`)."""
         mean, std = np.zeros(points.shape[:2]), np.zeros(points.shape[:2])
         for r in range(len(idx)):
             n = int(counts[r])
@@ -227,13 +233,16 @@ class BatchedGP(GPBackend):
         self._params = (scale_of(cfg.nu, cfg.length_scale), float(cfg.variance), float(cfg.noise), nu_code(cfg.nu))
         self._max_age = -1 if cfg.max_age is None else int(cfg.max_age)
         self._rate = 0.0 if cfg.time_scale is None else 1.0 / cfg.time_scale  # of the temporal factor
+        self._bind()
 
     _FACTOR = ("fitted_version", "seen", "px", "py", "pt", "y", "L", "alpha", "slot_of", "position", "size")
 
+    def _bind(self) -> None:
+        """The kernels' arguments after the store's: the factor arrays (never replaced), the kernel's parameters."""
+        self._tail = (*(getattr(self, name) for name in self._FACTOR), *self._params)
+
     def _state(self, store: ObservationStore) -> tuple:
-        return (store.pos, store.value, store.time, store.count, store.version, store.slot_version,
-                *(getattr(self, name) for name in self._FACTOR), *self._params, int(store.now), self._max_age,
-                self._rate)
+        return (*store.gp_arrays(), *self._tail, int(store.now), self._max_age, self._rate)
 
     def _stale(self, store: ObservationStore, idx: np.ndarray) -> np.ndarray:
         """Which robots' factors are behind their stores (a write, or an observation expired since)."""
@@ -265,17 +274,20 @@ class BatchedGP(GPBackend):
         """Bring the GPs of robots ``idx`` in step with their stores, for good."""
         self.fits += self._check(kgp.sync(arg(idx, np.int64), *self._state(store)))
 
-    def predict_lattice(self, store, idx, points, counts, exploring):
-        # The step's own predictions (in step with the stores for good): each robot synced and
-        # predicted in one compiled call, its factor read once. E needs the std, D the mean.
-        mean, std = np.empty(points.shape[:2]), np.empty(points.shape[:2])
-        self._sync_predict(store, arg(idx, np.int64), points, counts, ~exploring, exploring, mean, std)
-        return mean, std
+    def window_rewards(self, store, idx, positions, exploring, geometry, size, include_centre, explore_reward):
+        """As :meth:`GPBackend.window_rewards`, in one compiled call robot by robot (lattice, sync for
+        good, prediction while the robot's factor is in cache, area sums: :func:`swarmsim.kernels.planning.rewards`)."""
+        k, areas = len(idx), len(geometry.centroids)
+        rewards, valid = np.empty((k, areas)), np.empty((k, areas), dtype=bool)
+        self._rewards_kernel(store, arg(idx, np.int64), arg(positions, np.float64), arg(exploring, bool), geometry,
+                             float(size), -1 if include_centre else geometry.centre,
+                             kplanning.CERTAINTY if explore_reward == "certainty" else kplanning.UNCERTAINTY,
+                             rewards, valid)
+        return rewards, valid
 
-    def _sync_predict(self, store, idx, points, counts, want_mean, want_std, mean, std) -> None:
-        """:meth:`sync` and the predict kernel, robot by robot in one call (:func:`swarmsim.kernels.gp.sync_predict`)."""
-        self.fits += self._check(kgp.sync_predict(idx, points, counts, want_mean, want_std, *self._state(store), mean,
-                                                  std))
+    def _rewards_kernel(self, store, idx, positions, exploring, geometry, size, centre, explore, rewards, valid):
+        self.fits += self._check(kplanning.rewards(positions, geometry.centroids, geometry.points, size, centre, idx,
+                                                   exploring, explore, *self._state(store), rewards, valid))
 
     def _predict(self, store, idx, points, with_std: bool, update: bool):
         idx = arg(idx, np.int64)
@@ -301,6 +313,7 @@ class BatchedGP(GPBackend):
         copy._max_age, copy._rate = self._max_age, self._rate
         for name in self._FACTOR:
             setattr(copy, name, getattr(self, name)[idx])
+        copy._bind()
         copy.sync(store.view(idx), np.arange(len(idx), dtype=np.int64))
         return copy
 

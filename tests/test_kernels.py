@@ -240,7 +240,7 @@ def test_a_short_ca_run_is_the_same_with_either_planning_path(make_scenario):
         sim = Simulation(make_scenario({"arena.size": 32, "swarm.count": 12, "planner.movement": "cag",
                                         "run.max_steps": 200}), seed=3)
         if generic:
-            sim.gp.predict_lattice = lambda *a, gp=sim.gp: GPBackend.predict_lattice(gp, *a)
+            sim.gp.window_rewards = lambda *a, gp=sim.gp: GPBackend.window_rewards(gp, *a)
         sim.run()
         results.append(sim.trajectory_hash)
     assert results[0] == results[1]
@@ -281,3 +281,22 @@ def test_each_points_variance_is_its_own_and_the_solves(stored):
     want = np.sqrt(np.maximum(cfg.variance - (solved ** 2).sum(axis=0), 0.0))
     assert np.abs(std[0] - want).max() < 1e-10
     assert np.abs(mean[0] - ks @ gp.alpha[0, :n]).max() < 1e-10
+
+
+@pytest.mark.parametrize("path", ["sync", "window_rewards"])
+def test_a_kernel_matrix_that_is_not_positive_definite_names_its_robot(path):
+    """Without noise a point stored twice makes robot 1's kernel matrix singular: both paths
+    raise, naming it, count no fits, and leave robot 0 synced and robot 1 not."""
+    cfg = GpConfig.model_construct(**{**GpConfig().model_dump(), "noise": 0.0})  # below the validated range
+    store = ObservationStore(3, 10)
+    for point in ([[1.0, 1.0], [5.0, 5.0], [9.0, 9.0]], [[2.0, 1.0], [5.0, 5.0], [9.0, 2.0]]):
+        store.add(np.arange(3), np.array(point), np.array([0.2, 0.4, 0.6]), 0, np.random.default_rng(0))
+    gp = BatchedGP(cfg, 3, 10)
+    with pytest.raises(np.linalg.LinAlgError, match="robot 1 "):
+        if path == "sync":
+            gp.sync(store, np.arange(3))
+        else:
+            gp.window_rewards(store, np.arange(3), np.full((3, 2), 32.0), np.array([True, False, True]),
+                              WindowGeometry.from_config(PlannerConfig()), 64, False, "certainty")
+    assert gp.fits == 0
+    assert gp.fitted_version.tolist() == [store.version[0], -1, -1]

@@ -100,9 +100,9 @@ def sync(robots, store_pos, store_value, store_time, count, version, slot_versio
     scratch, kv = np.empty(cap), np.empty(cap)
     synced = 0
     for i in robots:
-        done = _sync_if_stale(i, store_pos, store_value, store_time, count, version, slot_version, fitted, seen, px,
-                              py, pt, y, L, alpha, slot_of, position, size, scale, variance, noise, code, now,
-                              max_age, rate, scratch, kv)
+        done = sync_if_stale(i, store_pos, store_value, store_time, count, version, slot_version, fitted, seen, px,
+                             py, pt, y, L, alpha, slot_of, position, size, scale, variance, noise, code, now,
+                             max_age, rate, scratch, kv)
         if done < 0:
             return -1 - i
         synced += done
@@ -110,9 +110,9 @@ def sync(robots, store_pos, store_value, store_time, count, version, slot_versio
 
 
 @inner
-def _sync_if_stale(i, store_pos, store_value, store_time, count, version, slot_version, fitted, seen, px, py, pt, y,
-                   L, alpha, slot_of, position, size, scale, variance, noise, code, now, max_age, rate, scratch,
-                   kv) -> int:
+def sync_if_stale(i, store_pos, store_value, store_time, count, version, slot_version, fitted, seen, px, py, pt, y,
+                  L, alpha, slot_of, position, size, scale, variance, noise, code, now, max_age, rate, scratch,
+                  kv) -> int:
     """Sync robot ``i`` if its store version differs from its fitted one or its factor holds an
     observation expired at ``now``: 1 if synced, 0 if not needed, -1 if not positive definite."""
     if fitted[i] == version[i] and not _has_expired(pt[i], size[i], now, max_age):
@@ -186,52 +186,15 @@ def predict(robots, points, counts, want_mean, want_std, px, py, pt, L, alpha, s
     ks, kt = np.empty((most, cap)), np.empty((cap, wide))
     qx, qy, var = np.empty(wide), np.empty(wide), np.empty(wide)
     for r in range(len(robots)):
-        _predict_row(r, robots[r], points, counts, want_mean, want_std, px, py, pt, L, alpha, size, scale, variance,
-                     code, now, rate, mean, std, ks, kt, qx, qy, var)
-
-
-@inner
-def _predict_row(r, i, points, counts, want_mean, want_std, px, py, pt, L, alpha, size, scale, variance, code, now,
-                 rate, mean, std, ks, kt, qx, qy, var) -> None:
-    """Row ``r`` of :func:`predict`: robot ``i`` at its ``counts[r]`` points (scratch ``ks`` to ``var``)."""
-    count = counts[r]
-    if count == 0:
-        return
-    for p in range(count):
-        qx[p], qy[p] = points[r, p, 0], points[r, p, 1]
-    for p in range(count, padded(count)):  # the last block's spare lanes: any point will do
-        qx[p], qy[p] = qx[count - 1], qy[count - 1]
-    predict_robot(qx, qy, count, px[i], py[i], pt[i], L[i], alpha[i], size[i], scale, variance, code, now,
-                  rate, want_mean[r], want_std[r], ks, kt, mean[r], var)
-    if want_std[r]:
+        i, count = robots[r], counts[r]
+        if count == 0:
+            continue
         for p in range(count):
-            std[r, p] = math.sqrt(max(var[p], 0.0))
-
-
-@kernel("i8(i8[::1], f8[:, :, ::1], i8[::1], b1[::1], b1[::1], f8[:, :, ::1], f8[:, ::1], i8[:, ::1], i8[::1], "
-        "i8[::1], i8[:, ::1], i8[::1], i8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, :, ::1], "
-        "f8[:, ::1], i8[:, ::1], i8[:, ::1], i8[::1], f8, f8, f8, i8, i8, i8, f8, f8[:, ::1], f8[:, ::1])", slp=True)
-def sync_predict(robots, points, counts, want_mean, want_std, store_pos, store_value, store_time, count, version,
-                 slot_version, fitted, seen, px, py, pt, y, L, alpha, slot_of, position, size, scale, variance, noise,
-                 code, now, max_age, rate, mean, std):
-    """:func:`sync` then :func:`predict` (at time ``now``), robot by robot: each robot's factor is
-    predicted from right after its sync, while it is in cache. The same results as the two calls
-    (robots are independent); returns what :func:`sync` returns (``-1 - i``: robot i's kernel
-    matrix is not positive definite, robots before it synced and predicted)."""
-    most, cap = points.shape[1], px.shape[1]
-    wide = padded(most)
-    scratch, kv = np.empty(cap), np.empty(cap)
-    ks, kt = np.empty((most, cap)), np.empty((cap, wide))
-    qx, qy, var = np.empty(wide), np.empty(wide), np.empty(wide)
-    synced = 0
-    for r in range(len(robots)):
-        i = robots[r]
-        done = _sync_if_stale(i, store_pos, store_value, store_time, count, version, slot_version, fitted, seen, px,
-                              py, pt, y, L, alpha, slot_of, position, size, scale, variance, noise, code, now,
-                              max_age, rate, scratch, kv)
-        if done < 0:
-            return -1 - i
-        synced += done
-        _predict_row(r, i, points, counts, want_mean, want_std, px, py, pt, L, alpha, size, scale, variance, code,
-                     float(now), rate, mean, std, ks, kt, qx, qy, var)
-    return synced
+            qx[p], qy[p] = points[r, p, 0], points[r, p, 1]
+        for p in range(count, padded(count)):  # the last block's spare lanes: any point will do
+            qx[p], qy[p] = qx[count - 1], qy[count - 1]
+        predict_robot(qx, qy, count, px[i], py[i], pt[i], L[i], alpha[i], size[i], scale, variance, code, now,
+                      rate, want_mean[r], want_std[r], ks, kt, mean[r], var)
+        if want_std[r]:
+            for p in range(count):
+                std[r, p] = math.sqrt(max(var[p], 0.0))
