@@ -9,6 +9,11 @@ adds up the rewards of docs/model.md ("Planning") per area: in E ``1 - sd``
 mean clipped to [0, 1].
 Areas that may not be chosen get reward 0. Only the points that count are predicted;
 each point's prediction does not depend on which others are predicted.
+
+:func:`rewards` is all of it, and the GP's sync, robot by robot in one call (the batched
+backend's planning step): a robot's factor is read once, right after its sync, and no
+``(robots, points)`` temporaries are made. Each robot's arithmetic is that of the kernels
+one after the other, so the results are the same bit for bit.
 """
 
 from __future__ import annotations
