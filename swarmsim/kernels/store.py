@@ -11,8 +11,12 @@ Most comparisons need no square root: the kernels compare the squared distance
 relative margin (:func:`_low`, :func:`_high`), and take the root only inside that margin. Because the
 rounded root is monotone, the root of the smallest squared distance is the smallest
 distance, and every result is the one the roots alone would give, bit for bit. The passes
-over a store (squares, their least, counts) have no branch, so that they run as vector code;
-the few slots within a margin are then settled one by one.
+over a store (squares, their least, counts, flags) have no branch, so that they run as vector
+code: the positions are read as one flat row per robot (``x0, y0, x1, ...``, a constant stride)
+and no row is taken as a view (a view's reference count costs calls, offer after offer). The few
+slots within a margin are then settled one by one. A robot's offers are applied one after the
+other, and most that are kept out are kept out by the slot that kept out (or took) the previous
+one, which is tried first: such an offer needs no pass over the store.
 """
 
 from __future__ import annotations
@@ -40,12 +44,19 @@ def _high(near: float) -> float:
 
 
 @inner(inline="always")
-def _squares(pos: np.ndarray, n: int, x: float, y: float, out: np.ndarray) -> None:
-    """``out[k]`` = squared distance from ``(x, y)`` to ``pos[k]`` for ``k < n``."""
+def _square(xy: np.ndarray, i: int, k: int, x: float, y: float) -> float:
+    """The squared distance from ``(x, y)`` to point k of robot i (``xy[i]``: its positions
+    flat, ``x0, y0, x1, ...``; a constant stride, so that loops over k are vector code)."""
+    dx = xy[i, 2 * k] - x
+    dy = xy[i, 2 * k + 1] - y
+    return dx * dx + dy * dy
+
+
+@inner(inline="always")
+def _squares(xy: np.ndarray, i: int, n: int, x: float, y: float, out: np.ndarray) -> None:
+    """``out[k]`` = squared distance from ``(x, y)`` to point k of robot i, for ``k < n``."""
     for k in range(n):
-        dx = pos[k, 0] - x
-        dy = pos[k, 1] - y
-        out[k] = dx * dx + dy * dy
+        out[k] = _square(xy, i, k, x, y)
 
 
 @inner(inline="always")
@@ -67,34 +78,41 @@ def _least(values: np.ndarray, n: int) -> float:
 
 
 @inner(inline="always")
-def _first_min(values: np.ndarray, n: int) -> int:
-    """The first index of the smallest of ``values[:n]`` (0 if n = 0)."""
-    least = _least(values, n)
+def _first_min(values: np.ndarray, i: int, n: int) -> int:
+    """The first index of the smallest of ``values[i, :n]`` (n >= 1); the row is not taken as a
+    view of its own (a view's reference count costs calls, offer after offer)."""
+    a = b = c = d = values[i, 0]
+    k = 0
+    while k + 4 <= n:
+        a = min(a, values[i, k])
+        b = min(b, values[i, k + 1])
+        c = min(c, values[i, k + 2])
+        d = min(d, values[i, k + 3])
+        k += 4
+    while k < n:
+        a = min(a, values[i, k])
+        k += 1
+    least = min(min(a, b), min(c, d))
     for k in range(n):
-        if values[k] == least:
+        if values[i, k] == least:
             return k
-    return 0
+    return 0  # not reached
 
 
 @inner(inline="always")
-def _count_below(values: np.ndarray, n: int, bound: float) -> int:
-    count = 0
+def _count(values: np.ndarray, n: int, low: float, high: float) -> tuple:
+    """How many of ``values[:n]`` are below ``low``, and how many not above ``high``."""
+    below = within = 0
     for k in range(n):
-        count += values[k] <= bound
-    return count
+        below += values[k] < low
+        within += values[k] <= high
+    return below, within
 
 
 @inner(inline="always")
-def _within(square: np.ndarray, n: int, limit: float) -> bool:
-    """Whether some ``sqrt(square[k])`` (k < n) is not greater than ``limit``."""
-    lo, hi = _low(limit), _high(limit)
-    if _count_below(square, n, hi) == 0:
-        return False
-    for k in range(n):
-        s = square[k]
-        if s < lo or (s <= hi and not math.sqrt(s) > limit):
-            return True
-    return False
+def _near(square: float, lo: float, hi: float, limit: float) -> bool:
+    """Whether ``sqrt(square)`` is not greater than ``limit`` (``lo, hi``: its :func:`_low`, :func:`_high`)."""
+    return square < lo or (square <= hi and not math.sqrt(square) > limit)
 
 
 @inner(inline="always")
@@ -108,17 +126,17 @@ def _first_root(square: np.ndarray, n: int, d: float) -> int:
 
 
 @inner(inline="always")
-def _nearest_distance(pos: np.ndarray, n: int, j: int, buffer: np.ndarray) -> float:
-    """The distance from slot ``j`` to its nearest other slot (inf if none)."""
-    _squares(pos, n, pos[j, 0], pos[j, 1], buffer)
+def _nearest_distance(xy: np.ndarray, i: int, n: int, j: int, buffer: np.ndarray) -> float:
+    """The distance from robot i's slot ``j`` to its nearest other slot (inf if none)."""
+    _squares(xy, i, n, xy[i, 2 * j], xy[i, 2 * j + 1], buffer)
     buffer[j] = np.inf
     return math.sqrt(_least(buffer, n))
 
 
 @inner(inline="always")
-def _write(i, slot, x, y, v, t, pos, value, time, version, slot_version):
-    pos[i, slot, 0] = x
-    pos[i, slot, 1] = y
+def _write(i, slot, x, y, v, t, xy, value, time, version, slot_version):
+    xy[i, 2 * slot] = x
+    xy[i, 2 * slot + 1] = y
     value[i, slot] = v
     time[i, slot] = t
     version[i] += 1
@@ -152,66 +170,80 @@ def spread_draws(idx, held, capacity, u):
 
 
 @inner(inline="always")
-def _offer(i, x, y, v, t, draw, pos, value, time, count, version, slot_version, nn_dist, closest, max_age, square,
-           other, lost):
+def _offer(i, x, y, v, t, draw, xy, value, time, count, version, slot_version, nn, closest, max_age, hint, square,
+           other, flag, lost):
     """Offer the point (x, y) with value v, observed at step t, to robot i's store (Algorithm 4);
-    ``draw`` is its uniform if the store is full. ``closest[i]`` is the first slot of robot i's
-    smallest nearest-neighbour distance (the closest pair), kept up to date with ``nn_dist``.
-    With ``max_age >= 0`` a full store replaces its oldest observation first if that is older
-    than ``max_age`` steps (the first slot among equally old ones); Algorithm 4 decides
-    otherwise. ``square``, ``other``, ``lost``: scratch."""
-    capacity = pos.shape[1]
+    ``draw`` is its uniform if the store is full. ``xy``: the positions, ``(N, 2 capacity)``.
+    ``closest[i]`` is the first slot of robot i's smallest nearest-neighbour distance (the
+    closest pair), kept up to date with ``nn``. With ``max_age >= 0`` a full store replaces its
+    oldest observation first if that is older than ``max_age`` steps (the first slot among
+    equally old ones); Algorithm 4 decides otherwise. ``hint``: a slot likely near the point
+    (-1: none), tried first; returns the next offer's. ``square``, ``other``, ``flag``,
+    ``lost``: scratch."""
     n = count[i]
-    nn = nn_dist[i]
-    here = pos[i]
-    _squares(here, n, x, y, square)
-    if n < capacity:  # append: the new point can only bring the others closer
+    if n < nn.shape[1]:  # append: the new point can only bring the others closer
+        _squares(xy, i, n, x, y, square)
         for k in range(n):
-            if square[k] <= _high(nn[k]):
-                nn[k] = min(nn[k], math.sqrt(square[k]))
-        _write(i, n, x, y, v, t, pos, value, time, version, slot_version)
-        nn[n] = math.sqrt(_least(square, n))
+            if square[k] <= _high(nn[i, k]):
+                nn[i, k] = min(nn[i, k], math.sqrt(square[k]))
+        _write(i, n, x, y, v, t, xy, value, time, version, slot_version)
+        nn[i, n] = math.sqrt(_least(square, n))
         count[i] = n + 1
-        closest[i] = _first_min(nn, n + 1)
-        return
+        closest[i] = _first_min(nn, i, n + 1)
+        return n
     slot = -1
     if max_age >= 0:
-        oldest = _first_min(time[i], n)
+        oldest = _first_min(time, i, n)
         if t - time[i, oldest] > max_age:
             slot = oldest
     if slot < 0:
         a = closest[i]  # the first slot of the closest pair
-        if _within(square, n, nn[a]):
-            return
+        limit = nn[i, a]
+        lo, hi = _low(limit), _high(limit)
+        if 0 <= hint < n and _near(_square(xy, i, hint, x, y), lo, hi, limit):  # kept out: no pass
+            return hint
+        _squares(xy, i, n, x, y, square)
+        below, within = _count(square, n, lo, hi)
+        if below > 0:
+            for k in range(n):
+                if square[k] < lo:
+                    return k
+        if within > 0:
+            for k in range(n):
+                if _near(square[k], lo, hi, limit):
+                    return k
         slot = a
         if not draw < 0.5:  # the first slot nearest to a
-            _squares(here, n, here[a, 0], here[a, 1], other)
+            _squares(xy, i, n, xy[i, 2 * a], xy[i, 2 * a + 1], other)
             other[a] = np.inf
             slot = _first_root(other, n, math.sqrt(_least(other, n)))
-    # The slots whose nearest point was the replaced one (their distance to it equals
-    # nn) are recomputed below; the others fold the new point's distance in.
-    _squares(here, n, here[slot, 0], here[slot, 1], other)
-    other[slot] = square[slot] = np.inf
-    near = 0  # the slots within the margin of their nn from either point, listed
+    else:
+        _squares(xy, i, n, x, y, square)
+    # The slots whose nearest point was the replaced one (their distance to it equals nn)
+    # are recomputed below; the others fold the new point's distance in. One vector pass
+    # flags the slots within the margin of their nn from either point (the replaced slot
+    # may flag itself); the next visits the flagged ones.
+    sx, sy = xy[i, 2 * slot], xy[i, 2 * slot + 1]
+    square[slot] = np.inf
     for k in range(n):
-        high = _high(nn[k])
-        lost[near] = k
-        near += (other[k] <= high) | (square[k] <= high)
+        o = _square(xy, i, k, sx, sy)
+        other[k] = o
+        flag[k] = min(o, square[k]) <= _high(nn[i, k])
     nlost = 0
-    for r in range(near):
-        k = lost[r]
-        if k == slot:
-            continue
-        if other[k] <= _high(nn[k]) and math.sqrt(other[k]) == nn[k]:
-            lost[nlost] = k
-            nlost += 1
-        elif square[k] <= _high(nn[k]):
-            nn[k] = min(nn[k], math.sqrt(square[k]))
-    _write(i, slot, x, y, v, t, pos, value, time, version, slot_version)
-    nn[slot] = math.sqrt(_least(square, n))
+    for k in range(n):
+        if flag[k] and k != slot:
+            high = _high(nn[i, k])
+            if other[k] <= high and math.sqrt(other[k]) == nn[i, k]:
+                lost[nlost] = k
+                nlost += 1
+            elif square[k] <= high:
+                nn[i, k] = min(nn[i, k], math.sqrt(square[k]))
+    _write(i, slot, x, y, v, t, xy, value, time, version, slot_version)
+    nn[i, slot] = math.sqrt(_least(square, n))
     for r in range(nlost):
-        nn[lost[r]] = _nearest_distance(here, n, lost[r], other)
-    closest[i] = _first_min(nn, n)
+        nn[i, lost[r]] = _nearest_distance(xy, i, n, lost[r], other)
+    closest[i] = _first_min(nn, i, n)
+    return slot
 
 
 @kernel("void(i8[::1], f8[:, ::1], f8[::1], i8[::1], f8[::1], f8[:, :, ::1], f8[:, ::1], i8[:, ::1], "
@@ -221,9 +253,13 @@ def add_logged(robots, points, values, times, draws, pos, value, time, count, ve
     """The offers of several steps at once: offer m goes to robot ``robots[m]`` at step
     ``times[m]`` with the uniform ``draws[m]`` (drawn if its store was full then). Each robot's
     offers are applied in their order here, robot after robot (its store stays in cache); the
-    stores end as the same offers applied step by step would leave them (tests/test_commsmap.py)."""
+    stores end as the same offers applied step by step would leave them (tests/test_commsmap.py).
+    An offer kept out by the slot that kept out (or took) the robot's previous one needs no pass
+    over the store (a robot's successive points are near each other)."""
     capacity = pos.shape[1]
+    xy = pos.reshape((pos.shape[0], 2 * capacity))
     square, other, lost = np.empty(capacity), np.empty(capacity), np.empty(capacity, dtype=np.int64)
+    flag = np.empty(capacity, dtype=np.bool_)
     start = np.zeros(count.shape[0] + 1, np.int64)
     for m in range(len(robots)):
         start[robots[m] + 1] += 1
@@ -234,7 +270,11 @@ def add_logged(robots, points, values, times, draws, pos, value, time, count, ve
     for m in range(len(robots)):
         order[fill[robots[m]]] = m
         fill[robots[m]] += 1
+    hint, previous = -1, -1
     for q in range(len(order)):
         m = order[q]
-        _offer(robots[m], points[m, 0], points[m, 1], values[m], times[m], draws[m], pos, value, time, count,
-               version, slot_version, nn_dist, closest, max_age, square, other, lost)
+        i = robots[m]
+        if i != previous:
+            hint, previous = -1, i
+        hint = _offer(i, points[m, 0], points[m, 1], values[m], times[m], draws[m], xy, value, time, count,
+                      version, slot_version, nn_dist, closest, max_age, hint, square, other, flag, lost)
