@@ -208,9 +208,12 @@ def _offer(i, x, y, v, t, draw, xy, value, time, count, version, slot_version, n
             for k in range(n):
                 if square[k] < lo:
                     return k
-        if within > 0:
-            for k in range(n):
-                if _near(square[k], lo, hi, limit):
+        k = -1
+        while within > 0:  # no square below lo: the roots of those up to hi decide
+            k += 1
+            if square[k] <= hi:
+                within -= 1
+                if not math.sqrt(square[k]) > limit:
                     return k
         slot = a
         if not draw < 0.5:  # the first slot nearest to a
@@ -225,13 +228,21 @@ def _offer(i, x, y, v, t, draw, xy, value, time, count, version, slot_version, n
     # may flag itself); the next visits the flagged ones.
     sx, sy = xy[i, 2 * slot], xy[i, 2 * slot + 1]
     square[slot] = np.inf
+    flagged = 0
     for k in range(n):
         o = _square(xy, i, k, sx, sy)
         other[k] = o
-        flag[k] = min(o, square[k]) <= _high(nn[i, k])
+        f = min(o, square[k]) <= _high(nn[i, k])
+        flag[k] = f
+        flagged += f
     nlost = 0
-    for k in range(n):
-        if flag[k] and k != slot:
+    k = -1
+    while flagged > 0:  # up to the last flagged slot
+        k += 1
+        if not flag[k]:
+            continue
+        flagged -= 1
+        if k != slot:
             high = _high(nn[i, k])
             if other[k] <= high and math.sqrt(other[k]) == nn[i, k]:
                 lost[nlost] = k
@@ -276,5 +287,9 @@ def add_logged(robots, points, values, times, draws, pos, value, time, count, ve
         i = robots[m]
         if i != previous:
             hint, previous = -1, i
+            touched = 0  # the rows written only at a replacement, brought in at once (one miss each, overlapped)
+            for k in range(0, capacity, 8):
+                touched += slot_version[i, k] + time[i, k] + np.int64(value[i, k] > 0.0)
+            lost[0] = touched
         hint = _offer(i, points[m, 0], points[m, 1], values[m], times[m], draws[m], xy, value, time, count,
                       version, slot_version, nn_dist, closest, max_age, hint, square, other, flag, lost)
