@@ -18,25 +18,27 @@ from swarmsim.jit import inner, kernel
 
 @inner
 def _neighbours_above(i, positions, r2, cx, cy, nx, ny, start, members, found):
-    """The robots j > i within range of robot i, ascending, into ``found``; returns how many."""
+    """The robots j > i within range of robot i, ascending, into ``found``; returns how many.
+
+    Every member of the nine cells is written and kept only if it qualifies (no branch on the
+    test, which is not predictable), then the few kept are sorted by insertion."""
     xi, yi = positions[i, 0], positions[i, 1]
     count = 0
+    y0, y1 = max(cy[i] - 1, 0), min(cy[i] + 2, ny)
     for gx in range(max(cx[i] - 1, 0), min(cx[i] + 2, nx)):
-        for gy in range(max(cy[i] - 1, 0), min(cy[i] + 2, ny)):
-            c = gx * ny + gy
-            for q in range(start[c], start[c + 1]):
-                j = members[q]
-                if j <= i:
-                    continue
-                dx = xi - positions[j, 0]
-                dy = yi - positions[j, 1]
-                if dx * dx + dy * dy <= r2:  # insertion: found[:count] stays sorted
-                    at = count
-                    while at > 0 and found[at - 1] > j:
-                        found[at] = found[at - 1]
-                        at -= 1
-                    found[at] = j
-                    count += 1
+        for q in range(start[gx * ny + y0], start[gx * ny + y1]):  # a column's three cells, in a row
+            j = members[q]
+            dx = xi - positions[j, 0]
+            dy = yi - positions[j, 1]
+            found[count] = j
+            count += (j > i) & (dx * dx + dy * dy <= r2)
+    for a in range(1, count):  # found[:a] sorted; insert found[a]
+        j = found[a]
+        at = a
+        while at > 0 and found[at - 1] > j:
+            found[at] = found[at - 1]
+            at -= 1
+        found[at] = j
     return count
 
 
