@@ -28,8 +28,9 @@ import numpy as np
 from common import paper_density_side
 
 from swarmsim import Simulation, load_scenario
-from swarmsim.commsmap import BatchedGP, ObservationStore, SklearnGP
+from swarmsim.commsmap import BatchedGP, SklearnGP
 from swarmsim.process import one_blas_thread
+from swarmsim.store import ObservationStore
 
 
 class TimedBackend:

@@ -1,10 +1,5 @@
-"""Each robot's communication map: the observation store (Algorithm 4) and the GP backends.
-
-The store keeps at most ``gp.capacity`` observations (position, obs_c, time) per
-robot. Below capacity a new observation is appended. At capacity, if the new
-point's distance to its nearest stored point is greater than the smallest
-nearest-neighbour distance inside the store, one of the two points of that
-closest pair (chosen at random) is replaced by it.
+"""Each robot's communication map: the GP backends, fitted to the observation store
+(:mod:`swarmsim.store`, Algorithm 4).
 
 The GP has zero prior mean and the kernel ``variance * Matern(length_scale, nu)``
 of scikit-learn, with ``gp.noise`` added to the diagonal. Two backends give the
@@ -28,104 +23,9 @@ from swarmsim.jit import arg
 from swarmsim.kernels import gp as kgp
 from swarmsim.kernels import matern as kmatern
 from swarmsim.kernels import planning as kplanning
-from swarmsim.kernels import store as kstore
 from swarmsim.kernels.matern import nu_code, scale_of
 from swarmsim.process import OneThread
-
-
-class ObservationStore:
-    """Stores of all robots as arrays: ``pos (N, cap, 2)``, ``value``, ``time``, ``count``.
-
-    ``version[i]`` is bumped on every change of robot i's store and ``slot_version[i, s]``
-    whenever slot s is written; ``nn_dist[i, s]`` is the distance from slot s to its
-    nearest other stored point (inf if none). Distances are ``sqrt(dx^2 + dy^2)``.
-
-    Offers are applied late: :meth:`add` draws the step's uniforms and logs the offers, and
-    the log is applied robot by robot (:func:`swarmsim.kernels.store.add_logged`) when any
-    array is read, or every :attr:`LOG_STEPS` steps. A robot's store is then read once for
-    many offers; the arrays read are those step-by-step offers would have left.
-    """
-
-    LOG_STEPS = 32
-    _ARRAYS = ("pos", "value", "time", "count", "version", "slot_version", "nn_dist", "closest")
-
-    def __init__(self, count: int, capacity: int, max_age: int | None = None):
-        jit.load()
-        self.capacity = int(capacity)
-        self.max_age = max_age  # gp.max_age: a full store replaces its oldest expired observation first
-        self.now = 0  # the step the maps are read at (set by the simulation; forgetting uses it)
-        self._pos = np.zeros((count, capacity, 2))
-        self._value = np.zeros((count, capacity))
-        self._time = np.zeros((count, capacity), dtype=np.int64)
-        self._count = np.zeros(count, dtype=np.int64)
-        self._version = np.zeros(count, dtype=np.int64)
-        self._slot_version = np.zeros((count, capacity), dtype=np.int64)
-        self._nn_dist = np.full((count, capacity), np.inf)
-        self._closest = np.zeros(count, dtype=np.int64)  # first slot of the smallest nn_dist
-        self._held = np.zeros(count, dtype=np.int64)  # count once the log is applied
-        self._log: list[tuple] = []
-
-    def add(self, idx: np.ndarray, points: np.ndarray, values: np.ndarray, t: int, rng: np.random.Generator) -> None:
-        """Offer one observation to each robot in ``idx`` (distinct robots; Algorithm 4).
-
-        Draws one uniform per robot that is at capacity, whether or not it replaces.
-        """
-        if len(idx) == 0:
-            return
-        idx = arg(idx, np.int64)
-        full = kstore.count_full(idx, self._held, self.capacity)
-        u = rng.random(full) if full else _NO_DRAWS
-        self._log.append((idx.copy(), np.array(points, dtype=np.float64), np.array(values, dtype=np.float64),
-                          np.full(len(idx), int(t), dtype=np.int64), kstore.spread_draws(idx, self._held,
-                                                                                          self.capacity, u)))
-        if len(self._log) >= self.LOG_STEPS:
-            self.flush()
-
-    def flush(self) -> None:
-        """Apply the logged offers (reading any array does)."""
-        if not self._log:
-            return
-        log, self._log = self._log, []
-        robots, points, values, times, draws = (np.concatenate(part) for part in zip(*log, strict=True))
-        kstore.add_logged(robots, points, values, times, draws, self._pos, self._value, self._time, self._count,
-                          self._version, self._slot_version, self._nn_dist, self._closest,
-                          -1 if self.max_age is None else int(self.max_age))
-
-    def view(self, idx: np.ndarray) -> ObservationStore:
-        """The stores of robots ``idx`` (row r: robot idx[r]), copied."""
-        out = object.__new__(ObservationStore)
-        out.capacity, out.now, out.max_age, out._log = self.capacity, self.now, self.max_age, []
-        for name in self._ARRAYS:
-            setattr(out, "_" + name, getattr(self, name)[idx])
-        out._held = out._count.copy()
-        return out
-
-    def gp_arrays(self) -> tuple:
-        """``pos, value, time, count, version, slot_version``, the logged offers applied first (the GP kernels' arguments)."""
-        if self._log:
-            self.flush()
-        return self._pos, self._value, self._time, self._count, self._version, self._slot_version
-
-    def observations(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Copies of robot i's stored positions, values and times."""
-        n = int(self.count[i])
-        return self.pos[i, :n].copy(), self.value[i, :n].copy(), self.time[i, :n].copy()
-
-
-def _read(name: str) -> property:
-    def get(self):
-        if self._log:
-            self.flush()
-        return getattr(self, "_" + name)
-
-    return property(get, doc=f"The stores' ``{name}`` array (the logged offers applied first).")
-
-
-for _name in ObservationStore._ARRAYS:
-    setattr(ObservationStore, _name, _read(_name))
-
-
-_NO_DRAWS = np.empty(0)
+from swarmsim.store import ObservationStore
 
 
 def matern(dist: np.ndarray, cfg: GpConfig) -> np.ndarray:
@@ -241,8 +141,9 @@ class BatchedGP(GPBackend):
         """The kernels' arguments after the store's: the factor arrays (never replaced), the kernel's parameters."""
         self._tail = (*(getattr(self, name) for name in self._FACTOR), *self._params)
 
-    def _state(self, store: ObservationStore) -> tuple:
-        return (*store.gp_arrays(), *self._tail, int(store.now), self._max_age, self._rate)
+    def _state(self, store: ObservationStore, idx: np.ndarray) -> tuple:
+        """The GP kernels' arguments for robots ``idx`` (only their stores are brought up to date)."""
+        return (*store.gp_arrays(idx), *self._tail, int(store.now), self._max_age, self._rate)
 
     def _stale(self, store: ObservationStore, idx: np.ndarray) -> np.ndarray:
         """Which robots' factors are behind their stores (a write, or an observation expired since)."""
@@ -272,7 +173,8 @@ class BatchedGP(GPBackend):
 
     def sync(self, store: ObservationStore, idx: np.ndarray) -> None:
         """Bring the GPs of robots ``idx`` in step with their stores, for good."""
-        self.fits += self._check(kgp.sync(arg(idx, np.int64), *self._state(store)))
+        idx = arg(idx, np.int64)
+        self.fits += self._check(kgp.sync(idx, *self._state(store, idx)))
 
     def window_rewards(self, store, idx, positions, exploring, geometry, size, include_centre, explore_reward):
         """As :meth:`GPBackend.window_rewards`, in one compiled call robot by robot (lattice, sync for
@@ -287,7 +189,7 @@ class BatchedGP(GPBackend):
 
     def _rewards_kernel(self, store, idx, positions, exploring, geometry, size, centre, explore, rewards, valid):
         self.fits += self._check(kplanning.rewards(positions, geometry.centroids, geometry.points, size, centre, idx,
-                                                   exploring, explore, *self._state(store), rewards, valid))
+                                                   exploring, explore, *self._state(store, idx), rewards, valid))
 
     def _predict(self, store, idx, points, with_std: bool, update: bool):
         idx = arg(idx, np.int64)

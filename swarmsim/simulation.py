@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from swarmsim import jit
-from swarmsim.commsmap import ObservationStore, make_backend
+from swarmsim.commsmap import make_backend
 from swarmsim.config import Scenario
 from swarmsim.decision import DecisionLoop, DecisionState, initial_beliefs, initial_phases
 from swarmsim.diagnostics import Diagnostics, MapError
@@ -41,6 +41,7 @@ from swarmsim.physics import Arena, place_robots, steer, substeps_for
 from swarmsim.planners import PLANNERS
 from swarmsim.radio import NeighbourSearch, exchange
 from swarmsim.rng import Streams, as_seed_sequence
+from swarmsim.store import ObservationStore
 from swarmsim.strategies import STRATEGIES
 from swarmsim.world import WorldMaps, cells_of, make_world, sample_maps
 

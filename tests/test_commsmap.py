@@ -11,8 +11,9 @@ from hypothesis import strategies as st
 from scipy.stats import binomtest
 
 from swarmsim import Simulation
-from swarmsim.commsmap import BatchedGP, ObservationStore, SklearnGP, make_backend, matern
+from swarmsim.commsmap import BatchedGP, SklearnGP, make_backend, matern
 from swarmsim.config import GpConfig
+from swarmsim.store import ObservationStore
 
 pytestmark = pytest.mark.usefixtures("one_blas_thread")
 
@@ -397,3 +398,30 @@ def test_offers_applied_late_leave_the_arrays_of_offers_applied_at_once(max_age)
     for name in ObservationStore._ARRAYS:
         assert np.array_equal(getattr(late, name), getattr(eager, name)), name
     assert rng_eager.random() == rng_late.random()  # the same draws, in the same order
+
+
+def test_the_gp_kernels_bring_only_the_robots_they_read_up_to_date():
+    # gp_arrays(robots) applies the logged offers of those robots only: their rows are then the
+    # eager store's, and the others' offers, applied later, leave the same arrays in the end
+    gen = np.random.default_rng(11)
+    robots, cap = 9, 6
+    eager, late = ObservationStore(robots, cap), ObservationStore(robots, cap)
+    tracks = np.cumsum(gen.normal(0, 0.6, (200, robots, 2)), axis=0)
+    rng_eager, rng_late = np.random.default_rng(3), np.random.default_rng(3)
+    partial = 0
+    for t in range(200):
+        idx = np.flatnonzero(gen.random(robots) < 0.7)
+        values = gen.random(len(idx))
+        eager.add(idx, tracks[t, idx], values, t, rng_eager)
+        late.add(idx, tracks[t, idx], values, t, rng_late)
+        eager.flush()
+        some = np.flatnonzero(gen.random(robots) < 0.3)
+        pos, value, time, count, version, slot_version = late.gp_arrays(some)
+        partial += late._logged > 0  # offers of the others still logged
+        for mine, theirs in zip((pos, value, time, count, version, slot_version),
+                                (eager._pos, eager._value, eager._time, eager._count, eager._version,
+                                 eager._slot_version), strict=True):
+            assert np.array_equal(mine[some], theirs[some])
+    assert partial > 100
+    for name in ObservationStore._ARRAYS:
+        assert np.array_equal(getattr(late, name), getattr(eager, name)), name

@@ -11,9 +11,10 @@ from sklearn.base import clone
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import ConstantKernel, Matern
 
-from swarmsim.commsmap import ObservationStore, SklearnGP
+from swarmsim.commsmap import SklearnGP
 from swarmsim.forgetting import expired, oldest_expired, time_factor
 from swarmsim.sklearn_covariance import OnColumns, oracle_covariance
+from swarmsim.store import ObservationStore
 
 pytestmark = pytest.mark.usefixtures("one_blas_thread")
 

@@ -15,11 +15,12 @@ from planning_definition import window_rewards
 from scipy.spatial import cKDTree
 
 from swarmsim import Simulation
-from swarmsim.commsmap import BatchedGP, GPBackend, ObservationStore, SklearnGP, matern
+from swarmsim.commsmap import BatchedGP, GPBackend, SklearnGP, matern
 from swarmsim.config import GpConfig, PlannerConfig
 from swarmsim.physics import Arena, steer
 from swarmsim.planners.base import WindowGeometry
 from swarmsim.radio import delivery_probabilities, exchange, neighbour_pairs
+from swarmsim.store import ObservationStore
 
 pytestmark = pytest.mark.usefixtures("one_blas_thread")
 

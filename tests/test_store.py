@@ -16,7 +16,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from swarmsim.commsmap import ObservationStore
+from swarmsim.store import ObservationStore
 
 MARGIN, TINY = 1e-9, 1e-199
 

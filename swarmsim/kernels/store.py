@@ -257,30 +257,41 @@ def _offer(i, x, y, v, t, draw, xy, value, time, count, version, slot_version, n
     return slot
 
 
-@kernel("void(i8[::1], f8[:, ::1], f8[::1], i8[::1], f8[::1], f8[:, :, ::1], f8[:, ::1], i8[:, ::1], "
+@kernel("i8(b1[::1], i8[::1], f8[:, ::1], f8[::1], i8[::1], f8[::1], f8[:, :, ::1], f8[:, ::1], i8[:, ::1], "
         "i8[::1], i8[::1], i8[:, ::1], f8[:, ::1], i8[::1], i8)")
-def add_logged(robots, points, values, times, draws, pos, value, time, count, version, slot_version, nn_dist,
+def add_logged(want, robots, points, values, times, draws, pos, value, time, count, version, slot_version, nn_dist,
                closest, max_age):
     """The offers of several steps at once: offer m goes to robot ``robots[m]`` at step
-    ``times[m]`` with the uniform ``draws[m]`` (drawn if its store was full then). Each robot's
-    offers are applied in their order here, robot after robot (its store stays in cache); the
-    stores end as the same offers applied step by step would leave them (tests/test_commsmap.py).
+    ``times[m]`` with the uniform ``draws[m]`` (drawn if its store was full then), if ``want`` of
+    that robot; an applied offer's robot becomes -1 (-1: applied before). Each robot's offers
+    are applied in their order here, robot after robot (its store stays in cache); the stores
+    end as the same offers applied step by step would leave them (tests/test_commsmap.py).
     An offer kept out by the slot that kept out (or took) the robot's previous one needs no pass
-    over the store (a robot's successive points are near each other)."""
+    over the store (a robot's successive points are near each other). Returns the number of
+    offers left unapplied."""
     capacity = pos.shape[1]
     xy = pos.reshape((pos.shape[0], 2 * capacity))
     square, other, lost = np.empty(capacity), np.empty(capacity), np.empty(capacity, dtype=np.int64)
     flag = np.empty(capacity, dtype=np.bool_)
     start = np.zeros(count.shape[0] + 1, np.int64)
+    taken, left = 0, 0
     for m in range(len(robots)):
-        start[robots[m] + 1] += 1
+        i = robots[m]
+        if i >= 0:
+            if want[i]:
+                start[i + 1] += 1
+                taken += 1
+            else:
+                left += 1
     for i in range(count.shape[0]):
         start[i + 1] += start[i]
-    order = np.empty(len(robots), np.int64)
+    order = np.empty(taken, np.int64)
     fill = start[:-1].copy()
     for m in range(len(robots)):
-        order[fill[robots[m]]] = m
-        fill[robots[m]] += 1
+        i = robots[m]
+        if i >= 0 and want[i]:
+            order[fill[i]] = m
+            fill[i] += 1
     hint, previous = -1, -1
     for q in range(len(order)):
         m = order[q]
@@ -293,3 +304,6 @@ def add_logged(robots, points, values, times, draws, pos, value, time, count, ve
             lost[0] = touched
         hint = _offer(i, points[m, 0], points[m, 1], values[m], times[m], draws[m], xy, value, time, count,
                       version, slot_version, nn_dist, closest, max_age, hint, square, other, flag, lost)
+    for q in range(len(order)):
+        robots[order[q]] = -1
+    return left

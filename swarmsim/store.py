@@ -1,0 +1,136 @@
+"""The observation store of every robot (Algorithm 4), its offers applied late.
+
+A robot keeps at most ``gp.capacity`` observations (position, obs_c, time). Below
+capacity a new observation is appended. At capacity, if the new point's distance to its
+nearest stored point is greater than the smallest nearest-neighbour distance inside the
+store, one of the two points of that closest pair (chosen at random) is replaced by it
+(:mod:`swarmsim.kernels.store`). The GP maps (:mod:`swarmsim.commsmap`) are fitted to it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from swarmsim import jit
+from swarmsim.jit import arg
+from swarmsim.kernels import store as kstore
+
+
+class ObservationStore:
+    """Stores of all robots as arrays: ``pos (N, cap, 2)``, ``value``, ``time``, ``count``.
+
+    ``version[i]`` is bumped on every change of robot i's store and ``slot_version[i, s]``
+    whenever slot s is written; ``nn_dist[i, s]`` is the distance from slot s to its
+    nearest other stored point (inf if none). Distances are ``sqrt(dx^2 + dy^2)``.
+
+    Offers are applied late: :meth:`add` draws the step's uniforms and logs the offers, and
+    the log is applied robot by robot (:func:`swarmsim.kernels.store.add_logged`) when any
+    array is read, or every :attr:`LOG_STEPS` steps; the GP kernels apply only the offers of
+    the robots they read (:meth:`gp_arrays`). A robot's store is then read once for
+    many offers; the arrays read are those step-by-step offers would have left.
+    """
+
+    LOG_STEPS = 32
+    _ARRAYS = ("pos", "value", "time", "count", "version", "slot_version", "nn_dist", "closest")
+
+    def __init__(self, count: int, capacity: int, max_age: int | None = None):
+        jit.load()
+        self.capacity = int(capacity)
+        self.max_age = max_age  # gp.max_age: a full store replaces its oldest expired observation first
+        self.now = 0  # the step the maps are read at (set by the simulation; forgetting uses it)
+        self._pos = np.zeros((count, capacity, 2))
+        self._value = np.zeros((count, capacity))
+        self._time = np.zeros((count, capacity), dtype=np.int64)
+        self._count = np.zeros(count, dtype=np.int64)
+        self._version = np.zeros(count, dtype=np.int64)
+        self._slot_version = np.zeros((count, capacity), dtype=np.int64)
+        self._nn_dist = np.full((count, capacity), np.inf)
+        self._closest = np.zeros(count, dtype=np.int64)  # first slot of the smallest nn_dist
+        self._held = np.zeros(count, dtype=np.int64)  # count once the log is applied
+        self._clear_log(0)
+
+    def _clear_log(self, size: int) -> None:
+        """An empty log of room ``size``: robot (-1 once applied), point, value, step and draw per offer."""
+        self._log = (np.empty(size, np.int64), np.empty((size, 2)), np.empty(size), np.empty(size, np.int64),
+                     np.empty(size))
+        self._logged = 0  # offers in the log, applied or not
+        self._log_steps = 0  # steps logged since the log was last applied to every robot
+
+    def add(self, idx: np.ndarray, points: np.ndarray, values: np.ndarray, t: int, rng: np.random.Generator) -> None:
+        """Offer one observation to each robot in ``idx`` (distinct robots; Algorithm 4).
+
+        Draws one uniform per robot that is at capacity, whether or not it replaces.
+        """
+        if len(idx) == 0:
+            return
+        idx = arg(idx, np.int64)
+        full = kstore.count_full(idx, self._held, self.capacity)
+        u = rng.random(full) if full else _NO_DRAWS
+        draws = kstore.spread_draws(idx, self._held, self.capacity, u)
+        start, end = self._logged, self._logged + len(idx)
+        if end > len(self._log[0]):
+            old, steps = self._log, self._log_steps
+            self._clear_log(max(2 * len(old[0]), end, 1024))
+            for part, was in zip(self._log, old, strict=True):
+                part[:start] = was[:start]
+            self._log_steps = steps
+        robots, at, value, time, draw = self._log
+        robots[start:end], at[start:end], value[start:end], time[start:end], draw[start:end] = (
+            idx, points, values, int(t), draws)
+        self._logged, self._log_steps = end, self._log_steps + 1
+        if self._log_steps >= self.LOG_STEPS:
+            self.flush()
+
+    def flush(self, robots: np.ndarray | None = None) -> None:
+        """Apply the logged offers (reading any array does), or only those of ``robots`` (what the
+        GP kernels read of them is then up to date; the others' offers stay logged)."""
+        if not self._logged:
+            return
+        if robots is None:
+            want = np.ones(len(self._count), dtype=bool)
+        else:
+            want = np.zeros(len(self._count), dtype=bool)
+            want[robots] = True
+        left = kstore.add_logged(want, *(part[:self._logged] for part in self._log), self._pos, self._value,
+                                 self._time, self._count, self._version, self._slot_version, self._nn_dist,
+                                 self._closest, -1 if self.max_age is None else int(self.max_age))
+        if left == 0:
+            self._logged = self._log_steps = 0
+
+    def view(self, idx: np.ndarray) -> ObservationStore:
+        """The stores of robots ``idx`` (row r: robot idx[r]), copied."""
+        out = object.__new__(ObservationStore)
+        out.capacity, out.now, out.max_age = self.capacity, self.now, self.max_age
+        out._clear_log(0)
+        for name in self._ARRAYS:
+            setattr(out, "_" + name, getattr(self, name)[idx])
+        out._held = out._count.copy()
+        return out
+
+    def gp_arrays(self, robots: np.ndarray | None = None) -> tuple:
+        """``pos, value, time, count, version, slot_version`` (the GP kernels' arguments), the logged
+        offers applied first: only those of ``robots`` if given (the kernels then read only theirs)."""
+        if self._logged:
+            self.flush(robots)
+        return self._pos, self._value, self._time, self._count, self._version, self._slot_version
+
+    def observations(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Copies of robot i's stored positions, values and times."""
+        n = int(self.count[i])
+        return self.pos[i, :n].copy(), self.value[i, :n].copy(), self.time[i, :n].copy()
+
+
+def _read(name: str) -> property:
+    def get(self):
+        if self._logged:
+            self.flush()
+        return getattr(self, "_" + name)
+
+    return property(get, doc=f"The stores' ``{name}`` array (the logged offers applied first).")
+
+
+for _name in ObservationStore._ARRAYS:
+    setattr(ObservationStore, _name, _read(_name))
+
+
+_NO_DRAWS = np.empty(0)
