@@ -137,15 +137,6 @@ def _votes(estimate, belief, locked):
 
 
 @inner
-def _slot(row, size, s):
-    """The slot of sender ``s`` in a row of ``size`` entries, -1 if none."""
-    for k in range(size):
-        if row[k] == s:
-            return k
-    return -1
-
-
-@inner
 def _drop_stale(sender, at, size, r, t, memory):
     """Remove robot r's entries older than ``memory`` at step t (they act as none)."""
     kept = 0
@@ -177,7 +168,7 @@ def _concentrate(receivers, senders, t, memory, rate, heard_sender, heard_at, he
         need[receivers[k]] = 0
     for k in range(len(receivers)):  # the senders not in their row (a repeated one counts twice)
         r = receivers[k]
-        if _slot(heard_sender[r], heard_size[r], senders[k]) < 0:
+        if find(heard_sender[r], heard_size[r], senders[k]) < 0:
             need[r] += 1
     most = 0
     for k in range(len(receivers)):
@@ -191,7 +182,7 @@ def _concentrate(receivers, senders, t, memory, rate, heard_sender, heard_at, he
     fresh = 0
     for k in range(len(receivers)):
         r, s = receivers[k], senders[k]
-        slot = _slot(heard_sender[r], heard_size[r], s)
+        slot = find(heard_sender[r], heard_size[r], s)
         if slot < 0:
             slot = heard_size[r]
             heard_sender[r, slot] = s
