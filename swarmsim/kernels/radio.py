@@ -93,15 +93,21 @@ def _pairs(positions, radius):
     return pi[:m].copy(), pj[:m].copy()
 
 
-@kernel("Tuple((i8[::1], i8[::1], f8[::1]))(f8[:, ::1], f8)")
-def pairs_within(positions, radius):
-    """Unordered pairs ``i < j`` at distance <= radius, sorted, with their distances."""
-    pi, pj = _pairs(positions, radius)
+@inner
+def _distances(pi, pj, positions):
+    """The distance of each pair (``hypot``: the one distance of every pair search)."""
     pd = np.empty(len(pi))
     for q in range(len(pi)):
         i, j = pi[q], pj[q]
         pd[q] = math.hypot(positions[i, 0] - positions[j, 0], positions[i, 1] - positions[j, 1])
-    return pi, pj, pd
+    return pd
+
+
+@kernel("Tuple((i8[::1], i8[::1], f8[::1]))(f8[:, ::1], f8)")
+def pairs_within(positions, radius):
+    """Unordered pairs ``i < j`` at distance <= radius, sorted, with their distances."""
+    pi, pj = _pairs(positions, radius)
+    return pi, pj, _distances(pi, pj, positions)
 
 
 @kernel("Tuple((i8[::1], i8[::1]))(f8[:, ::1], f8)")
@@ -137,12 +143,8 @@ def pairs_among(cand_i, cand_j, positions, radius):
         if dx * dx + dy * dy <= r2:
             keep[m] = k
             m += 1
-    pi, pj, pd = np.empty(m, np.int64), np.empty(m, np.int64), np.empty(m)
-    for q in range(m):
-        i, j = cand_i[keep[q]], cand_j[keep[q]]
-        pi[q], pj[q] = i, j
-        pd[q] = math.hypot(positions[i, 0] - positions[j, 0], positions[i, 1] - positions[j, 1])
-    return pi, pj, pd
+    pi, pj = cand_i[keep[:m]], cand_j[keep[:m]]
+    return pi, pj, _distances(pi, pj, positions)
 
 
 @kernel("Tuple((f8[::1], f8[::1]))(i8[::1], i8[::1], f8[::1])")
