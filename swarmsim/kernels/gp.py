@@ -174,6 +174,14 @@ def padded(count: int) -> int:
     return (count + factor.POINTS - 1) // factor.POINTS * factor.POINTS
 
 
+@inner
+def pad(qx, qy, count: int) -> None:
+    """Fill the last block's spare lanes of the points ``qx, qy`` (from ``count`` to
+    :func:`padded`) with the last point: any point will do, their results are not read."""
+    for p in range(count, padded(count)):
+        qx[p], qy[p] = qx[count - 1], qy[count - 1]
+
+
 @kernel("void(i8[::1], f8[:, :, ::1], i8[::1], b1[::1], b1[::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], "
         "f8[:, :, ::1], f8[:, ::1], i8[::1], f8, f8, i8, f8, f8, f8[:, ::1], f8[:, ::1])", slp=True)
 def predict(robots, points, counts, want_mean, want_std, px, py, pt, L, alpha, size, scale, variance, code, now,
@@ -191,8 +199,7 @@ def predict(robots, points, counts, want_mean, want_std, px, py, pt, L, alpha, s
             continue
         for p in range(count):
             qx[p], qy[p] = points[r, p, 0], points[r, p, 1]
-        for p in range(count, padded(count)):  # the last block's spare lanes: any point will do
-            qx[p], qy[p] = qx[count - 1], qy[count - 1]
+        pad(qx, qy, count)
         predict_robot(qx, qy, count, px[i], py[i], pt[i], L[i], alpha[i], size[i], scale, variance, code, now,
                       rate, want_mean[r], want_std[r], ks, kt, mean[r], var)
         if want_std[r]:

@@ -120,8 +120,7 @@ def rewards(positions, centroids, offsets, size, centre, robots, exploring, expl
         row[:] = 0.0
         if k == 0:
             continue
-        for p in range(k, kgp.padded(k)):  # the last block's spare lanes: any point will do
-            qx[p], qy[p] = qx[k - 1], qy[k - 1]
+        kgp.pad(qx, qy, k)
         kgp.predict_robot(qx, qy, k, px[i], py[i], pt[i], L[i], alpha[i], gp_size[i], scale, variance, code,
                           float(now), rate, not e, e, ks, kt, mean, var)
         for p in range(k):
