@@ -50,9 +50,8 @@ class ObservationStore:
         self._clear_log(0)
 
     def _clear_log(self, size: int) -> None:
-        """An empty log of room ``size``: robot (-1 once applied), point, value, step and draw per offer."""
-        self._log = (np.empty(size, np.int64), np.empty((size, 2)), np.empty(size), np.empty(size, np.int64),
-                     np.empty(size))
+        """An empty log of room ``size`` (:func:`_log_buffers`)."""
+        self._log = _log_buffers(size)
         self._logged = 0  # offers in the log, applied or not
         self._log_steps = 0  # steps logged since the log was last applied to every robot
 
@@ -69,11 +68,10 @@ class ObservationStore:
         draws = kstore.spread_draws(idx, self._held, self.capacity, u)
         start, end = self._logged, self._logged + len(idx)
         if end > len(self._log[0]):
-            old, steps = self._log, self._log_steps
-            self._clear_log(max(2 * len(old[0]), end, 1024))
-            for part, was in zip(self._log, old, strict=True):
+            grown = _log_buffers(max(2 * len(self._log[0]), end, 1024))
+            for part, was in zip(grown, self._log, strict=True):
                 part[:start] = was[:start]
-            self._log_steps = steps
+            self._log = grown
         robots, at, value, time, draw = self._log
         robots[start:end], at[start:end], value[start:end], time[start:end], draw[start:end] = (
             idx, points, values, int(t), draws)
@@ -131,6 +129,12 @@ def _read(name: str) -> property:
 
 for _name in ObservationStore._ARRAYS:
     setattr(ObservationStore, _name, _read(_name))
+
+
+def _log_buffers(size: int) -> tuple[np.ndarray, ...]:
+    """Room for ``size`` logged offers: robot (-1 once applied), point, value, step and draw."""
+    return (np.empty(size, np.int64), np.empty((size, 2)), np.empty(size), np.empty(size, np.int64),
+            np.empty(size))
 
 
 _NO_DRAWS = np.empty(0)
