@@ -30,6 +30,14 @@ from swarmsim.kernels import decision as kdecision
 from swarmsim.kernels.decision import EXPLORATION
 
 
+def widened(rows: np.ndarray, slots: int) -> np.ndarray:
+    """A copy of the per-robot rows ``rows`` (N, k) with ``slots`` >= k columns, zeros after k: the
+    growth of a sparse per-robot table (B here, MFDM's memory)."""
+    out = np.zeros((rows.shape[0], slots), dtype=rows.dtype)
+    out[:, :rows.shape[1]] = rows
+    return out
+
+
 class BeliefSet:
     """The belief sets B of all robots, sparse: robot i's B is ``size[i]`` slots of
     ``sender[i]``, ``opinion[i]`` and ``rho[i]``, in the order the senders were first heard.
@@ -49,13 +57,8 @@ class BeliefSet:
 
     def grow(self) -> None:
         """Double the slots per robot (up to N), keeping every entry."""
-        old = self.sender.shape[1]
-        slots = min(2 * old, self.count)
-        for name in ("sender", "opinion", "rho"):
-            a = getattr(self, name)
-            b = np.zeros((self.count, slots), dtype=a.dtype)
-            b[:, :old] = a
-            setattr(self, name, b)
+        slots = min(2 * self.sender.shape[1], self.count)
+        self.sender, self.opinion, self.rho = (widened(a, slots) for a in (self.sender, self.opinion, self.rho))
 
     def slots_of(self, receivers: np.ndarray, senders: np.ndarray) -> np.ndarray:
         """The slot of each (receiver, sender) pair, -1 where the sender is not in that B."""

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from swarmsim.decision import DecisionState
+from swarmsim.decision import DecisionState, widened
 from swarmsim.jit import arg, inner, kernel
 from swarmsim.kernels.decision import find
 from swarmsim.strategies.base import Strategy, majority
@@ -53,15 +53,10 @@ class HeardMemory:
 
     def grow(self, slots: int) -> None:
         """Widen every row to at least ``slots`` (by doubling), keeping every entry."""
-        old = self.sender.shape[1]
-        new = old
+        new = self.sender.shape[1]
         while new < slots:
             new *= 2
-        for name in ("sender", "at"):
-            a = getattr(self, name)
-            b = np.zeros((a.shape[0], new), dtype=a.dtype)
-            b[:, :old] = a
-            setattr(self, name, b)
+        self.sender, self.at = widened(self.sender, new), widened(self.at, new)
 
 
 class MultiFeature(Strategy):
@@ -159,11 +154,10 @@ def _concentrate(receivers, senders, t, memory, rate, heard_sender, heard_at, he
     n, slots = concentration.shape[0], heard_sender.shape[1]
     for k in range(len(receivers)):  # at most this many senders join each row
         need[receivers[k]] += 1
-    for k in range(len(receivers)):  # a row that may overflow drops its stale entries, once
+    for k in range(len(receivers)):  # a row that may overflow drops its stale entries
         r = receivers[k]
-        if need[r] > 0 and heard_size[r] + need[r] > slots:
+        if heard_size[r] + need[r] > slots:
             _drop_stale(heard_sender, heard_at, heard_size, r, t, memory)
-        need[r] = -1
     for k in range(len(receivers)):
         need[receivers[k]] = 0
     for k in range(len(receivers)):  # the senders not in their row (a repeated one counts twice)
