@@ -377,24 +377,35 @@ def test_cached_nearest_neighbours_stay_exact_under_replacement():
     assert (store.count == cap).all()
 
 
-@pytest.mark.parametrize("max_age", [None, 30])
-def test_offers_applied_late_leave_the_arrays_of_offers_applied_at_once(max_age):
-    # A store read after every step (its log applied each time) and one read at a few random
-    # steps only (its log applied robot by robot, up to LOG_STEPS steps at a time) end alike.
-    gen = np.random.default_rng(7)
-    robots, cap = 9, 10
-    eager, late = ObservationStore(robots, cap, max_age), ObservationStore(robots, cap, max_age)
-    late.LOG_STEPS = 7
-    tracks = np.cumsum(gen.normal(0, 0.6, (300, robots, 2)), axis=0)
+def offer_alike(eager, late, steps, gen, each):
+    """Offer the same random walks' points to both stores, step by step, the eager store's log
+    applied at once; ``each(t)`` after every step. Returns the two stores' generators."""
+    robots = len(eager.count)
+    tracks = np.cumsum(gen.normal(0, 0.6, (steps, robots, 2)), axis=0)
     rng_eager, rng_late = np.random.default_rng(8), np.random.default_rng(8)
-    for t in range(300):
+    for t in range(steps):
         idx = np.flatnonzero(gen.random(robots) < 0.7)
         values = gen.random(len(idx))
         eager.add(idx, tracks[t, idx], values, t, rng_eager)
         late.add(idx, tracks[t, idx], values, t, rng_late)
         eager.flush()
+        each(t)
+    return rng_eager, rng_late
+
+
+@pytest.mark.parametrize("max_age", [None, 30])
+def test_offers_applied_late_leave_the_arrays_of_offers_applied_at_once(max_age):
+    # A store read after every step (its log applied each time) and one read at a few random
+    # steps only (its log applied robot by robot, up to LOG_STEPS steps at a time) end alike.
+    gen = np.random.default_rng(7)
+    eager, late = ObservationStore(9, 10, max_age), ObservationStore(9, 10, max_age)
+    late.LOG_STEPS = 7
+
+    def sometimes_read(t):
         if gen.random() < 0.05:
             assert np.array_equal(late.count, eager.count)
+
+    rng_eager, rng_late = offer_alike(eager, late, 300, gen, sometimes_read)
     for name in ObservationStore._ARRAYS:
         assert np.array_equal(getattr(late, name), getattr(eager, name)), name
     assert rng_eager.random() == rng_late.random()  # the same draws, in the same order
@@ -404,24 +415,19 @@ def test_the_gp_kernels_bring_only_the_robots_they_read_up_to_date():
     # gp_arrays(robots) applies the logged offers of those robots only: their rows are then the
     # eager store's, and the others' offers, applied later, leave the same arrays in the end
     gen = np.random.default_rng(11)
-    robots, cap = 9, 6
-    eager, late = ObservationStore(robots, cap), ObservationStore(robots, cap)
-    tracks = np.cumsum(gen.normal(0, 0.6, (200, robots, 2)), axis=0)
-    rng_eager, rng_late = np.random.default_rng(3), np.random.default_rng(3)
-    partial = 0
-    for t in range(200):
-        idx = np.flatnonzero(gen.random(robots) < 0.7)
-        values = gen.random(len(idx))
-        eager.add(idx, tracks[t, idx], values, t, rng_eager)
-        late.add(idx, tracks[t, idx], values, t, rng_late)
-        eager.flush()
+    robots = 9
+    eager, late = ObservationStore(robots, 6), ObservationStore(robots, 6)
+    partial = []
+
+    def read_some(t):
         some = np.flatnonzero(gen.random(robots) < 0.3)
-        pos, value, time, count, version, slot_version = late.gp_arrays(some)
-        partial += late._logged > 0  # offers of the others still logged
-        for mine, theirs in zip((pos, value, time, count, version, slot_version),
-                                (eager._pos, eager._value, eager._time, eager._count, eager._version,
-                                 eager._slot_version), strict=True):
-            assert np.array_equal(mine[some], theirs[some])
-    assert partial > 100
+        arrays = late.gp_arrays(some)
+        partial.append(late._logged > 0)  # offers of the others still logged
+        theirs = (eager._pos, eager._value, eager._time, eager._count, eager._version, eager._slot_version)
+        for mine, eager_one in zip(arrays, theirs, strict=True):
+            assert np.array_equal(mine[some], eager_one[some])
+
+    offer_alike(eager, late, 200, gen, read_some)
+    assert sum(partial) > 100
     for name in ObservationStore._ARRAYS:
         assert np.array_equal(getattr(late, name), getattr(eager, name)), name
