@@ -5,7 +5,11 @@
     python benchmarks/targets.py grid            # the 900-run grid: needs an idle machine (long)
 
 Each row (and its map-error-off variant) runs in a fresh process on one BLAS thread; the run and
-its floor are measured in that same process, one after the other (peak memory: the run's own):
+its floor are measured in that same process, one after the other (peak memory: the run's own).
+That process is one *pair*: this VM's speed drifts by up to 40 % within minutes, so only a run and
+a floor measured side by side make a ratio. ``--pairs N`` (default 5) takes N pairs of each
+variant, the variants in turn (A B A B ...), and a row gives the median of the pairs' ratios
+(their range beside it); its speeds are the medians of the pairs' speeds:
 
 - ``paper``: 36 robots, DMMD + CA-Co, continuous, the whole 9000-step run, against
   ``floor.py``'s floor of the same run (the exact GP's kernels on OpenBLAS + pymunk's C step);
@@ -17,7 +21,8 @@ its floor are measured in that same process, one after the other (peak memory: t
   also with the map error off (under CA that may change the trajectory: the row says);
 - ``grid``: the paper's grid (``benchmarks/grid.py --workers 2``); its target is a wall time.
 
-The ratio is floor time / measured time (1.0 = at the floor). Prints the load average with every row.
+The ratio is floor time / measured time (1.0 = at the floor); the target is judged on the median
+ratio. Prints the load average (the largest seen over the row's pairs) with every row.
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ import argparse
 import json
 import os
 import resource
+import statistics
 import subprocess
 import sys
 import time
@@ -93,23 +99,36 @@ def _one(name: str) -> dict:
     return out
 
 
-def _row(name: str, r: dict, off: dict | None) -> str:
-    """The row's lines: the default scenario, and with the map error off where measured."""
+def _median(rows: list[dict], key) -> float:
+    return statistics.median(key(r) for r in rows)
+
+
+def _row(name: str, pairs: list[dict], off: list[dict] | None) -> str:
+    """The row's lines: the default scenario, and with the map error off where measured; each
+    cell the median over the pairs (the ratio's range beside it)."""
     target = TARGETS[name]
     what = {"paper": "36 robots, DMMD + CA-Co, 9000 steps", "caco1000": "1000 robots, CA-Co, steps 500-600",
             "rb1000": "1000 robots, RB, steps 150-250", "rb10000": "10,000 robots, RB, steps 0-100",
             "rb10000-late": "10,000 robots, RB, steps 300-400"}[name]
     lines = []
-    for label, row in (("", r), (", map error off", off)):
-        if row is not None:
-            ratio = row["floor_s"] / row["measured_s"]
-            same = "" if row is r else f" (hash {'as' if row['hash'] == r['hash'] else 'unlike'} the default's)"
-            lines.append(f"| {what}{label}{same} | {1 / row['measured_s']:.1f} | {1 / row['floor_s']:.1f} | "
-                         f"{ratio:.2f} | >= {target:.2f}: {'met' if ratio >= target else 'not met'} | "
-                         f"{row['peak_mb']:.0f} | {row['load']:.1f} |")
+    for label, rows in (("", pairs), (", map error off", off)):
+        if not rows:
+            continue
+        ratios = [r["floor_s"] / r["measured_s"] for r in rows]
+        ratio = statistics.median(ratios)
+        hashes = {r["hash"] for r in rows}
+        if len(hashes) != 1:
+            raise RuntimeError(f"{name}{label}: the pairs ran different trajectories {sorted(hashes)}")
+        same = "" if rows is pairs else f" (hash {'as' if hashes == {pairs[0]['hash']} else 'unlike'} the default's)"
+        spread = f" ({min(ratios):.2f}-{max(ratios):.2f})" if len(rows) > 1 else ""
+        lines.append(f"| {what}{label}{same} | {_median(rows, lambda r: 1 / r['measured_s']):.1f} | "
+                     f"{_median(rows, lambda r: 1 / r['floor_s']):.1f} | {ratio:.2f}{spread} | {len(rows)} | "
+                     f">= {target:.2f}: {'met' if ratio >= target else 'not met'} | "
+                     f"{max(r['peak_mb'] for r in rows):.0f} | {max(r['load'] for r in rows):.1f} |")
     if name.startswith("rb10000"):
-        lines.append(f"| {what}, peak memory | {r['peak_mb']:.0f} MB | | | <= {PEAK_MB} MB: "
-                     f"{'met' if r['peak_mb'] <= PEAK_MB else 'not met'} | | |")
+        peak = max(r["peak_mb"] for r in pairs)
+        lines.append(f"| {what}, peak memory | {peak:.0f} MB | | | | <= {PEAK_MB} MB: "
+                     f"{'met' if peak <= PEAK_MB else 'not met'} | | |")
     return "\n".join(lines)
 
 
@@ -122,7 +141,7 @@ def grid(out: str) -> None:
     start = time.perf_counter()
     subprocess.run([sys.executable, "benchmarks/grid.py", "--out", out, "--workers", "2"], check=True)
     minutes = (time.perf_counter() - start) / 60
-    print(f"| the paper's grid, 900 runs, 2 workers | {minutes:.1f} min | | | <= 8 min: "
+    print(f"| the paper's grid, 900 runs, 2 workers | {minutes:.1f} min | | | 1 | <= 8 min: "
           f"{'met' if minutes <= 8 else 'not met'} | | {os.getloadavg()[0]:.1f} |")
 
 
@@ -130,21 +149,29 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("rows", nargs="*", metavar="ROW", help=f"of {', '.join([*TARGETS, 'grid'])} (default: all but grid)")
     parser.add_argument("--out", default="results/targets-grid", help="the grid's results folder (it resumes)")
+    parser.add_argument("--pairs", type=int, default=5, help="run-and-floor pairs per variant (default 5)")
     parser.add_argument("--one", help=argparse.SUPPRESS)  # a row in this process (the parent's child)
     args = parser.parse_args()
     if args.one:
         print(json.dumps(_one(args.one)))
         return
-    print("| run | steps/s (CPU time) | floor steps/s | floor / measured | target | peak MB | load |")
-    print("|---|---:|---:|---:|---|---:|---:|")
+    if args.pairs < 1:
+        parser.error("--pairs must be at least 1")
+    print("| run | steps/s (CPU time) | floor steps/s | floor / measured, median (range) | pairs | target | "
+          "peak MB | load |")
+    print("|---|---:|---:|---:|---:|---|---:|---:|")
     for name in args.rows or TARGETS:
         if name not in [*TARGETS, "grid"]:
             parser.error(f"unknown row {name!r}")
         if name == "grid":
             grid(args.out)
             continue
-        rows = [_child(name), None if name == "paper" else _child(f"{name}:off")]
-        print(_row(name, *rows), flush=True)
+        variants = [name] if name == "paper" else [name, f"{name}:off"]
+        pairs: dict[str, list[dict]] = {v: [] for v in variants}
+        for _ in range(args.pairs):  # the variants in turn, so that a drift of the machine reaches both
+            for v in variants:
+                pairs[v].append(_child(v))
+        print(_row(name, pairs[name], pairs.get(f"{name}:off")), flush=True)
 
 
 if __name__ == "__main__":
