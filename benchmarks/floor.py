@@ -2,9 +2,10 @@
 
 The run of docs/performance.md (36 robots, 64 x 64, DMMD + CA-Co, continuous layout,
 no stop at consensus) is replayed once to count, per step, the GP work that the model
-itself demands: refits of changed stores (and how many slots changed), cross-kernel
-evaluations and variance solves of the robots that plan in E, mean products of those
-that plan in D. Then each of those kernels is timed alone, on this machine's OpenBLAS
+itself demands: refits of changed stores (and how many slots changed) and the back
+substitution of each refit's ``alpha = K^-1 y``, cross-kernel evaluations from positions
+(the distances and Matern's formula of them), variance solves of the robots that plan in
+E, mean products of those that plan in D. Then each of those kernels is timed alone, on this machine's OpenBLAS
 and on one thread, in its fastest formulation found (upper or lower factor; a refit at
 the cheaper of a fresh dpotrf and in-place updates per changed slot; the variance at
 the cheaper of a triangular solve and an inverse plus a triangular multiply), with no
@@ -32,6 +33,7 @@ import math
 import platform
 import time
 
+import numba
 import numpy as np
 from common import paper_density_side
 from scipy.linalg import blas, lapack
@@ -39,11 +41,17 @@ from scipy.spatial.distance import cdist
 
 from swarmsim import Simulation, load_scenario
 from swarmsim.commsmap import matern
-from swarmsim.kernels import matern as kmatern
 from swarmsim.kernels import planning as kplanning
-from swarmsim.kernels.matern import nu_code, scale_of
+from swarmsim.kernels.matern import nu_code, row, scale_of
 from swarmsim.physics import Arena
 from swarmsim.process import one_blas_thread
+
+
+@numba.njit  # not cached: the benchmark writes nothing
+def cross_rows(qx, qy, px, py, n, scale, variance, code, out):
+    """The cross-kernel from positions, one compiled Matern row (distances, then the formula) a point."""
+    for a in range(len(qx)):
+        row(qx[a], qy[a], px, py, n, scale, variance, code, out[a])
 
 
 def lattice_counts(positions, geometry, size, include_centre) -> np.ndarray:
@@ -173,9 +181,9 @@ def kernels(sim: Simulation, n: int, points: int, repeats: int) -> dict:
     lower = np.asfortranarray(u.T)
     inv = np.asfortranarray(lapack.dtrtri(lower, lower=1)[0])
     alpha = gen.random(n)
-    dist = cdist(lattice, stored)
-    buffer = np.empty_like(dist)
-    flat, flat_out = dist.reshape(-1), buffer.reshape(-1)
+    buffer = np.empty((points, n))
+    qx, qy = lattice[:, 0].copy(), lattice[:, 1].copy()
+    px, py = stored[:, 0].copy(), stored[:, 1].copy()
     scale, code = scale_of(cfg.nu, cfg.length_scale), nu_code(cfg.nu)
     solves = {
         "dtrsm, right side": lambda: blas.dtrsm(1.0, u, ks, side=1, lower=0),
@@ -194,9 +202,10 @@ def kernels(sim: Simulation, n: int, points: int, repeats: int) -> dict:
         "dtrtri": min(timed(lambda: lapack.dtrtri(lower, lower=1)), timed(lambda: lapack.dtrtri(upper, lower=0))),
         "chol": min(timed(lambda: lapack.dpotrf(k, lower=0)), timed(lambda: lapack.dpotrf(kf, lower=1))),
         "dtrsv": timed(lambda: blas.dtrsv(lower, vector, lower=1)),
-        # per entry, the cheaper of numpy's exp alone and the compiled Matern formula of the distances
-        "exp": min(timed(lambda: np.exp(dist, out=buffer)),
-                   timed(lambda: kmatern.of_distances(flat, scale, cfg.variance, code, flat_out))),
+        # the cross-kernel from positions, the cheaper of scipy's distances and numpy's exp of them
+        # (the formula's polynomial left out) and the compiled rows (distances, then Matern's formula)
+        "cross": min(timed(lambda: np.exp(cdist(lattice, stored), out=buffer)),
+                     timed(lambda: cross_rows(qx, qy, px, py, n, scale, cfg.variance, code, buffer))),
         "solve_variants": solve_times,
         "gemv": timed(lambda: ks @ alpha),
     }
@@ -252,7 +261,10 @@ def floor_table(r: dict, kt: dict, phys: float, peak: float) -> tuple[list[tuple
     rows = [  # label, per step, seconds each, seconds per step at peak
         (f"refit of a changed store ({np.mean(changed):.2f} slots changed): dpotrf or slot updates",
          r["fits"], refit, r["fits"] * refit_peak),
-        ("cross-kernel: one exp (or compiled Matern) per entry (E and D)", r["e"] + r["d"], kt["exp"], (r["e"] + r["d"]) * kt["exp"]),
+        ("alpha = K^-1 y after a refit: its back substitution (one dtrsv)", r["fits"], kt["dtrsv"],
+         r["fits"] * n * n / peak),
+        ("cross-kernel from positions: distances and Matern (E and D)", r["e"] + r["d"], kt["cross"],
+         (r["e"] + r["d"]) * kt["cross"]),
         ("mean: one gemv (E and D)", r["e"] + r["d"], kt["gemv"], (r["e"] + r["d"]) * 2 * n * m / peak),
         (f"variance: L^-1 K* (E), cheapest: {how}", r["e"], solve / e, solve_peak),
         (f"pymunk C step x {r['sim'].arena.substeps} sub-steps, the run's velocities", 1, phys, phys),
@@ -299,7 +311,7 @@ def main() -> None:
         print(f"| {label} | {count:.2f} | {each * 1e6:.1f} | {count * each * 1e6:.0f} | {at_peak * 1e6:.0f} |")
     total, total_peak, phys = r["floor_s"], r["floor_peak_s"], r["physics_s"]
     gp_floor, gp_peak = total - phys, total_peak - phys
-    solve_peak = r["rows"][3][3]
+    solve_peak = next(row[3] for row in r["rows"] if row[0].startswith("variance"))
     print(f"| **sum** | | | **{total * 1e6:.0f}** | **{total_peak * 1e6:.0f}** |\n")
     variants = kt["solve_variants"]
     print("| variance kernel, one robot | us |\n|---|---:|")
@@ -317,8 +329,8 @@ def main() -> None:
               f"{r['sklearn_step'] / r['batched_step']:.1f}x, at most {r['sklearn_step'] / total:.1f}x (OpenBLAS floor), "
               f"{r['sklearn_step'] / total_peak:.1f}x (peak).")
         budget = r["sklearn_step"] / 50
-        hard = phys + (r["e"] + r["d"]) * kt["exp"] + solve_peak
-        print(f"50x would leave {budget * 1e6:.0f} us per step; pymunk's C step, one exp per cross-kernel entry "
+        hard = phys + (r["e"] + r["d"]) * kt["cross"] + solve_peak
+        print(f"50x would leave {budget * 1e6:.0f} us per step; pymunk's C step, the cross-kernel "
               f"and the variance's flops at peak DGEMM alone take {hard * 1e6:.0f} us.")
 
 

@@ -57,6 +57,21 @@ def test_kernels_physics_and_peak_are_timed_for_every_variant(floor):
         sim.step()
     kt = floor.kernels(sim, int(sim.store.count.max()), 128, repeats=2)
     assert set(kt["solve_variants"]) == {"dtrsm, right side", "dtrsm, left side", "dtrmm with L^-1 given"}
-    assert all(t > 0 for t in [kt["chol"], kt["exp"], kt["gemv"], kt["dtrtri"], *kt["solve_variants"].values()])
+    assert all(t > 0 for t in [kt["chol"], kt["cross"], kt["gemv"], kt["dtrtri"], *kt["solve_variants"].values()])
     assert floor.physics(sim, start, velocities[:20]) > 0
+
+
+def test_the_floors_cross_kernel_rows_are_the_kernel_from_positions(floor):
+    from scipy.spatial.distance import cdist
+
+    from swarmsim.commsmap import matern
+    from swarmsim.kernels.matern import nu_code, scale_of
+
+    cfg = floor.scenario("batched", 36).gp
+    gen = np.random.default_rng(3)
+    stored, lattice = gen.uniform(0, 64, (50, 2)), gen.uniform(0, 64, (30, 2))
+    out = np.empty((30, 50))
+    floor.cross_rows(lattice[:, 0].copy(), lattice[:, 1].copy(), stored[:, 0].copy(), stored[:, 1].copy(), 50,
+                     scale_of(cfg.nu, cfg.length_scale), cfg.variance, nu_code(cfg.nu), out)
+    np.testing.assert_allclose(out, matern(cdist(lattice, stored), cfg), rtol=1e-12, atol=1e-15)
     assert np.isfinite(floor.peak_flops())
