@@ -98,12 +98,19 @@ def test_the_same_seed_gives_the_same_run_whatever_cpu_the_kernels_are_compiled_
     # Each target compiles every kernel afresh into its own cache (NUMBA_CPU_NAME): vector widths
     # and fused multiply-adds differ, and the GP's sums may round differently; the runs may not.
     run = [*RUN[:-3], "--set", "run.max_steps=400", "--set", "run.stop_at_consensus=false", "--json", "--no-progress"]
+    procs = {cpu: subprocess.Popen(run, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path,
+                                   env=_env(NUMBA_CPU_NAME=cpu, **{jit.CACHE_ENV: str(tmp_path / cpu)}))
+             for cpu in _cpu_targets()}  # side by side: each compiles every kernel, the test's long part
     rows = {}
-    for cpu in _cpu_targets():
-        proc = subprocess.run(run, capture_output=True, text=True, cwd=tmp_path, timeout=900,
-                              env=_env(NUMBA_CPU_NAME=cpu, **{jit.CACHE_ENV: str(tmp_path / cpu)}))
-        assert proc.returncode == 0, proc.stderr
-        rows[cpu] = json.loads(proc.stdout)
+    try:
+        for cpu, proc in procs.items():
+            out, err = proc.communicate(timeout=900)
+            assert proc.returncode == 0, err
+            rows[cpu] = json.loads(out)
+    finally:
+        for proc in procs.values():
+            proc.kill()
+            proc.wait()
     base = rows["x86-64"]
     for cpu, row in rows.items():
         assert row["trajectory_hash"] == base["trajectory_hash"], cpu
