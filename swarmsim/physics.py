@@ -14,6 +14,7 @@ import math
 import numpy as np
 import pymunk
 import pymunk.batch as pbatch
+from pymunk._chipmunk import ffi as _ffi
 from pymunk._chipmunk import lib as _chipmunk
 
 from swarmsim.jit import arg
@@ -22,6 +23,7 @@ from swarmsim.kernels import motion as kmotion
 WALL_THICKNESS = 2.0
 COLLISION_SLOP = 0.05
 _cp_space_step = _chipmunk.cpSpaceStep
+_cp_each_body = _chipmunk.cpSpaceEachBody
 
 
 def substeps_for(max_speed: float, requested: int | str = "auto") -> int:
@@ -73,6 +75,7 @@ def steer(
     pair_d: np.ndarray,
     max_speed: float,
     avoid_distance: float,
+    out: np.ndarray | None = None,
 ) -> np.ndarray:
     """Velocities toward the waypoints plus repulsion from robots closer than ``avoid_distance``.
 
@@ -81,14 +84,23 @@ def steer(
     heads for its waypoint at ``min(distance, max_speed)``; a pair closer than
     ``avoid_distance`` pushes both apart along their line with speed
     ``max_speed * (avoid_distance - d) / avoid_distance`` (compiled:
-    :func:`swarmsim.kernels.motion.steer`).
+    :func:`swarmsim.kernels.motion.steer`). Written into ``out`` (N, 2) if given (such as
+    :attr:`Arena.velocity`), else into a fresh array; returns it.
     """
-    return kmotion.steer(arg(positions, np.float64), arg(waypoints, np.float64), arg(pair_i, np.int64),
-                         arg(pair_j, np.int64), arg(pair_d, np.float64), float(max_speed), float(avoid_distance))
+    positions = arg(positions, np.float64)
+    out = np.empty(positions.shape) if out is None else out
+    kmotion.steer(positions, arg(waypoints, np.float64), arg(pair_i, np.int64), arg(pair_j, np.int64),
+                  arg(pair_d, np.float64), float(max_speed), float(avoid_distance), out)
+    return out
 
 
 class Arena:
-    """The pymunk space: static walls around ``[0, size]^2`` and the robots' bodies."""
+    """The pymunk space: static walls around ``[0, size]^2`` and the robots' bodies.
+
+    Bodies are read and written through pymunk's batch buffers, by chipmunk's body iterator
+    with the batch module's own iterator functions (what ``pymunk.batch.get_space_bodies`` and
+    ``set_space_bodies`` call) and their arguments made once, not on every call.
+    """
 
     def __init__(self, size: float, start: np.ndarray, radius: float, substeps: int = 20):
         self.size = float(size)
@@ -111,16 +123,22 @@ class Arena:
             self.bodies.append(body)
         self._buffer = pbatch.Buffer()
         self._order = self._batch_order()
-        self._pos_fields = pbatch.BodyFields.POSITION
-        self._vel_fields = pbatch.BodyFields.VELOCITY
         self._is_robot = self._order >= 0
         self._robot_order = self._order[self._is_robot]
         self._rows = np.zeros((len(self._order), 2))
         self._velocities = pbatch.Buffer()  # reads the velocities from _rows itself (set in place)
         self._velocities.set_float_buf(self._rows)
+        self._get = self._batch_data(pbatch.BodyFields.POSITION, self._buffer, "pmSpaceBodyGetIteratorFuncBatched")
+        self._set = self._batch_data(pbatch.BodyFields.VELOCITY, self._velocities,
+                                     "pmSpaceBodySetIteratorFuncBatched")
+        self._read_rows = np.empty((0, 2))  # the position records, a view of the read buffer's memory
+        self._read_at = None  # that memory's address, checked before every read
         # The usual case: the robots' records come first, in order, and then the static body's.
         self._in_order = bool(np.array_equal(self._order[: self.count], np.arange(self.count))
                               and (self._order[self.count:] < 0).all())
+        #: The velocities :meth:`set_velocities` sends, (count, 2): filling it in place (``steer``'s
+        #: ``out``) and passing it saves a copy. In the usual order it is the send buffer itself.
+        self.velocity = self._rows[: self.count] if self._in_order else np.zeros((self.count, 2))
 
     def _add_walls(self) -> None:
         s, t = self.size, WALL_THICKNESS
@@ -141,11 +159,24 @@ class Arena:
         # The static body can appear among the records; -1 marks records that are not robots.
         return np.array([index.get(int(i), -1) for i in ids], dtype=np.intp)
 
+    def _batch_data(self, fields: pbatch.BodyFields, buffer: pbatch.Buffer, iterator: str) -> tuple:
+        """The body iterator's arguments for ``fields`` over ``buffer``'s arrays (kept alive here)."""
+        data = _ffi.new("pmBatchedData *")
+        data.fields = fields.value
+        data.floatArray = buffer._float_arr
+        data.intArray = buffer._int_arr
+        return self.space._space, _ffi.addressof(_chipmunk, iterator), data
+
     def positions(self) -> np.ndarray:
         """A fresh ``(count, 2)`` array of robot positions."""
-        self._buffer.clear()
-        pbatch.get_space_bodies(self.space, self._pos_fields, self._buffer)
-        rows = np.frombuffer(memoryview(self._buffer.float_buf()).cast("B"), dtype=np.float64).reshape(-1, 2)
+        floats = self._buffer._float_arr
+        floats.num = 0  # what Buffer.clear does to the float records (positions write no ints)
+        _cp_each_body(*self._get)
+        if floats.arr != self._read_at:  # first read, or the records moved: view them afresh
+            self._read_at = floats.arr
+            size = _ffi.sizeof("cpFloat") * floats.num
+            self._read_rows = np.frombuffer(_ffi.buffer(floats.arr, size), dtype=np.float64).reshape(-1, 2)
+        rows = self._read_rows
         if self._in_order:
             return rows[: self.count].copy()
         out = np.empty((self.count, 2))
@@ -153,12 +184,15 @@ class Arena:
         return out
 
     def set_velocities(self, velocity: np.ndarray) -> None:
-        """Set every robot's velocity (units per timestep)."""
-        if self._in_order:
-            self._rows[: self.count] = velocity
-        else:
-            self._rows[self._is_robot] = velocity[self._robot_order]
-        pbatch.set_space_bodies(self.space, self._vel_fields, self._velocities)
+        """Set every robot's velocity (units per timestep); ``velocity`` may be :attr:`velocity`."""
+        if velocity is not self.velocity:
+            self.velocity[:] = velocity
+        if not self._in_order:
+            self._rows[self._is_robot] = self.velocity[self._robot_order]
+        floats = self._velocities._float_arr
+        floats.num = 0  # the setter reads the records from the start (as set_space_bodies does)
+        _cp_each_body(*self._set)
+        floats.num = self._rows.size
 
     def step(self) -> None:
         """Advance one timestep: ``substeps`` calls of chipmunk's ``cpSpaceStep``.

@@ -192,7 +192,8 @@ class Simulation:
             self.planner.on_links(self.t, ex.delivered_sender, ex.delivered_receiver, pos)
 
         self._plan(pos)
-        velocity = steer(pos, self.waypoints, near.i, near.j, near.distance, sc.robot.max_speed, sc.robot.avoid_distance)
+        velocity = steer(pos, self.waypoints, near.i, near.j, near.distance, sc.robot.max_speed, sc.robot.avoid_distance,
+                         self.arena.velocity)
         self.arena.set_velocities(velocity)
         self.arena.step()
         self.since_plan += 1

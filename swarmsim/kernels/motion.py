@@ -66,12 +66,11 @@ def set_waypoints(idx, here, centroids, choice, valid, low, high, waypoints, has
         since_plan[i] = 0
 
 
-@kernel("f8[:, ::1](f8[:, ::1], f8[:, ::1], i8[::1], i8[::1], f8[::1], f8, f8)")
-def steer(positions, waypoints, pair_i, pair_j, pair_d, max_speed, avoid_distance):
+@kernel("void(f8[:, ::1], f8[:, ::1], i8[::1], i8[::1], f8[::1], f8, f8, f8[:, ::1])")
+def steer(positions, waypoints, pair_i, pair_j, pair_d, max_speed, avoid_distance, v):
     """Velocities toward the waypoints plus repulsion within ``avoid_distance``, capped at
-    ``max_speed`` (see :func:`swarmsim.physics.steer`)."""
+    ``max_speed``, into ``v`` (N, 2) (see :func:`swarmsim.physics.steer`)."""
     n = positions.shape[0]
-    v = np.empty((n, 2))
     for i in range(n):
         dx = waypoints[i, 0] - positions[i, 0]
         dy = waypoints[i, 1] - positions[i, 1]
@@ -103,4 +102,3 @@ def steer(positions, waypoints, pair_i, pair_j, pair_d, max_speed, avoid_distanc
             scale = max_speed / max(norm, 1e-300)
             v[i, 0] *= scale
             v[i, 1] *= scale
-    return v
