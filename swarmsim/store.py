@@ -62,19 +62,18 @@ class ObservationStore:
         """
         if len(idx) == 0:
             return
-        idx = arg(idx, np.int64)
+        idx, points, values = arg(idx, np.int64), arg(points, np.float64), arg(values, np.float64)
+        if points.shape != (len(idx), 2) or values.shape != idx.shape:
+            raise ValueError(f"{len(idx)} robots need points (k, 2) and values (k,), not {points.shape} and {values.shape}")
         full = kstore.count_full(idx, self._held, self.capacity)
         u = rng.random(full) if full else _NO_DRAWS
-        draws = kstore.spread_draws(idx, self._held, self.capacity, u)
         start, end = self._logged, self._logged + len(idx)
         if end > len(self._log[0]):
             grown = _log_buffers(max(2 * len(self._log[0]), end, 1024))
             for part, was in zip(grown, self._log, strict=True):
                 part[:start] = was[:start]
             self._log = grown
-        robots, at, value, time, draw = self._log
-        robots[start:end], at[start:end], value[start:end], time[start:end], draw[start:end] = (
-            idx, points, values, int(t), draws)
+        kstore.log_offers(idx, self._held, self.capacity, u, points, values, int(t), start, *self._log)
         self._logged, self._log_steps = end, self._log_steps + 1
         if self._log_steps >= self.LOG_STEPS:
             self.flush()

@@ -153,20 +153,26 @@ def count_full(idx, count, capacity):
     return full
 
 
-@kernel("f8[::1](i8[::1], i8[::1], i8, f8[::1])")
-def spread_draws(idx, held, capacity, u):
-    """Each offer's uniform (NaN where the store is not full: no draw): ``u`` in the order of
-    the full ones; then ``held`` (the counts once the offers are applied) one on, up to capacity."""
-    out = np.full(len(idx), np.nan)
+@kernel("void(i8[::1], i8[::1], i8, f8[::1], f8[:, ::1], f8[::1], i8, i8, i8[::1], f8[:, ::1], f8[::1], i8[::1], "
+        "f8[::1])")
+def log_offers(idx, held, capacity, u, points, values, t, start, robots, at, value, time, draw):
+    """Write the offers of robots ``idx`` (``points``, ``values``, observed at step ``t``) into
+    the log's rows from ``start`` on: each with its uniform, ``u`` in the order of the full
+    ones (NaN where the store is not full: no draw); then ``held`` (the counts once the offers
+    are applied) one on, up to capacity."""
     drawn = 0
     for m in range(len(idx)):
-        i = idx[m]
+        i, row = idx[m], start + m
+        robots[row] = i
+        at[row, 0], at[row, 1] = points[m, 0], points[m, 1]
+        value[row] = values[m]
+        time[row] = t
         if held[i] >= capacity:
-            out[m] = u[drawn]
+            draw[row] = u[drawn]
             drawn += 1
         else:
+            draw[row] = np.nan
             held[i] += 1
-    return out
 
 
 @inner(inline="always")
