@@ -14,7 +14,9 @@ broadcast went unanswered, so the success it observed is 0), ``skip`` records
 nothing (NaN).
 
 Neighbour search uses a cell grid, so its cost grows with N, never N^2. The exchange
-itself is a compiled kernel; the loss model only gives the delivery probabilities.
+itself is a compiled kernel; the loss model only gives the delivery probabilities. A
+simulation's :class:`Radio` keeps of each step what the step needs, in one compiled call
+for the built-in loss models.
 """
 
 from __future__ import annotations
@@ -154,3 +156,34 @@ def exchange(
     return Exchange(sender=sender, receiver=receiver, heartbeat=heartbeat, ack=ack, acks_received=acks,
                     heard=heard, obs_c=obs_c, delivered_sender=got_s, delivered_receiver=got_r,
                     acks_delivered=int(n_acks))
+
+
+class Radio:
+    """One run's radio: the loss model and the empty-observation rule, resolved once, and each
+    step's exchange as the step keeps it (:meth:`exchange`)."""
+
+    def __init__(self, loss_model: str, empty_observation: str = "zero"):
+        if empty_observation not in ("zero", "skip"):
+            raise ValueError(f"unknown empty-observation rule {empty_observation!r}")
+        model = LOSS_MODELS.get(loss_model)
+        if model is None:
+            raise ValueError(f"unknown loss model {loss_model!r}")
+        self.loss_model = loss_model
+        self.empty_observation = empty_observation
+        self._rule = model.compiled_rule()
+        self._skip = empty_observation == "skip"
+
+    def exchange(self, pairs: Neighbours, quality: np.ndarray,
+                 rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+        """obs_c, the senders and receivers of the heartbeats delivered and the messages delivered
+        of :func:`exchange` over ``pairs`` (the same draws, the same outcome): in one compiled call
+        where the loss model has a compiled rule (:meth:`LossModel.compiled_rule`), else over
+        :func:`exchange` itself."""
+        if self._rule is None:
+            ex = exchange(pairs, quality, self.loss_model, rng, self.empty_observation)
+            return ex.obs_c, ex.delivered_sender, ex.delivered_receiver, ex.messages_delivered
+        pair_i = arg(pairs.i, np.int64)
+        draws = rng.random((2, 2 * len(pair_i)))
+        obs_c, got_s, got_r, messages = kradio.delivered(pair_i, arg(pairs.j, np.int64), arg(quality, np.float64),
+                                                         draws, self._rule, self._skip)
+        return obs_c, got_s, got_r, int(messages)

@@ -39,7 +39,7 @@ from swarmsim.outcomes import (
 )
 from swarmsim.physics import Arena, place_robots, steer, substeps_for
 from swarmsim.planners import PLANNERS
-from swarmsim.radio import NeighbourSearch, exchange
+from swarmsim.radio import NeighbourSearch, Radio
 from swarmsim.rng import Streams, as_seed_sequence
 from swarmsim.store import ObservationStore
 from swarmsim.strategies import STRATEGIES
@@ -140,6 +140,7 @@ class Simulation:
         self._link_sender = self._link_receiver = np.empty(0, dtype=np.int64)
         self._all = np.arange(n, dtype=np.int64)
         self._near = NeighbourSearch(max(sc.radio.range, sc.robot.avoid_distance))
+        self.radio = Radio(sc.radio.loss_model, sc.radio.empty_observation)
         self.messages_delivered = 0
         self.total_messages = 0
         self.trace = Trace(maps=self.map_history) if record_trace else None
@@ -176,20 +177,20 @@ class Simulation:
         step_diag = self.diagnostics.observe(radio_pairs.i, radio_pairs.j, on_denied, in_d)
         map_error = self._observe_map_error(quality)
         denied_ratio = self.denied_ratio
-        ex = exchange(radio_pairs, quality, sc.radio.loss_model, self.streams.radio, sc.radio.empty_observation)
-        self.obs_c = ex.obs_c
+        obs_c, senders, receivers, messages = self.radio.exchange(radio_pairs, quality, self.streams.radio)
+        self.obs_c = obs_c
         if sc.radio.empty_observation == "zero":  # every robot observes, every step
-            self.store.add(self._all, pos, ex.obs_c, self.t, self.streams.store)
+            self.store.add(self._all, pos, obs_c, self.t, self.streams.store)
         else:
-            observing = np.flatnonzero(~np.isnan(ex.obs_c))
-            self.store.add(observing, pos[observing], ex.obs_c[observing], self.t, self.streams.store)
+            observing = np.flatnonzero(~np.isnan(obs_c))
+            self.store.add(observing, pos[observing], obs_c[observing], self.t, self.streams.store)
 
-        self._link_sender, self._link_receiver = ex.delivered_sender, ex.delivered_receiver
-        self.messages_delivered = ex.messages_delivered
-        self.total_messages += self.messages_delivered
-        self.loop.step(d, self.t, ex.delivered_sender, ex.delivered_receiver, features, self.streams.strategy)
+        self._link_sender, self._link_receiver = senders, receivers
+        self.messages_delivered = messages
+        self.total_messages += messages
+        self.loop.step(d, self.t, senders, receivers, features, self.streams.strategy)
         if self.planner.hears_links:
-            self.planner.on_links(self.t, ex.delivered_sender, ex.delivered_receiver, pos)
+            self.planner.on_links(self.t, senders, receivers, pos)
 
         self._plan(pos)
         velocity = steer(pos, self.waypoints, near.i, near.j, near.distance, sc.robot.max_speed, sc.robot.avoid_distance,
@@ -211,8 +212,8 @@ class Simulation:
                 t=self.t,
                 fraction_one=float(d.belief.mean()),
                 fraction_d=float((d.state == DISSEMINATION).mean()),
-                mean_obs_c=float(np.nanmean(ex.obs_c)) if not np.isnan(ex.obs_c).all() else float("nan"),
-                messages_delivered=ex.messages_delivered,
+                mean_obs_c=float(np.nanmean(obs_c)) if not np.isnan(obs_c).all() else float("nan"),
+                messages_delivered=messages,
                 locked_fraction=float(d.locked.mean()),
                 coverage=self.diagnostics.coverage,
                 denied_ratio=denied_ratio,

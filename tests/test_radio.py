@@ -8,9 +8,12 @@ import numpy as np
 import pytest
 from scipy.stats import binomtest
 
+from swarmsim.loss_models import LOSS_MODELS, LossModel
+from swarmsim.loss_models.sender import SenderLoss
 from swarmsim.radio import (
     Neighbours,
     NeighbourSearch,
+    Radio,
     delivery_probabilities,
     exchange,
     neighbour_pairs,
@@ -183,6 +186,49 @@ def test_ack_uses_the_receivers_quality():
     fwd_hb, fwd_ack = ex.heartbeat[:m], ex.ack[:m]
     assert binomial_ok(int(fwd_hb.sum()), m, 0.4)
     assert np.array_equal(fwd_ack, fwd_hb)
+
+
+class HalfLoss(LossModel):
+    """A plug-in's model without a compiled rule: half of q_c at the sender."""
+
+    def delivery(self, q_from, q_to):
+        return 0.5 * q_from
+
+
+class LouderSender(SenderLoss):
+    """A subclass of a built-in that changes its probabilities: the built-in's rule must not apply."""
+
+    def delivery(self, q_from, q_to):
+        return np.minimum(1.0, 2.0 * q_from)
+
+
+@pytest.mark.parametrize("model", ["sender", "both", "half", "louder"])
+@pytest.mark.parametrize("rule", ["zero", "skip"])
+def test_the_steps_exchange_is_the_full_exchange(monkeypatch, model, rule):
+    """Radio.exchange (one compiled call for a built-in model, exchange() for any other) gives
+    exchange()'s obs_c, delivered heartbeats and message count from the same draws."""
+    monkeypatch.setitem(LOSS_MODELS, "half", HalfLoss())
+    monkeypatch.setitem(LOSS_MODELS, "louder", LouderSender())
+    assert Radio(model, rule)._rule == {"sender": 0, "both": 1}.get(model)
+    gen = np.random.default_rng(7)
+    radio = Radio(model, rule)
+    for _ in range(20):
+        positions = gen.uniform(0, 12, (30, 2))
+        pairs, quality = neighbour_pairs(positions, 3.0), gen.choice([0.0, 0.3, 0.8, 1.0], 30)
+        seed = int(gen.integers(1 << 30))
+        ex = exchange(pairs, quality, model, np.random.default_rng(seed), rule)
+        obs_c, senders, receivers, messages = radio.exchange(pairs, quality, np.random.default_rng(seed))
+        np.testing.assert_array_equal(obs_c, ex.obs_c)
+        np.testing.assert_array_equal(senders, ex.delivered_sender)
+        np.testing.assert_array_equal(receivers, ex.delivered_receiver)
+        assert messages == ex.messages_delivered and type(messages) is int
+
+
+def test_the_radio_refuses_unknown_names():
+    with pytest.raises(ValueError, match="loss model"):
+        Radio("receiver")
+    with pytest.raises(ValueError, match="empty-observation"):
+        Radio("sender", "nan")
 
 
 def test_delivery_probabilities():

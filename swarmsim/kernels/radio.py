@@ -147,9 +147,9 @@ def pairs_among(cand_i, cand_j, positions, radius):
     return pi, pj, _distances(pi, pj, positions)
 
 
-@kernel("Tuple((f8[::1], f8[::1]))(i8[::1], i8[::1], f8[::1])")
-def endpoint_quality(pair_i, pair_j, quality):
-    """q_c of the sender and of the receiver of every ordered pair (``i -> j``, then ``j -> i``)."""
+@inner
+def _endpoint_quality(pair_i, pair_j, quality):
+    """The body of :func:`endpoint_quality`."""
     m = len(pair_i)
     q_sender, q_receiver = np.empty(2 * m), np.empty(2 * m)
     for k in range(m):
@@ -159,18 +159,15 @@ def endpoint_quality(pair_i, pair_j, quality):
     return q_sender, q_receiver
 
 
-@kernel("Tuple((i8[::1], i8[::1], b1[::1], b1[::1], i8[::1], i8[::1], f8[::1], i8[::1], i8[::1], i8))"
-        "(i8[::1], i8[::1], i8, f8[:, ::1], f8[::1], f8[::1], b1)")
-def exchange(pair_i, pair_j, n, draws, p_heartbeat, p_ack, skip_empty):
-    """One step of heartbeats and acknowledgements over the unordered pairs ``(pair_i, pair_j)``.
+@kernel("Tuple((f8[::1], f8[::1]))(i8[::1], i8[::1], f8[::1])")
+def endpoint_quality(pair_i, pair_j, quality):
+    """q_c of the sender and of the receiver of every ordered pair (``i -> j``, then ``j -> i``)."""
+    return _endpoint_quality(pair_i, pair_j, quality)
 
-    Ordered pair ``k < m`` is ``pair_i[k] -> pair_j[k]`` and ``m + k`` the reverse; its
-    heartbeat arrives if ``draws[0, k] < p_heartbeat[k]`` and its acknowledgement if that
-    and ``draws[1, k] < p_ack[k]``. Returns (sender, receiver, heartbeat, ack,
-    acks_received, heard, obs_c, the senders and receivers of the heartbeats that
-    arrived, the number of acks that arrived); obs_c is acks / |acks U heartbeats|, 0
-    where that union is empty, or NaN there if ``skip_empty``.
-    """
+
+@inner
+def _exchange(pair_i, pair_j, n, draws, p_heartbeat, p_ack, skip_empty):
+    """The body of :func:`exchange` (and of :func:`delivered`)."""
     m = len(pair_i)
     sender, receiver = np.empty(2 * m, np.int64), np.empty(2 * m, np.int64)
     heartbeat, ack = np.empty(2 * m, np.bool_), np.empty(2 * m, np.bool_)
@@ -199,3 +196,38 @@ def exchange(pair_i, pair_j, n, draws, p_heartbeat, p_ack, skip_empty):
     for i in range(n):
         obs_c[i] = np.nan if skip_empty and heard[i] == 0 else acks[i] / max(heard[i], 1)
     return sender, receiver, heartbeat, ack, acks, heard, obs_c, got_s[:got].copy(), got_r[:got].copy(), n_acks
+
+
+@kernel("Tuple((i8[::1], i8[::1], b1[::1], b1[::1], i8[::1], i8[::1], f8[::1], i8[::1], i8[::1], i8))"
+        "(i8[::1], i8[::1], i8, f8[:, ::1], f8[::1], f8[::1], b1)")
+def exchange(pair_i, pair_j, n, draws, p_heartbeat, p_ack, skip_empty):
+    """One step of heartbeats and acknowledgements over the unordered pairs ``(pair_i, pair_j)``.
+
+    Ordered pair ``k < m`` is ``pair_i[k] -> pair_j[k]`` and ``m + k`` the reverse; its
+    heartbeat arrives if ``draws[0, k] < p_heartbeat[k]`` and its acknowledgement if that
+    and ``draws[1, k] < p_ack[k]``. Returns (sender, receiver, heartbeat, ack,
+    acks_received, heard, obs_c, the senders and receivers of the heartbeats that
+    arrived, the number of acks that arrived); obs_c is acks / |acks U heartbeats|, 0
+    where that union is empty, or NaN there if ``skip_empty``.
+    """
+    return _exchange(pair_i, pair_j, n, draws, p_heartbeat, p_ack, skip_empty)
+
+
+#: The loss models whose delivery probabilities :func:`delivered` computes itself (the
+#: built-in ``radio.loss_model`` values): q_c at the sender, or its product with q_c at the receiver.
+SENDER, BOTH = 0, 1
+
+
+@kernel("Tuple((f8[::1], i8[::1], i8[::1], i8))(i8[::1], i8[::1], f8[::1], f8[:, ::1], i8, b1)")
+def delivered(pair_i, pair_j, quality, draws, rule, skip_empty):
+    """What a step keeps of :func:`exchange` under the loss model ``rule`` (:data:`SENDER` or
+    :data:`BOTH`), its probabilities computed here from ``quality`` (q_c at each robot): obs_c,
+    the senders and receivers of the heartbeats that arrived, and the messages (heartbeats and
+    acknowledgements) that arrived. The same draws give the same outcome as :func:`exchange`."""
+    q_sender, q_receiver = _endpoint_quality(pair_i, pair_j, quality)
+    if rule == SENDER:
+        p_heartbeat, p_ack = q_sender, q_receiver
+    else:
+        p_heartbeat, p_ack = q_sender * q_receiver, q_receiver * q_sender
+    out = _exchange(pair_i, pair_j, len(quality), draws, p_heartbeat, p_ack, skip_empty)
+    return out[6], out[7], out[8], len(out[7]) + out[9]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from swarmsim.kernels.radio import BOTH
 from swarmsim.loss_models.base import LossModel
 
 
@@ -10,6 +11,7 @@ class BothEndsLoss(LossModel):
 
     name = "both"
     label = "both"
+    rule = BOTH
 
     def delivery(self, q_from, q_to):
         return q_from * q_to

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from swarmsim.kernels.radio import SENDER
 from swarmsim.loss_models.base import LossModel
 
 
@@ -10,6 +11,7 @@ class SenderLoss(LossModel):
 
     name = "sender"
     label = "sender"
+    rule = SENDER
 
     def delivery(self, q_from, q_to):
         return q_from
