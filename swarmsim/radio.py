@@ -78,11 +78,14 @@ class NeighbourSearch:
         """The unordered pairs within :attr:`radius` of ``positions`` (N, 2)."""
         positions = arg(positions, np.float64)
         built = self._built
-        if built is None or built.shape != positions.shape or not kradio.moved_within(positions, built,
-                                                                                       self._limit):
-            self._cand_i, self._cand_j = kradio.pairs_only(positions, self.radius + self.skin)
-            self._built = positions.copy()
-            self.rebuilds += 1
+        if built is not None and built.shape == positions.shape:
+            within, i, j, distance = kradio.pairs_among_if_within(self._cand_i, self._cand_j, positions, built,
+                                                                  self._limit, self.radius)
+            if within:
+                return Neighbours(i, j, distance)
+        self._cand_i, self._cand_j = kradio.pairs_only(positions, self.radius + self.skin)
+        self._built = positions.copy()
+        self.rebuilds += 1
         return Neighbours(*kradio.pairs_among(self._cand_i, self._cand_j, positions, self.radius))
 
 

@@ -116,8 +116,8 @@ def pairs_only(positions, radius):
     return _pairs(positions, radius)
 
 
-@kernel("b1(f8[:, ::1], f8[:, ::1], f8)")
-def moved_within(positions, built, limit):
+@inner
+def _moved_within(positions, built, limit):
     """Whether every robot is within ``limit`` of where it was in ``built`` (squared distances)."""
     limit2 = limit * limit
     for k in range(positions.shape[0]):
@@ -128,11 +128,9 @@ def moved_within(positions, built, limit):
     return True
 
 
-@kernel("Tuple((i8[::1], i8[::1], f8[::1]))(i8[::1], i8[::1], f8[:, ::1], f8)")
-def pairs_among(cand_i, cand_j, positions, radius):
-    """The candidate pairs (ascending ``i < j``) at distance <= radius, with their distances:
-    the test and the distances of :func:`pairs_within`, so the same pairs wherever the
-    candidates include them all."""
+@inner
+def _pairs_among(cand_i, cand_j, positions, radius):
+    """The body of :func:`pairs_among`."""
     r2 = radius * radius
     m = 0
     keep = np.empty(len(cand_i), np.int64)
@@ -145,6 +143,26 @@ def pairs_among(cand_i, cand_j, positions, radius):
             m += 1
     pi, pj = cand_i[keep[:m]], cand_j[keep[:m]]
     return pi, pj, _distances(pi, pj, positions)
+
+
+@kernel("Tuple((i8[::1], i8[::1], f8[::1]))(i8[::1], i8[::1], f8[:, ::1], f8)")
+def pairs_among(cand_i, cand_j, positions, radius):
+    """The candidate pairs (ascending ``i < j``) at distance <= radius, with their distances:
+    the test and the distances of :func:`pairs_within`, so the same pairs wherever the
+    candidates include them all."""
+    return _pairs_among(cand_i, cand_j, positions, radius)
+
+
+@kernel("Tuple((b1, i8[::1], i8[::1], f8[::1]))(i8[::1], i8[::1], f8[:, ::1], f8[:, ::1], f8, f8)")
+def pairs_among_if_within(cand_i, cand_j, positions, built, limit, radius):
+    """:func:`pairs_among` if every robot is within ``limit`` of where it was in ``built``
+    (squared distances; True and the pairs), else False and no pairs: the candidates are to be
+    rebuilt first."""
+    if not _moved_within(positions, built, limit):
+        empty = np.empty(0, np.int64)
+        return False, empty, empty, np.empty(0)
+    pi, pj, pd = _pairs_among(cand_i, cand_j, positions, radius)
+    return True, pi, pj, pd
 
 
 @inner
