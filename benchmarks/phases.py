@@ -71,18 +71,18 @@ def overhead_ns() -> float:
 
 def instrument(sim: Simulation, timers: Timers) -> None:
     """Wrap every call of the step (module functions in the simulation's namespace, the components' methods)."""
-    for name in ("sample_maps", "exchange", "steer", "cells_of"):
+    for name in ("sample_maps_at", "steer"):
         setattr(simmodule, name, timers.wrap(name, getattr(simmodule, name)))
-    for name in ("need_plan", "candidate_flags", "set_waypoints"):
+    for name in ("planning", "candidate_flags", "set_waypoints"):
         setattr(kmotion, name, timers.wrap(name, getattr(kmotion, name)))
     targets = {
         sim: ("_observe_map_error", "_plan", "_check_consensus", "_change_map"),
-        sim.diagnostics: ("observe", "visit"), sim.store: ("add",), sim.loop: ("step",),
+        sim.diagnostics: ("observe", "visit_at"), sim.store: ("add",), sim.loop: ("step",), sim.radio: ("exchange",),
         sim.planner: ("plan", "on_links"), sim.gp: ("window_rewards", "sync", "_predict_kernel", "_rewards_kernel"),
         sim.arena: ("set_velocities", "step", "positions"), sim._hash: ("update",),
         sim._near: ("pairs",),
     }
-    labels = {sim.diagnostics: "diagnostics.", sim.store: "store.", sim.loop: "decisions.", sim.planner: "planner.",
+    labels = {sim.radio: "radio.", sim.diagnostics: "diagnostics.", sim.store: "store.", sim.loop: "decisions.", sim.planner: "planner.",
               sim.gp: "gp.", sim.arena: "arena.", sim._hash: "hash.", sim._near: "neighbours.", sim: ""}
     for obj, names in targets.items():
         for name in names:

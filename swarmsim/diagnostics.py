@@ -62,11 +62,12 @@ class Diagnostics:
         self.visited[ix, iy] = True
 
     def observe(self, pair_i: np.ndarray, pair_j: np.ndarray, on_denied: np.ndarray,
-                in_d: np.ndarray) -> dict[str, float]:
+                in_d: np.ndarray, values: bool = True) -> dict[str, float] | None:
         """Account for one step: the within-range pairs, and per robot whether it stands
         on a denied cell and whether it is in D, all at the start of the step.
 
-        Returns this step's values of every diagnostic but ``coverage`` (see :attr:`coverage`).
+        Returns this step's values of every diagnostic but ``coverage`` (see :attr:`coverage`),
+        or None without ``values`` (a step that keeps no trace).
         """
         n = self.count
         # degree_d: neighbours of robots in D (a pair counts once for each end in D)
@@ -79,6 +80,8 @@ class Diagnostics:
         self._in_d += d_robots
         self._denied += denied
         self._denied_d += denied_d
+        if not values:
+            return None
         return {
             "mean_neighbours": 2.0 * len(pair_i) / n,
             "mean_neighbours_e": _ratio(2 * len(pair_i) - degree_d, n - d_robots),
@@ -92,6 +95,10 @@ class Diagnostics:
     def visit(self, ix: np.ndarray, iy: np.ndarray) -> None:
         """Mark the cells the robots stand on after a step."""
         kdiag.mark(arg(ix, np.int64), arg(iy, np.int64), self.visited)
+
+    def visit_at(self, positions: np.ndarray) -> None:
+        """:meth:`visit` the cells of ``positions`` (N, 2) (:func:`swarmsim.world.cells_of`), in one call."""
+        kdiag.mark_at(arg(positions, np.float64), self.visited)
 
     @property
     def coverage(self) -> float:

@@ -43,7 +43,7 @@ from swarmsim.radio import NeighbourSearch, Radio
 from swarmsim.rng import Streams, as_seed_sequence
 from swarmsim.store import ObservationStore
 from swarmsim.strategies import STRATEGIES
-from swarmsim.world import WorldMaps, cells_of, make_world, sample_maps
+from swarmsim.world import WorldMaps, cells_of, make_world, sample_maps_at
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
@@ -144,14 +144,25 @@ class Simulation:
         self.messages_delivered = 0
         self.total_messages = 0
         self.trace = Trace(maps=self.map_history) if record_trace else None
-        self._cells = cells_of(self.positions, size)
-        self.diagnostics = Diagnostics(n, size, *self._cells)
+        self.diagnostics = Diagnostics(n, size, *cells_of(self.positions, size))
         self.map_error = MapError(sc.run.map_error_every, n, sc.run.map_error_robots)
+        self._step_constants(sc)
         self._hash = TrajectoryHash()
         self._hash.update(self.positions, self.decisions.state, self.decisions.belief)
         self.consensus_step: int | None = None
         self.consensus_value: int | None = None
         self._check_consensus()
+
+    def _step_constants(self, sc: Scenario) -> None:
+        """The keys every step reads, looked up once (the scenario is frozen)."""
+        r, p = sc.robot, sc.planner
+        self._radio_range = float(sc.radio.range) if r.avoid_distance > sc.radio.range else None  # None: all pairs
+        self._every_observes = sc.radio.empty_observation == "zero"
+        self._steering = (float(r.max_speed), float(r.avoid_distance))
+        self._replanning = (float(r.arrive_tolerance), int(p.replan_after))
+        self._size = float(sc.arena.size)
+        self._include_centre, self._explore_reward = bool(p.include_centre), p.explore_reward
+        self._waypoint_bounds = (float(r.radius), float(sc.arena.size - r.radius))
 
     # -- the loop -------------------------------------------------------------------------
 
@@ -164,22 +175,20 @@ class Simulation:
 
     def step(self) -> None:
         """Advance one timestep (even past ``done``: the caller decides when to stop)."""
-        sc = self.scenario
         d = self.decisions
         pos = self.positions
         self.store.now = self.t  # maps are read at the current step (forgetting, docs/model.md)
         near = self._near.pairs(pos)
-        radio_pairs = near.within(sc.radio.range) if sc.robot.avoid_distance > sc.radio.range else near
+        radio_pairs = near if self._radio_range is None else near.within(self._radio_range)
 
-        ix, iy = self._cells
-        quality, features, on_denied = sample_maps(self.maps, ix, iy)
-        in_d = d.state == DISSEMINATION
-        step_diag = self.diagnostics.observe(radio_pairs.i, radio_pairs.j, on_denied, in_d)
+        quality, features, on_denied = sample_maps_at(self.maps, pos)
+        step_diag = self.diagnostics.observe(radio_pairs.i, radio_pairs.j, on_denied, d.state == DISSEMINATION,
+                                             self.trace is not None)
         map_error = self._observe_map_error(quality)
         denied_ratio = self.denied_ratio
         obs_c, senders, receivers, messages = self.radio.exchange(radio_pairs, quality, self.streams.radio)
         self.obs_c = obs_c
-        if sc.radio.empty_observation == "zero":  # every robot observes, every step
+        if self._every_observes:  # radio.empty_observation: zero
             self.store.add(self._all, pos, obs_c, self.t, self.streams.store)
         else:
             observing = np.flatnonzero(~np.isnan(obs_c))
@@ -193,20 +202,19 @@ class Simulation:
             self.planner.on_links(self.t, senders, receivers, pos)
 
         self._plan(pos)
-        velocity = steer(pos, self.waypoints, near.i, near.j, near.distance, sc.robot.max_speed, sc.robot.avoid_distance,
-                         self.arena.velocity)
-        self.arena.set_velocities(velocity)
-        self.arena.step()
+        arena = self.arena
+        arena.set_velocities(steer(pos, self.waypoints, near.i, near.j, near.distance, *self._steering, arena.velocity))
+        arena.step()
         self.since_plan += 1
-        self.positions = self.arena.positions()
-        self._cells = cells_of(self.positions, sc.arena.size)
-        self.diagnostics.visit(*self._cells)
+        self.positions = arena.positions()
+        self.diagnostics.visit_at(self.positions)
         self.t += 1
         if self.dynamics is not None:
             self._change_map()
 
         self._hash.update(self.positions, d.state, d.belief)
-        self._check_consensus()
+        if self.consensus_step is None:
+            self._check_consensus()
         if self.trace is not None:
             self.trace.append(
                 t=self.t,
@@ -246,25 +254,21 @@ class Simulation:
             self.map_history.record(self.t, denied, quality)
 
     def _plan(self, pos: np.ndarray) -> None:
-        sc = self.scenario
-        idx = kmotion.need_plan(pos, self.waypoints, self.has_waypoint, self.since_plan, float(sc.robot.arrive_tolerance),
-                                int(sc.planner.replan_after))
+        idx, here, exploring = kmotion.planning(pos, self.waypoints, self.has_waypoint, self.since_plan,
+                                                *self._replanning, self.decisions.state)
         if len(idx) == 0:
             return
-        here = pos[idx]
+        geometry, size = self.window_geometry, self._size
         rewards = None
         if self.planner.needs_rewards:
-            exploring = self.decisions.state[idx] != DISSEMINATION
-            rewards, valid = self.gp.window_rewards(self.store, idx, here, exploring, self.window_geometry,
-                                                    sc.arena.size, sc.planner.include_centre,
-                                                    sc.planner.explore_reward)
+            rewards, valid = self.gp.window_rewards(self.store, idx, here, exploring, geometry, size,
+                                                    self._include_centre, self._explore_reward)
         else:
-            centre = -1 if sc.planner.include_centre else self.window_geometry.centre
-            valid = kmotion.candidate_flags(here, self.window_geometry.centroids, float(sc.arena.size), centre)
+            centre = -1 if self._include_centre else geometry.centre
+            valid = kmotion.candidate_flags(here, geometry.centroids, size, centre)
         choice = self.planner.plan(idx, here, rewards, valid, self.streams.planner)
-        r = sc.robot.radius
-        kmotion.set_waypoints(idx, here, self.window_geometry.centroids, arg(choice, np.int64), valid, float(r),
-                              float(sc.arena.size - r), self.waypoints, self.has_waypoint, self.since_plan)
+        kmotion.set_waypoints(idx, here, geometry.centroids, arg(choice, np.int64), valid, *self._waypoint_bounds,
+                              self.waypoints, self.has_waypoint, self.since_plan)
 
     def _check_consensus(self) -> None:
         if self.consensus_step is None:

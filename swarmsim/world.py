@@ -19,7 +19,7 @@ from swarmsim.layouts.base import CommsKeys
 
 __all__ = [
     "ArenaKeys", "FeatureKeys", "MapKeys", "WorldMaps", "WorldScenario", "cells_of", "checked_quality",
-    "denied_mask", "feature_map", "make_world", "quality_from_mask", "sample_maps",
+    "denied_mask", "feature_map", "make_world", "quality_from_mask", "sample_maps", "sample_maps_at",
 ]
 
 # The keys the maps read, as Protocols: the scenario model (swarmsim.config) imports the
@@ -145,3 +145,8 @@ def cells_of(positions: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
 def sample_maps(maps: WorldMaps, ix: np.ndarray, iy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """q_c, the feature (int8) and the denied flag under robots in cells ``(ix, iy)``."""
     return kworld.sample(ix, iy, maps.quality, maps.features, maps.denied)
+
+
+def sample_maps_at(maps: WorldMaps, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`sample_maps` at the cells of ``positions`` (N, 2) (:func:`cells_of`), in one call."""
+    return kworld.sample_at(arg(positions, np.float64), maps.quality, maps.features, maps.denied)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from swarmsim.jit import kernel
+from swarmsim.kernels.world import cell
 
 
 @kernel("void(i8[::1], i8[::1], b1[:, ::1])")
@@ -12,6 +13,15 @@ def mark(ix, iy, visited):
     """``visited[ix[k], iy[k]] = True`` for every k."""
     for k in range(len(ix)):
         visited[ix[k], iy[k]] = True
+
+
+@kernel("void(f8[:, ::1], b1[:, ::1])")
+def mark_at(positions, visited):
+    """Mark the cells of ``positions`` (:func:`swarmsim.kernels.world.cells_of` on the grid of
+    ``visited``) visited."""
+    size = visited.shape[0]
+    for k in range(positions.shape[0]):
+        visited[cell(positions[k, 0], size), cell(positions[k, 1], size)] = True
 
 
 @kernel("i8(i8, i8[::1], i8[::1])")

@@ -13,11 +13,12 @@ import math
 
 import numpy as np
 
-from swarmsim.jit import kernel
+from swarmsim.jit import inner, kernel
+from swarmsim.kernels.decision import DISSEMINATION
 
 
-@kernel("i8[::1](f8[:, ::1], f8[:, ::1], b1[::1], i8[::1], f8, i8)")
-def need_plan(positions, waypoints, has_waypoint, since_plan, tolerance, replan_after):
+@inner
+def _need_plan(positions, waypoints, has_waypoint, since_plan, tolerance, replan_after):
     """Robots without a waypoint, within ``tolerance`` of it, or ``replan_after`` steps past
     their last plan (ascending)."""
     n = positions.shape[0]
@@ -34,6 +35,20 @@ def need_plan(positions, waypoints, has_waypoint, since_plan, tolerance, replan_
             out[k] = i
             k += 1
     return out[:k].copy()
+
+
+@kernel("Tuple((i8[::1], f8[:, ::1], b1[::1]))(f8[:, ::1], f8[:, ::1], b1[::1], i8[::1], f8, i8, i1[::1])")
+def planning(positions, waypoints, has_waypoint, since_plan, tolerance, replan_after, state):
+    """The robots that plan (without a waypoint, within ``tolerance`` of it, or ``replan_after``
+    steps past their last plan; ascending), their positions and whether each is exploring (its
+    ``state`` is not D: it plans with the GP's uncertainty)."""
+    idx = _need_plan(positions, waypoints, has_waypoint, since_plan, tolerance, replan_after)
+    here = np.empty((len(idx), 2))
+    exploring = np.empty(len(idx), np.bool_)
+    for r in range(len(idx)):
+        here[r, 0], here[r, 1] = positions[idx[r], 0], positions[idx[r], 1]
+        exploring[r] = state[idx[r]] != DISSEMINATION
+    return idx, here, exploring
 
 
 @kernel("b1[:, ::1](f8[:, ::1], f8[:, ::1], f8, i8)")

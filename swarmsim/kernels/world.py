@@ -9,14 +9,20 @@ import numpy as np
 from swarmsim.jit import inner, kernel
 
 
+@inner(inline="always")
+def cell(x, size):
+    """The grid index of coordinate ``x``, clipped to ``[0, size)``."""
+    return min(max(int(math.floor(x)), 0), size - 1)
+
+
 @kernel("Tuple((i8[::1], i8[::1]))(f8[:, ::1], i8)")
 def cells_of(positions, size):
     """The grid cell ``(ix, iy)`` of each position, clipped to the arena."""
     n = positions.shape[0]
     ix, iy = np.empty(n, np.int64), np.empty(n, np.int64)
     for k in range(n):
-        ix[k] = min(max(int(math.floor(positions[k, 0])), 0), size - 1)
-        iy[k] = min(max(int(math.floor(positions[k, 1])), 0), size - 1)
+        ix[k] = cell(positions[k, 0], size)
+        iy[k] = cell(positions[k, 1], size)
     return ix, iy
 
 
@@ -29,6 +35,17 @@ def sample(ix, iy, quality, features, denied):
         q[k] = quality[ix[k], iy[k]]
         f[k] = features[ix[k], iy[k]]
         d[k] = denied[ix[k], iy[k]]
+    return q, f, d
+
+
+@kernel("Tuple((f8[::1], i1[::1], b1[::1]))(f8[:, ::1], ro(f8[:, ::1]), ro(i1[:, ::1]), ro(b1[:, ::1]))")
+def sample_at(positions, quality, features, denied):
+    """:func:`sample` at the cells of ``positions`` (:func:`cells_of` on the maps' grid)."""
+    n, size = positions.shape[0], quality.shape[0]
+    q, f, d = np.empty(n), np.empty(n, np.int8), np.empty(n, np.bool_)
+    for k in range(n):
+        x, y = cell(positions[k, 0], size), cell(positions[k, 1], size)
+        q[k], f[k], d[k] = quality[x, y], features[x, y], denied[x, y]
     return q, f, d
 
 
