@@ -133,8 +133,9 @@ class MapError:
     def __init__(self, every: int, count: int, most: int):
         self.every = int(every)
         take = min(int(most), count)
+        self._every_robot = take >= count
         #: The sampled robots' ids, ascending (``take`` of ``count`` at even spacing; all if ``take = count``).
-        self.robots = (np.arange(count, dtype=np.int64) if take >= count
+        self.robots = (np.arange(count, dtype=np.int64) if self._every_robot
                        else np.round(np.linspace(0, count - 1, take)).astype(np.int64))
         self._sum = 0.0
         self._samples = 0  # robot-samples
@@ -143,12 +144,25 @@ class MapError:
         """Whether the step that starts after ``t`` completed steps is sampled."""
         return self.every > 0 and t % self.every == 0
 
+    def sample(self, t: int, gp, store, positions: np.ndarray, quality: np.ndarray) -> float:
+        """The step's sample after ``t`` completed steps (NaN if not :meth:`due`): the GP mean of
+        ``gp`` (a :class:`swarmsim.commsmap.GPBackend` over ``store``) of each sampled robot at its
+        position (``positions``, every robot's) against ``quality`` (q_c at every robot)."""
+        if not self.due(t):
+            return float("nan")
+        if self._every_robot:
+            here, truth = positions[:, None, :], quality
+        else:
+            here, truth = np.ascontiguousarray(positions[self.robots, None, :]), quality[self.robots]
+        return self.observe(gp.predict_mean(store, self.robots, here)[:, 0], truth)
+
     def observe(self, mean: np.ndarray, truth: np.ndarray) -> float:
         """Account for one sample: each robot's GP mean and the true q_c at its cell; returns its mean error."""
-        err = np.abs(np.clip(mean, 0.0, 1.0) - truth)
-        self._sum += float(err.sum())
+        err = kdiag.abs_errors(arg(mean, np.float64), arg(truth, np.float64))
+        total = float(err.sum())  # numpy's sum, as err.mean() takes it (the mean is the sum / the count)
+        self._sum += total
         self._samples += len(err)
-        return float(err.mean()) if len(err) else float("nan")
+        return total / len(err) if len(err) else float("nan")
 
     @property
     def value(self) -> float:

@@ -231,12 +231,7 @@ class Simulation:
 
     def _observe_map_error(self, quality: np.ndarray) -> float:
         """This step's map error (NaN on a step that is not sampled); draws no random number."""
-        if not self.map_error.due(self.t):
-            return float("nan")
-        robots = self.map_error.robots
-        here = np.ascontiguousarray(self.positions[robots, None, :])
-        mean = self.gp.predict_mean(self.store, robots, here)[:, 0]
-        return self.map_error.observe(mean, quality[robots])
+        return self.map_error.sample(self.t, self.gp, self.store, self.positions, quality)
 
     def _change_map(self) -> None:
         """Apply the dynamics after ``t`` completed steps (docs/model.md, "Dynamic maps")."""

@@ -215,3 +215,27 @@ def test_map_error_of_a_subset_is_the_mean_over_those_robots_alone(make_scenario
     np.testing.assert_allclose(sim.trace.as_arrays()["map_error"], expected, rtol=0, atol=1e-12)
     assert sim.result().map_error == pytest.approx(np.mean(expected), abs=1e-12)
     assert len(set(np.round(expected, 9))) > 5  # the maps learn: not a constant
+
+
+def test_visiting_positions_marks_their_cells(rng):
+    size = 16
+    positions = rng.uniform(-1, size + 1, (100, 2))
+    a, b = Diagnostics(3, size, *cells_of(positions[:3], size)), Diagnostics(3, size, *cells_of(positions[:3], size))
+    a.visit(*cells_of(positions, size))
+    b.visit_at(positions)
+    np.testing.assert_array_equal(a.visited, b.visited)
+
+
+@pytest.mark.parametrize("n", [0, 1, 7, 8, 9, 36, 128, 129, 1000])
+def test_map_error_samples_are_numpys_figures(rng, n):
+    """observe's error is |clip(mean, 0, 1) - truth| and its mean numpy's, bit for bit (NaN and -0 included)."""
+    mean = rng.normal(0.5, 0.6, n)
+    mean[rng.random(n) < 0.05] = -0.0
+    mean[rng.random(n) < 0.02] = np.nan
+    truth = np.where(rng.random(n) < 0.2, 0.0, rng.random(n))
+    err = np.abs(np.clip(mean, 0.0, 1.0) - truth)
+    error = MapError(1, max(n, 1), max(n, 1))
+    got = error.observe(mean, truth)
+    want = float(err.mean()) if n else float("nan")
+    assert got == want or (math.isnan(got) and math.isnan(want))
+    assert error._sum == float(err.sum()) or (math.isnan(error._sum) and math.isnan(float(err.sum())))

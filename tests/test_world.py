@@ -12,7 +12,15 @@ from swarmsim.errors import ScenarioError
 from swarmsim.layouts.continuous import continuous_mask
 from swarmsim.layouts.distributed import distributed_mask, patch_offsets
 from swarmsim.mapfile import load_quality_map
-from swarmsim.world import cells_of, denied_mask, feature_map, make_world, quality_from_mask
+from swarmsim.world import (
+    cells_of,
+    denied_mask,
+    feature_map,
+    make_world,
+    quality_from_mask,
+    sample_maps,
+    sample_maps_at,
+)
 
 FOUR_NEIGHBOURHOOD = ndimage.generate_binary_structure(2, 1)  # the cross: 4-connectivity
 
@@ -329,3 +337,14 @@ def test_every_registered_layout_draws_its_exact_count():
         mask = layout.draw(CommsConfig(layout=name, denied_ratio=0.0 if not layout.denies else 0.3), 12, 40,
                            np.random.default_rng(1))
         assert mask.shape == (12, 12) and int(mask.sum()) == (40 if layout.denies else 0)
+
+
+def test_sampling_at_positions_is_sampling_at_their_cells(make_scenario, rng):
+    """sample_maps_at(positions) = sample_maps at cells_of(positions), walls and outside included."""
+    maps = make_world(make_scenario(), rng)
+    size = maps.size
+    positions = np.concatenate([rng.uniform(-2, size + 2, (200, 2)), [[0.0, 0.0], [size, size], [size - 1e-12, 0.5]]])
+    ix, iy = cells_of(positions, size)
+    for got, want in zip(sample_maps_at(maps, positions), sample_maps(maps, ix, iy), strict=True):
+        assert got.dtype == want.dtype
+        np.testing.assert_array_equal(got, want)

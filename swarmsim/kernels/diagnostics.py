@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from swarmsim.jit import kernel
@@ -22,6 +24,18 @@ def mark_at(positions, visited):
     size = visited.shape[0]
     for k in range(positions.shape[0]):
         visited[cell(positions[k, 0], size), cell(positions[k, 1], size)] = True
+
+
+@kernel("f8[::1](f8[::1], f8[::1])")
+def abs_errors(mean, truth):
+    """``|clip(mean, 0, 1) - truth|`` elementwise, numpy's clip exactly (NaN passes through)."""
+    out = np.empty(len(mean))
+    for k in range(len(mean)):
+        m = mean[k]
+        m = m if m > 0.0 or math.isnan(m) else 0.0
+        m = m if m < 1.0 or math.isnan(m) else 1.0
+        out[k] = abs(m - truth[k])
+    return out
 
 
 @kernel("i8(i8, i8[::1], i8[::1])")
