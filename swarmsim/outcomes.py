@@ -58,21 +58,40 @@ class TrajectoryHash:
     """A sha256 chain over every timestep's positions (float64), states (int8) and beliefs (int8).
 
     ``digest_t = sha256(digest_{t-1} || positions || states || beliefs)``, starting from 32
-    zero bytes. Equal final digests mean identical trajectories; the chain is a few bytes
-    of state, so a simulation that holds it can be copied and pickled.
+    zero bytes. Equal final digests mean identical trajectories. A step's bytes are kept and
+    chained with the next ones' when :data:`PENDING_BYTES` are held or the digest is read (the
+    same chain: hashing a run's steps together costs less than one by one between its other
+    work); the state is a few kilobytes, so a simulation that holds it can be copied and pickled.
     """
+
+    #: The steps' bytes held before they are chained.
+    PENDING_BYTES = 1 << 16
 
     def __init__(self) -> None:
         self._digest = bytes(32)
+        self._pending: list[bytes] = []
+        self._held = 0
 
     def update(self, positions: np.ndarray, states: np.ndarray, beliefs: np.ndarray) -> None:
-        h = hashlib.sha256(self._digest)
-        h.update(np.ascontiguousarray(positions, dtype=np.float64))  # the buffers' bytes, no copies
-        h.update(np.ascontiguousarray(states, dtype=np.int8))
-        h.update(np.ascontiguousarray(beliefs, dtype=np.int8))
-        self._digest = h.digest()
+        """Add one timestep (the arrays' bytes are copied)."""
+        block = b"".join((np.ascontiguousarray(positions, dtype=np.float64), np.ascontiguousarray(states, dtype=np.int8),
+                          np.ascontiguousarray(beliefs, dtype=np.int8)))
+        self._pending.append(block)
+        self._held += len(block)
+        if self._held >= self.PENDING_BYTES:
+            self._chain()
+
+    def _chain(self) -> None:
+        digest = self._digest
+        for block in self._pending:
+            h = hashlib.sha256(digest)
+            h.update(block)
+            digest = h.digest()
+        self._digest, self._pending, self._held = digest, [], 0
 
     def hexdigest(self) -> str:
+        if self._pending:
+            self._chain()
         return self._digest.hex()
 
 
