@@ -232,6 +232,25 @@ def record_beliefs(
         b.grow()
 
 
+def _record_and_advance(d: DecisionState, sender: np.ndarray, receiver: np.ndarray, carried: np.ndarray,
+                        features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`record_beliefs` and then ``kdecision.advance``, in one compiled call unless a B is full."""
+    carried = arg(carried, np.int8)
+    sender, receiver = arg(sender, np.int64), arg(receiver, np.int64)
+    b = d.beliefs
+    taken = np.empty(len(sender), dtype=bool)
+    start, end_e, end_d = kdecision.record_and_advance(sender, receiver, carried, d.state, d.belief, d.estimate,
+                                                       b.sender, b.opinion, b.rho, b.size, taken, d.phase_t,
+                                                       d.phase_len, d.samples_one, d.samples_total, features)
+    if start == len(sender):
+        return end_e, end_d
+    while start < len(sender):  # a receiver's B full: grow B, record on from that heartbeat
+        b.grow()
+        start = kdecision.record(sender, receiver, carried, d.state, d.belief, d.estimate, b.sender, b.opinion, b.rho,
+                                 b.size, taken, start)
+    return kdecision.advance(d.state, d.phase_t, d.phase_len, d.samples_one, d.samples_total, features)
+
+
 class DecisionLoop:
     """Drives one strategy through the E/D state machine for all robots."""
 
@@ -250,11 +269,14 @@ class DecisionLoop:
         rng: np.random.Generator,
     ) -> None:
         """One timestep of decision work after the radio exchange (see module docstring)."""
-        taken = record_beliefs(d, sender, receiver, self.strategy.vote(d))
-        if self.strategy.hears_beliefs and taken.any():
-            self.strategy.on_beliefs(d, receiver[taken], sender[taken], t)
-        end_e, end_d = kdecision.advance(d.state, d.phase_t, d.phase_len, d.samples_one, d.samples_total,
-                                         arg(feature_samples, np.int8))
+        features = arg(feature_samples, np.int8)
+        if self.strategy.hears_beliefs:
+            taken = record_beliefs(d, sender, receiver, self.strategy.vote(d))
+            if taken.any():
+                self.strategy.on_beliefs(d, receiver[taken], sender[taken], t)
+            end_e, end_d = kdecision.advance(d.state, d.phase_t, d.phase_len, d.samples_one, d.samples_total, features)
+        else:  # nothing between recording and advancing: one compiled call
+            end_e, end_d = _record_and_advance(d, sender, receiver, self.strategy.vote(d), features)
 
         if len(end_e):
             g = arg(self.strategy.end_exploration(d, end_e), np.float64)

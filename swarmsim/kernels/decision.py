@@ -40,16 +40,9 @@ def _slot_for(b_sender, b_size, r, s):
     return slot
 
 
-@kernel("i8(i8[::1], i8[::1], ro(i1[::1]), i1[::1], i1[::1], f8[::1], i8[:, ::1], i1[:, ::1], f8[:, ::1], "
-        "i8[::1], b1[::1], i8)")
-def record(sender, receiver, carried, state, belief, estimate, b_sender, b_opinion, b_rho, b_size, taken, start):
-    """Record in B the opinion and rho of every delivered heartbeat ``k >= start`` whose sender
-    is in D (``taken[k]`` says which); rho is the estimate of the sender's belief.
-
-    B holds, per robot, ``b_size`` slots of (sender, opinion, rho) in the order the senders
-    were first heard. Returns ``len(sender)``, or the first k whose receiver's B is full: the
-    caller then grows B and records from there.
-    """
+@inner
+def _record(sender, receiver, carried, state, belief, estimate, b_sender, b_opinion, b_rho, b_size, taken, start):
+    """The body of :func:`record`."""
     for k in range(start, len(sender)):
         s, r = sender[k], receiver[k]
         if state[s] != DISSEMINATION:
@@ -62,6 +55,20 @@ def record(sender, receiver, carried, state, belief, estimate, b_sender, b_opini
         b_opinion[r, slot] = carried[s]
         b_rho[r, slot] = estimate[s] if belief[s] == 1 else 1.0 - estimate[s]
     return len(sender)
+
+
+@kernel("i8(i8[::1], i8[::1], ro(i1[::1]), i1[::1], i1[::1], f8[::1], i8[:, ::1], i1[:, ::1], f8[:, ::1], "
+        "i8[::1], b1[::1], i8)")
+def record(sender, receiver, carried, state, belief, estimate, b_sender, b_opinion, b_rho, b_size, taken, start):
+    """Record in B the opinion and rho of every delivered heartbeat ``k >= start`` whose sender
+    is in D (``taken[k]`` says which); rho is the estimate of the sender's belief.
+
+    B holds, per robot, ``b_size`` slots of (sender, opinion, rho) in the order the senders
+    were first heard. Returns ``len(sender)``, or the first k whose receiver's B is full: the
+    caller then grows B and records from there.
+    """
+    return _record(sender, receiver, carried, state, belief, estimate, b_sender, b_opinion, b_rho, b_size, taken,
+                   start)
 
 
 @kernel("void(i8[::1], i8[::1], i1[::1], f8[::1], i8[:, ::1], i1[:, ::1], f8[:, ::1], i8[::1])")
@@ -94,10 +101,9 @@ def dense_rows(rows, b_sender, b_opinion, b_rho, b_size, has, opinion, rho):
             rho[r, s] = b_rho[i, k]
 
 
-@kernel("Tuple((i8[::1], i8[::1]))(i1[::1], i8[::1], i8[::1], i8[::1], i8[::1], ro(i1[::1]))")
-def advance(state, phase_t, phase_len, samples_one, samples_total, features):
-    """Samples of the robots in E, every counter one step on; returns the robots whose E
-    and whose D period ended (ascending)."""
+@inner
+def _advance(state, phase_t, phase_len, samples_one, samples_total, features):
+    """The body of :func:`advance`."""
     n = len(state)
     end_e, end_d = np.empty(n, np.int64), np.empty(n, np.int64)
     ne = nd = 0
@@ -115,6 +121,28 @@ def advance(state, phase_t, phase_len, samples_one, samples_total, features):
                 end_d[nd] = i
                 nd += 1
     return end_e[:ne].copy(), end_d[:nd].copy()
+
+
+@kernel("Tuple((i8[::1], i8[::1]))(i1[::1], i8[::1], i8[::1], i8[::1], i8[::1], ro(i1[::1]))")
+def advance(state, phase_t, phase_len, samples_one, samples_total, features):
+    """Samples of the robots in E, every counter one step on; returns the robots whose E
+    and whose D period ended (ascending)."""
+    return _advance(state, phase_t, phase_len, samples_one, samples_total, features)
+
+
+@kernel("Tuple((i8, i8[::1], i8[::1]))(i8[::1], i8[::1], ro(i1[::1]), i1[::1], i1[::1], f8[::1], i8[:, ::1], "
+        "i1[:, ::1], f8[:, ::1], i8[::1], b1[::1], i8[::1], i8[::1], i8[::1], i8[::1], ro(i1[::1]))")
+def record_and_advance(sender, receiver, carried, state, belief, estimate, b_sender, b_opinion, b_rho, b_size, taken,
+                       phase_t, phase_len, samples_one, samples_total, features):
+    """:func:`record` from the first heartbeat and then, if it recorded them all, :func:`advance`:
+    returns record's result and advance's robots (none where it stopped at a full B: the caller
+    grows B, records on and advances)."""
+    start = _record(sender, receiver, carried, state, belief, estimate, b_sender, b_opinion, b_rho, b_size, taken, 0)
+    if start < len(sender):
+        none = np.empty(0, np.int64)
+        return start, none, none
+    end_e, end_d = _advance(state, phase_t, phase_len, samples_one, samples_total, features)
+    return start, end_e, end_d
 
 
 @kernel("i1[::1](i8[::1], i1[::1], i1[::1], i1[:, ::1], i8[::1], b1)")
