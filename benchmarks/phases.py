@@ -71,9 +71,9 @@ def overhead_ns() -> float:
 
 def instrument(sim: Simulation, timers: Timers) -> None:
     """Wrap every call of the step (module functions in the simulation's namespace, the components' methods)."""
-    for name in ("sample_maps_at", "steer"):
+    for name in ("sample_maps_at",):
         setattr(simmodule, name, timers.wrap(name, getattr(simmodule, name)))
-    for name in ("planning", "candidate_flags", "set_waypoints"):
+    for name in ("planning", "candidate_flags", "set_waypoints", "steer"):
         setattr(kmotion, name, timers.wrap(name, getattr(kmotion, name)))
     targets = {
         sim: ("_observe_map_error", "_plan", "_check_consensus", "_change_map"),

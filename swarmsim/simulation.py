@@ -37,7 +37,7 @@ from swarmsim.outcomes import (
     consensus_belief,
     estimate_error,
 )
-from swarmsim.physics import Arena, place_robots, steer, substeps_for
+from swarmsim.physics import Arena, place_robots, substeps_for
 from swarmsim.planners import PLANNERS
 from swarmsim.radio import NeighbourSearch, Radio
 from swarmsim.rng import Streams, as_seed_sequence
@@ -185,7 +185,7 @@ class Simulation:
         step_diag = self.diagnostics.observe(radio_pairs.i, radio_pairs.j, on_denied, d.state == DISSEMINATION,
                                              self.trace is not None)
         map_error = self._observe_map_error(quality)
-        denied_ratio = self.denied_ratio
+        denied_ratio = self.denied_ratio if self.trace is not None else None  # before the map changes
         obs_c, senders, receivers, messages = self.radio.exchange(radio_pairs, quality, self.streams.radio)
         self.obs_c = obs_c
         if self._every_observes:  # radio.empty_observation: zero
@@ -203,7 +203,8 @@ class Simulation:
 
         self._plan(pos)
         arena = self.arena
-        arena.set_velocities(steer(pos, self.waypoints, near.i, near.j, near.distance, *self._steering, arena.velocity))
+        kmotion.steer(pos, self.waypoints, near.i, near.j, near.distance, *self._steering, arena.velocity)  # physics.steer
+        arena.set_velocities(arena.velocity)
         arena.step()
         self.since_plan += 1
         self.positions = arena.positions()
