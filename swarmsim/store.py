@@ -83,14 +83,10 @@ class ObservationStore:
         GP kernels read of them is then up to date; the others' offers stay logged)."""
         if not self._logged:
             return
-        if robots is None:
-            want = np.ones(len(self._count), dtype=bool)
-        else:
-            want = np.zeros(len(self._count), dtype=bool)
-            want[robots] = True
-        left = kstore.add_logged(want, *(part[:self._logged] for part in self._log), self._pos, self._value,
-                                 self._time, self._count, self._version, self._slot_version, self._nn_dist,
-                                 self._closest, -1 if self.max_age is None else int(self.max_age))
+        wanted = _NO_ROBOTS if robots is None else arg(robots, np.int64)
+        left = kstore.add_logged(wanted, robots is None, self._logged, *self._log, self._pos, self._value, self._time,
+                                 self._count, self._version, self._slot_version, self._nn_dist, self._closest,
+                                 -1 if self.max_age is None else int(self.max_age))
         if left == 0:
             self._logged = self._log_steps = 0
 
@@ -137,3 +133,4 @@ def _log_buffers(size: int) -> tuple[np.ndarray, ...]:
 
 
 _NO_DRAWS = np.empty(0)
+_NO_ROBOTS = np.empty(0, dtype=np.int64)

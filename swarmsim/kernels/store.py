@@ -263,13 +263,14 @@ def _offer(i, x, y, v, t, draw, xy, value, time, count, version, slot_version, n
     return slot
 
 
-@kernel("i8(b1[::1], i8[::1], f8[:, ::1], f8[::1], i8[::1], f8[::1], f8[:, :, ::1], f8[:, ::1], i8[:, ::1], "
+@kernel("i8(i8[::1], b1, i8, i8[::1], f8[:, ::1], f8[::1], i8[::1], f8[::1], f8[:, :, ::1], f8[:, ::1], i8[:, ::1], "
         "i8[::1], i8[::1], i8[:, ::1], f8[:, ::1], i8[::1], i8)")
-def add_logged(want, robots, points, values, times, draws, pos, value, time, count, version, slot_version, nn_dist,
-               closest, max_age):
-    """The offers of several steps at once: offer m goes to robot ``robots[m]`` at step
-    ``times[m]`` with the uniform ``draws[m]`` (drawn if its store was full then), if ``want`` of
-    that robot; an applied offer's robot becomes -1 (-1: applied before). Each robot's offers
+def add_logged(wanted, every, logged, robots, points, values, times, draws, pos, value, time, count, version,
+               slot_version, nn_dist, closest, max_age):
+    """The first ``logged`` offers of the log, of several steps at once: offer m goes to robot
+    ``robots[m]`` at step ``times[m]`` with the uniform ``draws[m]`` (drawn if its store was full
+    then), if that robot is ``wanted`` (or ``every`` robot is); an applied offer's robot becomes
+    -1 (-1: applied before). Each robot's offers
     are applied in their order here, robot after robot (its store stays in cache); the stores
     end as the same offers applied step by step would leave them (tests/test_commsmap.py).
     An offer kept out by the slot that kept out (or took) the robot's previous one needs no pass
@@ -279,9 +280,12 @@ def add_logged(want, robots, points, values, times, draws, pos, value, time, cou
     xy = pos.reshape((pos.shape[0], 2 * capacity))
     square, other, lost = np.empty(capacity), np.empty(capacity), np.empty(capacity, dtype=np.int64)
     flag = np.empty(capacity, dtype=np.bool_)
+    want = np.full(count.shape[0], every)
+    for i in wanted:
+        want[i] = True
     start = np.zeros(count.shape[0] + 1, np.int64)
     taken, left = 0, 0
-    for m in range(len(robots)):
+    for m in range(logged):
         i = robots[m]
         if i >= 0:
             if want[i]:
@@ -293,7 +297,7 @@ def add_logged(want, robots, points, values, times, draws, pos, value, time, cou
         start[i + 1] += start[i]
     order = np.empty(taken, np.int64)
     fill = start[:-1].copy()
-    for m in range(len(robots)):
+    for m in range(logged):
         i = robots[m]
         if i >= 0 and want[i]:
             order[fill[i]] = m
