@@ -23,11 +23,12 @@ class ObservationStore:
     whenever slot s is written; ``nn_dist[i, s]`` is the distance from slot s to its
     nearest other stored point (inf if none). Distances are ``sqrt(dx^2 + dy^2)``.
 
-    Offers are applied late: :meth:`add` draws the step's uniforms and logs the offers, and
-    the log is applied robot by robot (:func:`swarmsim.kernels.store.add_logged`) when any
-    array is read, or every :attr:`LOG_STEPS` steps; the GP kernels apply only the offers of
-    the robots they read (:meth:`gp_arrays`). A robot's store is then read once for
-    many offers; the arrays read are those step-by-step offers would have left.
+    Offers are applied late: :meth:`add` draws the step's uniforms and logs the offers, each
+    robot's pending ones together (:func:`swarmsim.kernels.store.log_offers`), and the log is
+    applied robot by robot (:func:`swarmsim.kernels.store.apply_logged`) when any array is read,
+    or every :attr:`LOG_STEPS` steps; the GP kernels apply only the offers of the robots they read
+    (:meth:`gp_arrays`). A robot's store is then read once for many offers, and its offers from
+    one stretch of memory; the arrays read are those step-by-step offers would have left.
     """
 
     LOG_STEPS = 32
@@ -47,13 +48,22 @@ class ObservationStore:
         self._nn_dist = np.full((count, capacity), np.inf)
         self._closest = np.zeros(count, dtype=np.int64)  # first slot of the smallest nn_dist
         self._held = np.zeros(count, dtype=np.int64)  # count once the log is applied
-        self._clear_log(0)
+        self._hint = np.full(count, -1, dtype=np.int64)  # the slot that kept out (or took) the last offer
+        self._all = np.arange(count, dtype=np.int64)
+        self._clear_log()
 
-    def _clear_log(self, size: int) -> None:
-        """An empty log of room ``size`` (:func:`_log_buffers`)."""
-        self._log = _log_buffers(size)
-        self._logged = 0  # offers in the log, applied or not
+    def _clear_log(self) -> None:
+        """An empty log (:meth:`_grow_log` makes its room)."""
+        self._log = np.empty((len(self._count), 0, _RECORD))
+        self._pending = np.zeros(len(self._count), dtype=np.int64)  # each robot's logged offers
+        self._logged = 0  # offers in the log, not applied
         self._log_steps = 0  # steps logged since the log was last applied to every robot
+
+    def _grow_log(self) -> None:
+        """Room for :attr:`LOG_STEPS` offers per robot (at most one a step), the logged ones kept."""
+        grown = np.empty((len(self._count), self.LOG_STEPS, _RECORD))
+        grown[:, :self._log.shape[1]] = self._log
+        self._log = grown
 
     def add(self, idx: np.ndarray, points: np.ndarray, values: np.ndarray, t: int, rng: np.random.Generator) -> None:
         """Offer one observation to each robot in ``idx`` (distinct robots; Algorithm 4).
@@ -62,19 +72,15 @@ class ObservationStore:
         """
         if len(idx) == 0:
             return
-        idx, points, values = arg(idx, np.int64), arg(points, np.float64), arg(values, np.float64)
-        if points.shape != (len(idx), 2) or values.shape != idx.shape:
-            raise ValueError(f"{len(idx)} robots need points (k, 2) and values (k,), not {points.shape} and {values.shape}")
+        idx = arg(idx, np.int64)
         full = kstore.count_full(idx, self._held, self.capacity)
         u = rng.random(full) if full else _NO_DRAWS
-        start, end = self._logged, self._logged + len(idx)
-        if end > len(self._log[0]):
-            grown = _log_buffers(max(2 * len(self._log[0]), end, 1024))
-            for part, was in zip(grown, self._log, strict=True):
-                part[:start] = was[:start]
-            self._log = grown
-        kstore.log_offers(idx, self._held, self.capacity, u, points, values, int(t), start, *self._log)
-        self._logged, self._log_steps = end, self._log_steps + 1
+        if self._log.shape[1] < self.LOG_STEPS:
+            self._grow_log()
+        kstore.log_offers(idx, arg(points, np.float64), arg(values, np.float64), int(t), u, self._held, self.capacity,
+                          self._log, self._pending)
+        self._logged += len(idx)
+        self._log_steps += 1
         if self._log_steps >= self.LOG_STEPS:
             self.flush()
 
@@ -83,21 +89,23 @@ class ObservationStore:
         GP kernels read of them is then up to date; the others' offers stay logged)."""
         if not self._logged:
             return
-        wanted = _NO_ROBOTS if robots is None else arg(robots, np.int64)
-        left = kstore.add_logged(wanted, robots is None, self._logged, *self._log, self._pos, self._value, self._time,
-                                 self._count, self._version, self._slot_version, self._nn_dist, self._closest,
-                                 -1 if self.max_age is None else int(self.max_age))
-        if left == 0:
-            self._logged = self._log_steps = 0
+        self._logged -= kstore.apply_logged(self._all if robots is None else arg(robots, np.int64), self._pending,
+                                            self._log, self._hint, self._pos, self._value, self._time, self._count,
+                                            self._version, self._slot_version, self._nn_dist, self._closest,
+                                            -1 if self.max_age is None else int(self.max_age))
+        if self._logged == 0:
+            self._log_steps = 0
 
     def view(self, idx: np.ndarray) -> ObservationStore:
         """The stores of robots ``idx`` (row r: robot idx[r]), copied."""
         out = object.__new__(ObservationStore)
         out.capacity, out.now, out.max_age = self.capacity, self.now, self.max_age
-        out._clear_log(0)
         for name in self._ARRAYS:
             setattr(out, "_" + name, getattr(self, name)[idx])
         out._held = out._count.copy()
+        out._hint = np.full(len(out._count), -1, dtype=np.int64)
+        out._all = np.arange(len(out._count), dtype=np.int64)
+        out._clear_log()
         return out
 
     def gp_arrays(self, robots: np.ndarray | None = None) -> tuple:
@@ -126,11 +134,5 @@ for _name in ObservationStore._ARRAYS:
     setattr(ObservationStore, _name, _read(_name))
 
 
-def _log_buffers(size: int) -> tuple[np.ndarray, ...]:
-    """Room for ``size`` logged offers: robot (-1 once applied), point, value, step and draw."""
-    return (np.empty(size, np.int64), np.empty((size, 2)), np.empty(size), np.empty(size, np.int64),
-            np.empty(size))
-
-
+_RECORD = 5  # a logged offer: x, y, value, step, draw (NaN: no draw)
 _NO_DRAWS = np.empty(0)
-_NO_ROBOTS = np.empty(0, dtype=np.int64)

@@ -153,26 +153,29 @@ def count_full(idx, count, capacity):
     return full
 
 
-@kernel("void(i8[::1], i8[::1], i8, f8[::1], f8[:, ::1], f8[::1], i8, i8, i8[::1], f8[:, ::1], f8[::1], i8[::1], "
-        "f8[::1])")
-def log_offers(idx, held, capacity, u, points, values, t, start, robots, at, value, time, draw):
-    """Write the offers of robots ``idx`` (``points``, ``values``, observed at step ``t``) into
-    the log's rows from ``start`` on: each with its uniform, ``u`` in the order of the full
-    ones (NaN where the store is not full: no draw); then ``held`` (the counts once the offers
-    are applied) one on, up to capacity."""
+@kernel("void(i8[::1], f8[:, ::1], f8[::1], i8, f8[::1], i8[::1], i8, f8[:, :, ::1], i8[::1])")
+def log_offers(idx, points, values, t, u, held, capacity, log, pending):
+    """Log offer m (robot ``idx[m]``: ``points[m]``, ``values[m]``, step t) as its robot's next
+    pending record ``log[i, pending[i]] = (x, y, value, t, draw)``: a robot's pending offers lie
+    together, in their order. The draw is the next of ``u`` (in the order of the robots that are
+    full) or NaN where the store is not full (no draw); ``held`` (the counts once the offers are
+    applied) goes one on, up to capacity."""
     drawn = 0
     for m in range(len(idx)):
-        i, row = idx[m], start + m
-        robots[row] = i
-        at[row, 0], at[row, 1] = points[m, 0], points[m, 1]
-        value[row] = values[m]
-        time[row] = t
+        i = idx[m]
+        draw = np.nan
         if held[i] >= capacity:
-            draw[row] = u[drawn]
+            draw = u[drawn]
             drawn += 1
         else:
-            draw[row] = np.nan
             held[i] += 1
+        k = pending[i]
+        log[i, k, 0] = points[m, 0]
+        log[i, k, 1] = points[m, 1]
+        log[i, k, 2] = values[m]
+        log[i, k, 3] = t
+        log[i, k, 4] = draw
+        pending[i] = k + 1
 
 
 @inner(inline="always")
@@ -263,57 +266,35 @@ def _offer(i, x, y, v, t, draw, xy, value, time, count, version, slot_version, n
     return slot
 
 
-@kernel("i8(i8[::1], b1, i8, i8[::1], f8[:, ::1], f8[::1], i8[::1], f8[::1], f8[:, :, ::1], f8[:, ::1], i8[:, ::1], "
-        "i8[::1], i8[::1], i8[:, ::1], f8[:, ::1], i8[::1], i8)")
-def add_logged(wanted, every, logged, robots, points, values, times, draws, pos, value, time, count, version,
-               slot_version, nn_dist, closest, max_age):
-    """The first ``logged`` offers of the log, of several steps at once: offer m goes to robot
-    ``robots[m]`` at step ``times[m]`` with the uniform ``draws[m]`` (drawn if its store was full
-    then), if that robot is ``wanted`` (or ``every`` robot is); an applied offer's robot becomes
-    -1 (-1: applied before). Each robot's offers
-    are applied in their order here, robot after robot (its store stays in cache); the stores
-    end as the same offers applied step by step would leave them (tests/test_commsmap.py).
-    An offer kept out by the slot that kept out (or took) the robot's previous one needs no pass
-    over the store (a robot's successive points are near each other). Returns the number of
-    offers left unapplied."""
+@kernel("i8(i8[::1], i8[::1], f8[:, :, ::1], i8[::1], f8[:, :, ::1], f8[:, ::1], i8[:, ::1], i8[::1], "
+        "i8[::1], i8[:, ::1], f8[:, ::1], i8[::1], i8)")
+def apply_logged(robots, pending, log, hints, pos, value, time, count, version, slot_version, nn_dist, closest,
+                 max_age):
+    """Apply the pending offers of ``robots`` (:func:`log_offers`), robot after robot, each robot's
+    in their order (its store stays in cache, and its records lie together); the stores end as the
+    same offers applied step by step would leave them (tests/test_commsmap.py). ``hints[i]``: the
+    slot that kept out (or took) robot i's last offer, tried first by the next (a robot's
+    successive points are near each other), so that most offers kept out need no pass over the
+    store. Returns the number of offers applied."""
     capacity = pos.shape[1]
     xy = pos.reshape((pos.shape[0], 2 * capacity))
     square, other, lost = np.empty(capacity), np.empty(capacity), np.empty(capacity, dtype=np.int64)
     flag = np.empty(capacity, dtype=np.bool_)
-    want = np.full(count.shape[0], every)
-    for i in wanted:
-        want[i] = True
-    start = np.zeros(count.shape[0] + 1, np.int64)
-    taken, left = 0, 0
-    for m in range(logged):
-        i = robots[m]
-        if i >= 0:
-            if want[i]:
-                start[i + 1] += 1
-                taken += 1
-            else:
-                left += 1
-    for i in range(count.shape[0]):
-        start[i + 1] += start[i]
-    order = np.empty(taken, np.int64)
-    fill = start[:-1].copy()
-    for m in range(logged):
-        i = robots[m]
-        if i >= 0 and want[i]:
-            order[fill[i]] = m
-            fill[i] += 1
-    hint, previous = -1, -1
-    for q in range(len(order)):
-        m = order[q]
-        i = robots[m]
-        if i != previous:
-            hint, previous = -1, i
-            touched = 0  # the rows written only at a replacement, brought in at once (one miss each, overlapped)
-            for k in range(0, capacity, 8):
-                touched += slot_version[i, k] + time[i, k] + np.int64(value[i, k] > 0.0)
-            lost[0] = touched
-        hint = _offer(i, points[m, 0], points[m, 1], values[m], times[m], draws[m], xy, value, time, count,
-                      version, slot_version, nn_dist, closest, max_age, hint, square, other, flag, lost)
-    for q in range(len(order)):
-        robots[order[q]] = -1
-    return left
+    applied = 0
+    for i in robots:
+        waiting = pending[i]
+        if waiting == 0:
+            continue
+        touched = 0  # the rows written only at a replacement, brought in at once (one miss each, overlapped)
+        for k in range(0, capacity, 8):
+            touched += slot_version[i, k] + time[i, k] + np.int64(value[i, k] > 0.0)
+        lost[0] = touched
+        hint = hints[i]
+        for q in range(waiting):
+            hint = _offer(i, log[i, q, 0], log[i, q, 1], log[i, q, 2], np.int64(log[i, q, 3]), log[i, q, 4], xy,
+                          value, time, count, version, slot_version, nn_dist, closest, max_age, hint, square,
+                          other, flag, lost)
+        hints[i] = hint
+        pending[i] = 0
+        applied += waiting
+    return applied
