@@ -50,6 +50,7 @@ class ObservationStore:
         self._held = np.zeros(count, dtype=np.int64)  # count once the log is applied
         self._hint = np.full(count, -1, dtype=np.int64)  # the slot that kept out (or took) the last offer
         self._all = np.arange(count, dtype=np.int64)
+        self._scratch = _scratch(capacity)
         self._clear_log()
 
     def _clear_log(self) -> None:
@@ -89,10 +90,12 @@ class ObservationStore:
         GP kernels read of them is then up to date; the others' offers stay logged)."""
         if not self._logged:
             return
+        pos = self._pos
         self._logged -= kstore.apply_logged(self._all if robots is None else arg(robots, np.int64), self._pending,
-                                            self._log, self._hint, self._pos, self._value, self._time, self._count,
-                                            self._version, self._slot_version, self._nn_dist, self._closest,
-                                            -1 if self.max_age is None else int(self.max_age))
+                                            self._log, self._hint, pos.reshape((len(pos), -1)), self._value,
+                                            self._time, self._count, self._version, self._slot_version,
+                                            self._nn_dist, self._closest,
+                                            -1 if self.max_age is None else int(self.max_age), *self._scratch)
         if self._logged == 0:
             self._log_steps = 0
 
@@ -105,6 +108,7 @@ class ObservationStore:
         out._held = out._count.copy()
         out._hint = np.full(len(out._count), -1, dtype=np.int64)
         out._all = np.arange(len(out._count), dtype=np.int64)
+        out._scratch = _scratch(self.capacity)
         out._clear_log()
         return out
 
@@ -135,4 +139,9 @@ for _name in ObservationStore._ARRAYS:
 
 
 _RECORD = 5  # a logged offer: x, y, value, step, draw (NaN: no draw)
+def _scratch(capacity: int) -> tuple[np.ndarray, ...]:
+    """The store kernel's scratch rows: squares, other squares, flags, lost slots."""
+    return np.empty(capacity), np.empty(capacity), np.empty(capacity, dtype=bool), np.empty(capacity, dtype=np.int64)
+
+
 _NO_DRAWS = np.empty(0)

@@ -100,13 +100,20 @@ def _first_min(values: np.ndarray, i: int, n: int) -> int:
 
 
 @inner(inline="always")
-def _count(values: np.ndarray, n: int, low: float, high: float) -> tuple:
-    """How many of ``values[:n]`` are below ``low``, and how many not above ``high``."""
+def _squares_counted(xy: np.ndarray, i: int, n: int, x: float, y: float, low: float, high: float,
+                     out: np.ndarray) -> tuple:
+    """:func:`_squares` into ``out``, and in the same pass how many are below ``low``, how many
+    not above ``high``, and the last k whose square is below ``low`` (-1 if none)."""
     below = within = 0
+    last = -1
     for k in range(n):
-        below += values[k] < low
-        within += values[k] <= high
-    return below, within
+        square = _square(xy, i, k, x, y)
+        out[k] = square
+        is_below = square < low
+        below += is_below
+        within += square <= high
+        last = max(last, k if is_below else -1)
+    return below, within, last
 
 
 @inner(inline="always")
@@ -211,12 +218,9 @@ def _offer(i, x, y, v, t, draw, xy, value, time, count, version, slot_version, n
         lo, hi = _low(limit), _high(limit)
         if 0 <= hint < n and _near(_square(xy, i, hint, x, y), lo, hi, limit):  # kept out: no pass
             return hint
-        _squares(xy, i, n, x, y, square)
-        below, within = _count(square, n, lo, hi)
-        if below > 0:
-            for k in range(n):
-                if square[k] < lo:
-                    return k
+        below, within, last = _squares_counted(xy, i, n, x, y, lo, hi, square)
+        if below > 0:  # kept out (by any of them: ``last`` is the next offer's hint)
+            return last
         k = -1
         while within > 0:  # no square below lo: the roots of those up to hi decide
             k += 1
@@ -266,20 +270,20 @@ def _offer(i, x, y, v, t, draw, xy, value, time, count, version, slot_version, n
     return slot
 
 
-@kernel("i8(i8[::1], i8[::1], f8[:, :, ::1], i8[::1], f8[:, :, ::1], f8[:, ::1], i8[:, ::1], i8[::1], "
-        "i8[::1], i8[:, ::1], f8[:, ::1], i8[::1], i8)")
-def apply_logged(robots, pending, log, hints, pos, value, time, count, version, slot_version, nn_dist, closest,
-                 max_age):
+@kernel("i8(i8[::1], i8[::1], f8[:, :, ::1], i8[::1], f8[:, ::1], f8[:, ::1], i8[:, ::1], i8[::1], i8[::1], "
+        "i8[:, ::1], f8[:, ::1], i8[::1], i8, f8[::1], f8[::1], b1[::1], i8[::1])", _nrt=False)
+def apply_logged(robots, pending, log, hints, xy, value, time, count, version, slot_version, nn_dist, closest,
+                 max_age, square, other, flag, lost):
     """Apply the pending offers of ``robots`` (:func:`log_offers`), robot after robot, each robot's
     in their order (its store stays in cache, and its records lie together); the stores end as the
-    same offers applied step by step would leave them (tests/test_commsmap.py). ``hints[i]``: the
-    slot that kept out (or took) robot i's last offer, tried first by the next (a robot's
-    successive points are near each other), so that most offers kept out need no pass over the
-    store. Returns the number of offers applied."""
-    capacity = pos.shape[1]
-    xy = pos.reshape((pos.shape[0], 2 * capacity))
-    square, other, lost = np.empty(capacity), np.empty(capacity), np.empty(capacity, dtype=np.int64)
-    flag = np.empty(capacity, dtype=np.bool_)
+    same offers applied step by step would leave them (tests/test_commsmap.py). ``xy``: the
+    positions, ``(N, 2 capacity)``. ``hints[i]``: the slot that kept out (or took) robot i's last
+    offer, tried first by the next (a robot's successive points are near each other), so that most
+    offers kept out need no pass over the store. ``square``, ``other``, ``flag``, ``lost``: scratch
+    of ``capacity`` each. Compiled without reference counts (it allocates nothing), which inlined
+    helpers taking arrays would otherwise count offer after offer. Returns the number of offers
+    applied."""
+    capacity = value.shape[1]
     applied = 0
     for i in robots:
         waiting = pending[i]
