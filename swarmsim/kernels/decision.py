@@ -17,6 +17,10 @@ from swarmsim.jit import inner, kernel
 EXPLORATION, DISSEMINATION = 0, 1
 
 
+# record and put allocate nothing and are compiled without reference counts (``_nrt=False``):
+# a row of B handed to a helper would otherwise cost counting calls per heartbeat.
+
+
 @inner
 def find(row_sender, size, s):
     """The slot of sender ``s`` among the first ``size`` of one robot's B (-1 if absent)."""
@@ -58,7 +62,7 @@ def _record(sender, receiver, carried, state, belief, estimate, b_sender, b_opin
 
 
 @kernel("i8(i8[::1], i8[::1], ro(i1[::1]), i1[::1], i1[::1], f8[::1], i8[:, ::1], i1[:, ::1], f8[:, ::1], "
-        "i8[::1], b1[::1], i8)")
+        "i8[::1], b1[::1], i8)", _nrt=False)
 def record(sender, receiver, carried, state, belief, estimate, b_sender, b_opinion, b_rho, b_size, taken, start):
     """Record in B the opinion and rho of every delivered heartbeat ``k >= start`` whose sender
     is in D (``taken[k]`` says which); rho is the estimate of the sender's belief.
@@ -71,7 +75,7 @@ def record(sender, receiver, carried, state, belief, estimate, b_sender, b_opini
                    start)
 
 
-@kernel("void(i8[::1], i8[::1], i1[::1], f8[::1], i8[:, ::1], i1[:, ::1], f8[:, ::1], i8[::1])")
+@kernel("void(i8[::1], i8[::1], i1[::1], f8[::1], i8[:, ::1], i1[:, ::1], f8[:, ::1], i8[::1])", _nrt=False)
 def put(receivers, senders, opinions, rhos, b_sender, b_opinion, b_rho, b_size):
     """Set B's entries (receiver, sender) to the given opinions and rhos (B must have room)."""
     for k in range(len(receivers)):
