@@ -93,10 +93,10 @@ def _first_min(values: np.ndarray, i: int, n: int) -> int:
         a = min(a, values[i, k])
         k += 1
     least = min(min(a, b), min(c, d))
+    first = n  # the least index that holds it: a vector pass, cheaper than an early exit's branches
     for k in range(n):
-        if values[i, k] == least:
-            return k
-    return 0  # not reached
+        first = min(first, k if values[i, k] == least else n)
+    return first
 
 
 @inner(inline="always")
