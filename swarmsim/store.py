@@ -73,13 +73,15 @@ class ObservationStore:
         """
         if len(idx) == 0:
             return
-        idx = arg(idx, np.int64)
+        idx, points, values = arg(idx, np.int64), arg(points, np.float64), arg(values, np.float64)
+        if points.shape != (len(idx), 2) or values.shape != idx.shape:  # the kernel reads them unchecked
+            raise ValueError(f"{len(idx)} robots need points (k, 2) and values (k,), not {points.shape} and "
+                             f"{values.shape}")
         full = kstore.count_full(idx, self._held, self.capacity)
         u = rng.random(full) if full else _NO_DRAWS
         if self._log.shape[1] < self.LOG_STEPS:
             self._grow_log()
-        kstore.log_offers(idx, arg(points, np.float64), arg(values, np.float64), int(t), u, self._held, self.capacity,
-                          self._log, self._pending)
+        kstore.log_offers(idx, points, values, int(t), u, self._held, self.capacity, self._log, self._pending)
         self._logged += len(idx)
         self._log_steps += 1
         if self._log_steps >= self.LOG_STEPS:
