@@ -99,7 +99,8 @@ class Arena:
 
     Bodies are read and written through pymunk's batch buffers, by chipmunk's body iterator
     with the batch module's own iterator functions (what ``pymunk.batch.get_space_bodies`` and
-    ``set_space_bodies`` call) and their arguments made once, not on every call.
+    ``set_space_bodies`` call) and their arguments made once, not on every call. Those are
+    pymunk's internals: pyproject.toml pins pymunk to the minor version tested.
     """
 
     def __init__(self, size: float, start: np.ndarray, radius: float, substeps: int = 20):
