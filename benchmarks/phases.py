@@ -73,11 +73,11 @@ def instrument(sim: Simulation, timers: Timers) -> None:
     """Wrap every call of the step (module functions in the simulation's namespace, the components' methods)."""
     for name in ("sample_maps_at",):
         setattr(simmodule, name, timers.wrap(name, getattr(simmodule, name)))
-    for name in ("planning", "candidate_flags", "set_waypoints", "steer"):
+    for name in ("planning", "candidate_flags", "set_waypoints", "steer", "steer_and_count"):
         setattr(kmotion, name, timers.wrap(name, getattr(kmotion, name)))
     targets = {
         sim: ("_observe_map_error", "_plan", "_check_consensus", "_change_map"),
-        sim.diagnostics: ("observe", "visit_at"), sim.store: ("add",), sim.loop: ("step",), sim.radio: ("exchange",),
+        sim.diagnostics: ("observe_states", "visit_at"), sim.store: ("add",), sim.loop: ("step",), sim.radio: ("exchange",),
         sim.planner: ("plan", "on_links"), sim.gp: ("window_rewards", "sync", "_predict_kernel", "_rewards_kernel"),
         sim.arena: ("set_velocities", "step", "positions"), sim._hash: ("update",),
         sim._near: ("pairs",),

@@ -51,15 +51,18 @@ class Diagnostics:
 
     def __init__(self, count: int, size: int, ix: np.ndarray, iy: np.ndarray):
         self.count = int(count)
-        self.steps = 0
-        self._pairs = 0  # within-range unordered pairs, summed over steps
-        self._cluster = 0  # largest component sizes, summed over steps
-        self._in_d = 0  # robot-steps in D
-        self._degree_d = 0  # neighbours of robots in D, summed over robot-steps
-        self._denied = 0  # robot-steps on a denied cell
-        self._denied_d = 0  # of which in D
+        # summed over steps: steps, within-range unordered pairs, neighbours of robots in D (a pair
+        # counts once for each end in D), largest component sizes, robot-steps in D, robot-steps on
+        # a denied cell, of which in D
+        self._sums = np.zeros(7, dtype=np.int64)
+        self._counts = np.zeros(5, dtype=np.int64)  # the last step's (kernels/diagnostics.count_step)
         self.visited = np.zeros((size, size), dtype=bool)
         self.visited[ix, iy] = True
+
+    @property
+    def steps(self) -> int:
+        """The steps observed so far."""
+        return int(self._sums[0])
 
     def observe(self, pair_i: np.ndarray, pair_j: np.ndarray, on_denied: np.ndarray,
                 in_d: np.ndarray, values: bool = True) -> dict[str, float] | None:
@@ -69,22 +72,21 @@ class Diagnostics:
         Returns this step's values of every diagnostic but ``coverage`` (see :attr:`coverage`),
         or None without ``values`` (a step that keeps no trace).
         """
-        n = self.count
-        # degree_d: neighbours of robots in D (a pair counts once for each end in D)
-        cluster, d_robots, denied, denied_d, degree_d = kdiag.step_counts(
-            arg(pair_i, np.int64), arg(pair_j, np.int64), arg(on_denied, bool), arg(in_d, bool))
-        self.steps += 1
-        self._pairs += len(pair_i)
-        self._degree_d += degree_d
-        self._cluster += cluster
-        self._in_d += d_robots
-        self._denied += denied
-        self._denied_d += denied_d
+        return self.observe_states(pair_i, pair_j, on_denied, arg(in_d, bool).view(np.int8), 1, values)
+
+    def observe_states(self, pair_i: np.ndarray, pair_j: np.ndarray, on_denied: np.ndarray,
+                       state: np.ndarray, in_d: int, values: bool = True) -> dict[str, float] | None:
+        """:meth:`observe` with the robots in D those whose ``state`` (int8) is ``in_d``, in one compiled call."""
+        counts = self._counts
+        kdiag.count_step(arg(pair_i, np.int64), arg(pair_j, np.int64), arg(on_denied, bool), arg(state, np.int8),
+                         in_d, counts, self._sums)
         if not values:
             return None
+        n, pairs = self.count, len(pair_i)
+        cluster, d_robots, denied, denied_d, degree_d = (int(c) for c in counts)
         return {
-            "mean_neighbours": 2.0 * len(pair_i) / n,
-            "mean_neighbours_e": _ratio(2 * len(pair_i) - degree_d, n - d_robots),
+            "mean_neighbours": 2.0 * pairs / n,
+            "mean_neighbours_e": _ratio(2 * pairs - degree_d, n - d_robots),
             "mean_neighbours_d": _ratio(degree_d, d_robots),
             "denied_fraction": denied / n,
             "denied_fraction_e": _ratio(denied - denied_d, n - d_robots),
@@ -107,15 +109,16 @@ class Diagnostics:
 
     def summary(self) -> dict[str, float]:
         """The run's diagnostics (:data:`DIAGNOSTIC_FIELDS`); NaN for means over no steps."""
-        robot_steps = self.steps * self.count
+        steps, pairs, degree_d, cluster, in_d, denied, denied_d = (int(c) for c in self._sums)
+        robot_steps = steps * self.count
         return {
-            "mean_neighbours": _ratio(2.0 * self._pairs, robot_steps),
-            "mean_neighbours_e": _ratio(2 * self._pairs - self._degree_d, robot_steps - self._in_d),
-            "mean_neighbours_d": _ratio(self._degree_d, self._in_d),
-            "denied_fraction": _ratio(self._denied, robot_steps),
-            "denied_fraction_e": _ratio(self._denied - self._denied_d, robot_steps - self._in_d),
-            "denied_fraction_d": _ratio(self._denied_d, self._in_d),
-            "largest_cluster": _ratio(self._cluster, robot_steps),
+            "mean_neighbours": _ratio(2.0 * pairs, robot_steps),
+            "mean_neighbours_e": _ratio(2 * pairs - degree_d, robot_steps - in_d),
+            "mean_neighbours_d": _ratio(degree_d, in_d),
+            "denied_fraction": _ratio(denied, robot_steps),
+            "denied_fraction_e": _ratio(denied - denied_d, robot_steps - in_d),
+            "denied_fraction_d": _ratio(denied_d, in_d),
+            "largest_cluster": _ratio(cluster, robot_steps),
             "coverage": self.coverage,
         }
 

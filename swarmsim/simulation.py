@@ -27,6 +27,7 @@ from swarmsim.diagnostics import Diagnostics, MapError
 from swarmsim.dynamics import make_dynamics
 from swarmsim.jit import arg
 from swarmsim.kernels import motion as kmotion
+from swarmsim.kernels import world as kworld
 from swarmsim.kernels.decision import DISSEMINATION
 from swarmsim.outcomes import (
     MapHistory,
@@ -163,6 +164,7 @@ class Simulation:
         self._size = float(sc.arena.size)
         self._include_centre, self._explore_reward = bool(p.include_centre), p.explore_reward
         self._waypoint_bounds = (float(r.radius), float(sc.arena.size - r.radius))
+        self._map_error_every = self.map_error.every  # MapError.due
 
     # -- the loop -------------------------------------------------------------------------
 
@@ -182,9 +184,10 @@ class Simulation:
         radio_pairs = near if self._radio_range is None else near.within(self._radio_range)
 
         quality, features, on_denied = sample_maps_at(self.maps, pos)
-        step_diag = self.diagnostics.observe(radio_pairs.i, radio_pairs.j, on_denied, d.state == DISSEMINATION,
-                                             self.trace is not None)
-        map_error = self._observe_map_error(quality)
+        step_diag = self.diagnostics.observe_states(radio_pairs.i, radio_pairs.j, on_denied, d.state, DISSEMINATION,
+                                                    self.trace is not None)
+        every = self._map_error_every
+        map_error = self._observe_map_error(quality) if every and self.t % every == 0 else np.nan
         denied_ratio = self.denied_ratio if self.trace is not None else None  # before the map changes
         obs_c, senders, receivers, messages = self.radio.exchange(radio_pairs, quality, self.streams.radio)
         self.obs_c = obs_c
@@ -203,10 +206,10 @@ class Simulation:
 
         self._plan(pos)
         arena = self.arena
-        kmotion.steer(pos, self.waypoints, near.i, near.j, near.distance, *self._steering, arena.velocity)  # physics.steer
+        kmotion.steer_and_count(pos, self.waypoints, near.i, near.j, near.distance, *self._steering,  # physics.steer
+                                arena.velocity, self.since_plan)  # and since_plan += 1
         arena.set_velocities(arena.velocity)
         arena.step()
-        self.since_plan += 1
         self.positions = arena.positions()
         self.diagnostics.visit_at(self.positions)
         self.t += 1
@@ -214,7 +217,7 @@ class Simulation:
             self._change_map()
 
         self._hash.update(self.positions, d.state, d.belief)
-        if self.consensus_step is None:
+        if self.consensus_step is None and kworld.all_same(d.belief):
             self._check_consensus()
         if self.trace is not None:
             self.trace.append(

@@ -66,15 +66,27 @@ def largest_component(count, pair_i, pair_j):
     return largest
 
 
-@kernel("Tuple((i8, i8, i8, i8, i8))(i8[::1], i8[::1], b1[::1], b1[::1])")
-def step_counts(pair_i, pair_j, on_denied, in_d):
-    """(largest component, robots in D, robots on a denied cell, of which in D, pair ends in D)."""
+@kernel("void(i8[::1], i8[::1], b1[::1], i1[::1], i1, i8[::1], i8[::1])")
+def count_step(pair_i, pair_j, on_denied, state, in_d, counts, sums):
+    """One step's counts, a robot in D where ``state`` is ``in_d``: into ``counts`` (largest
+    component, robots in D, robots on a denied cell, of which in D, pair ends in D), and added
+    to ``sums`` (steps, pairs, pair ends in D, largest components, robots in D, on a denied
+    cell, of which in D)."""
     n = len(on_denied)
     d_robots = denied = denied_d = degree_d = 0
     for k in range(n):
-        d_robots += in_d[k]
+        d = state[k] == in_d
+        d_robots += d
         denied += on_denied[k]
-        denied_d += on_denied[k] and in_d[k]
+        denied_d += on_denied[k] and d
     for k in range(len(pair_i)):
-        degree_d += in_d[pair_i[k]] + in_d[pair_j[k]]
-    return largest_component(n, pair_i, pair_j), d_robots, denied, denied_d, degree_d
+        degree_d += (state[pair_i[k]] == in_d) + (state[pair_j[k]] == in_d)
+    cluster = largest_component(n, pair_i, pair_j)
+    counts[0], counts[1], counts[2], counts[3], counts[4] = cluster, d_robots, denied, denied_d, degree_d
+    sums[0] += 1
+    sums[1] += len(pair_i)
+    sums[2] += degree_d
+    sums[3] += cluster
+    sums[4] += d_robots
+    sums[5] += denied
+    sums[6] += denied_d

@@ -85,6 +85,19 @@ def set_waypoints(idx, here, centroids, choice, valid, low, high, waypoints, has
 def steer(positions, waypoints, pair_i, pair_j, pair_d, max_speed, avoid_distance, v):
     """Velocities toward the waypoints plus repulsion within ``avoid_distance``, capped at
     ``max_speed``, into ``v`` (N, 2) (see :func:`swarmsim.physics.steer`)."""
+    _steer(positions, waypoints, pair_i, pair_j, pair_d, max_speed, avoid_distance, v)
+
+
+@kernel("void(f8[:, ::1], f8[:, ::1], i8[::1], i8[::1], f8[::1], f8, f8, f8[:, ::1], i8[::1])")
+def steer_and_count(positions, waypoints, pair_i, pair_j, pair_d, max_speed, avoid_distance, v, since_plan):
+    """:func:`steer`, and every robot's plan counter one step on (the step's two calls after planning)."""
+    _steer(positions, waypoints, pair_i, pair_j, pair_d, max_speed, avoid_distance, v)
+    for i in range(len(since_plan)):
+        since_plan[i] += 1
+
+
+@inner
+def _steer(positions, waypoints, pair_i, pair_j, pair_d, max_speed, avoid_distance, v):
     n = positions.shape[0]
     for i in range(n):
         dx = waypoints[i, 0] - positions[i, 0]
