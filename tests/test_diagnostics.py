@@ -68,6 +68,24 @@ def test_observe_hand_computed_step():
                               "largest_cluster": 0.5, "coverage": 7 / 16}
 
 
+
+def test_observe_states_is_observe_of_the_robots_in_the_state(rng):
+    by_flags, by_states = (Diagnostics(12, 8, np.zeros(12, dtype=np.int64), np.zeros(12, dtype=np.int64))
+                           for _ in range(2))
+    for _ in range(20):
+        state = rng.integers(0, 2, 12).astype(np.int8)
+        on_denied = rng.random(12) < 0.4
+        pairs = [(a, b) for a in range(12) for b in range(a + 1, 12) if rng.random() < 0.15]
+        want = by_flags.observe(*edges(pairs), on_denied, state == 1)
+        got = by_states.observe_states(*edges(pairs), on_denied, state, 1)
+        assert got.keys() == want.keys() and all(same(got[k], want[k]) for k in want)
+    got, want = by_states.summary(), by_flags.summary()
+    assert all(same(got[k], want[k]) for k in want) and by_states.steps == 20
+
+
+def same(a: float, b: float) -> bool:
+    return a == b or (math.isnan(a) and math.isnan(b))
+
 def test_summary_of_no_steps():
     diag = Diagnostics(3, 8, np.array([0, 1, 2]), np.array([0, 0, 0]))
     summary = diag.summary()

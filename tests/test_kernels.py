@@ -141,6 +141,26 @@ def test_steer_is_the_numpy_definition():
         assert np.array_equal(steer(*args), reference_steer(*args))
 
 
+
+def test_steer_and_count_is_steer_then_the_plan_counters_one_on():
+    from swarmsim.kernels import motion as kmotion
+    from swarmsim.kernels import world as kworld
+
+    gen = np.random.default_rng(6)
+    for _ in range(30):
+        n = int(gen.integers(1, 60))
+        pos = gen.uniform(0, 12, (n, 2))
+        way = pos + gen.normal(0, 2, (n, 2))
+        near = neighbour_pairs(pos, 1.5)
+        since = gen.integers(0, 9, n)
+        v, want_since = np.empty((n, 2)), since + 1
+        kmotion.steer_and_count(pos, way, near.i, near.j, near.distance, 0.5, 1.5, v, since)
+        assert np.array_equal(v, steer(pos, way, near.i, near.j, near.distance, 0.5, 1.5))
+        assert np.array_equal(since, want_since)
+    for values in ([], [1], [0, 0, 0], [1, 1, 0], [0, 1, 1]):
+        a = np.array(values, dtype=np.int8)
+        assert kworld.all_same(a) == (len(set(values)) <= 1)
+
 def test_the_arena_steps_as_pymunk_space_step():
     start = np.random.default_rng(5).uniform(2, 30, (40, 2))
     a, b = Arena(32, start, 0.5, 20), Arena(32, start, 0.5, 20)
