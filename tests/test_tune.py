@@ -186,9 +186,13 @@ def test_kill_9_mid_study_and_resume(tmp_path, write_tiny, cli):
     assert failed, "the killed trial is failed on resume"
     retried = [t for t in trials if t["retry_of"]]
     assert sorted(t["retry_of"] for t in retried) == sorted(t["number"] for t in failed)
-    for t in retried:  # asked again with the same parameters
+    for t in retried:  # asked again with the parameters the killed trial had been given
         old = next(f for f in failed if f["number"] == t["retry_of"])
-        assert (t["robot.max_speed"], t["planner.samples"]) == (old["robot.max_speed"], old["planner.samples"])
+        # A kill between two suggestions leaves the failed trial with the first parameter only;
+        # the retry then draws the others anew.
+        given = {key: old[key] for key in ("robot.max_speed", "planner.samples") if old[key] != ""}
+        assert {key: t[key] for key in given} == given
+        assert t["robot.max_speed"] != "" and t["planner.samples"] != ""
 
 
 BAD = {
