@@ -164,7 +164,6 @@ class Simulation:
         self._size = float(sc.arena.size)
         self._include_centre, self._explore_reward = bool(p.include_centre), p.explore_reward
         self._waypoint_bounds = (float(r.radius), float(sc.arena.size - r.radius))
-        self._map_error_every = self.map_error.every  # MapError.due
 
     # -- the loop -------------------------------------------------------------------------
 
@@ -186,8 +185,7 @@ class Simulation:
         quality, features, on_denied = sample_maps_at(self.maps, pos)
         step_diag = self.diagnostics.observe_states(radio_pairs.i, radio_pairs.j, on_denied, d.state, DISSEMINATION,
                                                     self.trace is not None)
-        every = self._map_error_every
-        map_error = self._observe_map_error(quality) if every and self.t % every == 0 else np.nan
+        map_error = self._observe_map_error(quality)
         denied_ratio = self.denied_ratio if self.trace is not None else None  # before the map changes
         obs_c, senders, receivers, messages = self.radio.exchange(radio_pairs, quality, self.streams.radio)
         self.obs_c = obs_c
@@ -217,7 +215,7 @@ class Simulation:
             self._change_map()
 
         self._hash.update(self.positions, d.state, d.belief)
-        if self.consensus_step is None and kworld.all_same(d.belief):
+        if self.consensus_step is None and kworld.all_equal(d.belief, d.belief[0]):
             self._check_consensus()
         if self.trace is not None:
             self.trace.append(

@@ -159,7 +159,7 @@ def test_steer_and_count_is_steer_then_the_plan_counters_one_on():
         assert np.array_equal(since, want_since)
     for values in ([], [1], [0, 0, 0], [1, 1, 0], [0, 1, 1]):
         a = np.array(values, dtype=np.int8)
-        assert kworld.all_same(a) == (len(set(values)) <= 1)
+        assert kworld.all_equal(a, a[0] if len(a) else 0) == (len(set(values)) <= 1)
 
 def test_the_arena_steps_as_pymunk_space_step():
     start = np.random.default_rng(5).uniform(2, 30, (40, 2))

@@ -49,15 +49,6 @@ def sample_at(positions, quality, features, denied):
     return q, f, d
 
 
-@kernel("b1(i1[::1])")
-def all_same(values):
-    """Whether every entry of ``values`` is its first (True for none)."""
-    for v in values:
-        if v != values[0]:
-            return False
-    return True
-
-
 @kernel("b1(ro(i1[::1]), i1)")
 def all_equal(values, value):
     """Whether every entry of ``values`` is ``value``."""
