@@ -176,16 +176,22 @@ class Radio:
         self._rule = model.compiled_rule()
         self._skip = empty_observation == "skip"
 
-    def exchange(self, pairs: Neighbours, quality: np.ndarray,
-                 rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    def exchange(self, pairs: Neighbours, quality: np.ndarray, rng: np.random.Generator,
+                 words: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
         """obs_c, the senders and receivers of the heartbeats delivered and the messages delivered
         of :func:`exchange` over ``pairs`` (the same draws, the same outcome): in one compiled call
         where the loss model has a compiled rule (:meth:`LossModel.compiled_rule`), else over
-        :func:`exchange` itself."""
+        :func:`exchange` itself. ``words``, if given, are ``rng``'s state words
+        (:func:`swarmsim.rng.state_words`): the compiled call then draws too."""
         if self._rule is None:
             ex = exchange(pairs, quality, self.loss_model, rng, self.empty_observation)
             return ex.obs_c, ex.delivered_sender, ex.delivered_receiver, ex.messages_delivered
         pair_i = arg(pairs.i, np.int64)
+        if words is not None:
+            obs_c, got_s, got_r, messages = kradio.delivered_drawn(pair_i, arg(pairs.j, np.int64),
+                                                                   arg(quality, np.float64), words, self._rule,
+                                                                   self._skip)
+            return obs_c, got_s, got_r, int(messages)
         draws = rng.random((2, 2 * len(pair_i)))
         obs_c, got_s, got_r, messages = kradio.delivered(pair_i, arg(pairs.j, np.int64), arg(quality, np.float64),
                                                          draws, self._rule, self._skip)

@@ -40,11 +40,14 @@ from swarmsim.outcomes import (
 )
 from swarmsim.physics import Arena, place_robots, substeps_for
 from swarmsim.planners import PLANNERS
+from swarmsim.planners.base import TIE_TOLERANCE
 from swarmsim.radio import NeighbourSearch, Radio
 from swarmsim.rng import Streams, as_seed_sequence
 from swarmsim.store import ObservationStore
 from swarmsim.strategies import STRATEGIES
 from swarmsim.world import WorldMaps, cells_of, make_world, sample_maps_at
+
+_NO_REWARDS = np.empty((0, 0))  # what a planner that needs no rewards is given (not read)
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
@@ -164,6 +167,9 @@ class Simulation:
         self._size = float(sc.arena.size)
         self._include_centre, self._explore_reward = bool(p.include_centre), p.explore_reward
         self._waypoint_bounds = (float(r.radius), float(sc.arena.size - r.radius))
+        # the kernels draw from the streams' own state (None: in Python); a Simulation is not copied
+        self._words = tuple(self.streams.words(name) for name in ("radio", "store", "planner"))
+        self._choice_rule, self._planner_hooks = self.planner.compiled_rule(), vars(self.planner)  # None: plan()
 
     # -- the loop -------------------------------------------------------------------------
 
@@ -187,13 +193,14 @@ class Simulation:
                                                     self.trace is not None)
         map_error = self._observe_map_error(quality)
         denied_ratio = self.denied_ratio if self.trace is not None else None  # before the map changes
-        obs_c, senders, receivers, messages = self.radio.exchange(radio_pairs, quality, self.streams.radio)
+        streams, words = self.streams, self._words
+        obs_c, senders, receivers, messages = self.radio.exchange(radio_pairs, quality, streams.radio, words[0])
         self.obs_c = obs_c
         if self._every_observes:  # radio.empty_observation: zero
-            self.store.add(self._all, pos, obs_c, self.t, self.streams.store)
+            self.store.add(self._all, pos, obs_c, self.t, streams.store, words[1])
         else:
             observing = np.flatnonzero(~np.isnan(obs_c))
-            self.store.add(observing, pos[observing], obs_c[observing], self.t, self.streams.store)
+            self.store.add(observing, pos[observing], obs_c[observing], self.t, streams.store, words[1])
 
         self._link_sender, self._link_receiver = senders, receivers
         self.messages_delivered = messages
@@ -263,6 +270,12 @@ class Simulation:
         else:
             centre = -1 if self._include_centre else geometry.centre
             valid = kmotion.candidate_flags(here, geometry.centroids, size, centre)
+        hooks = self._planner_hooks  # a built-in planner's choice in one call, unless replaced on the instance
+        if self._choice_rule is not None and self._words[2] is not None and "choose" not in hooks and "plan" not in hooks:
+            kmotion.choose_waypoints(idx, here, _NO_REWARDS if rewards is None else rewards, valid, self._words[2],
+                                     self._choice_rule, TIE_TOLERANCE, geometry.centroids, *self._waypoint_bounds,
+                                     self.waypoints, self.has_waypoint, self.since_plan)
+            return
         choice = self.planner.plan(idx, here, rewards, valid, self.streams.planner)
         kmotion.set_waypoints(idx, here, geometry.centroids, arg(choice, np.int64), valid, *self._waypoint_bounds,
                               self.waypoints, self.has_waypoint, self.since_plan)

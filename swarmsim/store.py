@@ -66,10 +66,12 @@ class ObservationStore:
         grown[:, :self._log.shape[1]] = self._log
         self._log = grown
 
-    def add(self, idx: np.ndarray, points: np.ndarray, values: np.ndarray, t: int, rng: np.random.Generator) -> None:
+    def add(self, idx: np.ndarray, points: np.ndarray, values: np.ndarray, t: int, rng: np.random.Generator,
+            words: np.ndarray | None = None) -> None:
         """Offer one observation to each robot in ``idx`` (distinct robots; Algorithm 4).
 
-        Draws one uniform per robot that is at capacity, whether or not it replaces.
+        Draws one uniform per robot that is at capacity, whether or not it replaces: in the
+        compiled call if ``words`` (``rng``'s state words, :func:`swarmsim.rng.state_words`) are given.
         """
         if len(idx) == 0:
             return
@@ -77,11 +79,15 @@ class ObservationStore:
         if points.shape != (len(idx), 2) or values.shape != idx.shape:  # the kernel reads them unchecked
             raise ValueError(f"{len(idx)} robots need points (k, 2) and values (k,), not {points.shape} and "
                              f"{values.shape}")
-        full = kstore.count_full(idx, self._held, self.capacity)
-        u = rng.random(full) if full else _NO_DRAWS
         if self._log.shape[1] < self.LOG_STEPS:
             self._grow_log()
-        kstore.log_offers(idx, points, values, int(t), u, self._held, self.capacity, self._log, self._pending)
+        if words is not None:
+            kstore.log_offers_drawn(idx, points, values, int(t), words, self._held, self.capacity, self._log,
+                                    self._pending)
+        else:
+            full = kstore.count_full(idx, self._held, self.capacity)
+            u = rng.random(full) if full else _NO_DRAWS
+            kstore.log_offers(idx, points, values, int(t), u, self._held, self.capacity, self._log, self._pending)
         self._logged += len(idx)
         self._log_steps += 1
         if self._log_steps >= self.LOG_STEPS:

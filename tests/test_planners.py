@@ -13,11 +13,14 @@ from scipy.stats import chisquare
 
 from swarmsim import Simulation
 from swarmsim.config import PlannerConfig
+from swarmsim.kernels import choice as kchoice
+from swarmsim.kernels import motion as kmotion
 from swarmsim.planners import PLANNERS
-from swarmsim.planners.base import Planner, WindowGeometry, pick_among
+from swarmsim.planners.base import TIE_TOLERANCE, Planner, WindowGeometry, pick_among
 from swarmsim.planners.caco import CoordinatedCommsAware
 from swarmsim.planners.cag import GreedyCommsAware
 from swarmsim.planners.rb import RandomBaseline
+from swarmsim.rng import state_words
 
 pytestmark = pytest.mark.usefixtures("one_blas_thread")
 
@@ -280,3 +283,52 @@ def test_caco_rounding_gap_falls_back_to_the_last_positive_area():
     valid = np.array([[True, True, False]])
     choice = CoordinatedCommsAware(PlannerConfig()).choose(rewards, valid, AlmostOne())
     assert choice.tolist() == [1]
+
+
+class FirstChoice(CoordinatedCommsAware):
+    """A subclass that overrides a built-in's choice: the built-in's compiled rule must not apply."""
+
+    def choose(self, rewards, valid, rng):
+        rng.random(len(valid))
+        return np.argmax(valid, axis=1)
+
+
+class Remembering(GreedyCommsAware):
+    """A subclass with its own plan (a plug-in's state): its plan must be called."""
+
+    def plan(self, robots, here, rewards, valid, rng):
+        return super().plan(robots, here, rewards, valid, rng)
+
+
+def test_only_the_built_in_choices_are_compiled():
+    cfg = PlannerConfig()
+    rules = {name: cls(cfg).compiled_rule() for name, cls in PLANNERS.items()}
+    assert rules == {"rb": kchoice.UNIFORM, "cag": kchoice.GREATEST, "caco": kchoice.PROPORTIONAL}
+    assert FirstChoice(cfg).compiled_rule() is None and Remembering(cfg).compiled_rule() is None
+
+
+@pytest.mark.parametrize("name", ["rb", "cag", "caco"])
+def test_the_compiled_choice_is_the_planners_choice_and_draws(name):
+    """kernels/motion.choose_waypoints (the draws made in the kernel) sets the waypoints that the
+    planner's plan and set_waypoints set, and leaves the stream where the planner's draws do."""
+    planner = PLANNERS[name](PlannerConfig())
+    gen = np.random.default_rng(11)
+    centroids = planner.window_geometry.centroids
+    for _ in range(30):
+        k, n = int(gen.integers(0, 6)), 8
+        idx = np.sort(gen.choice(n, k, replace=False)).astype(np.int64)
+        here = gen.uniform(0, 20, (k, 2))
+        rewards = np.where(gen.random((k, 9)) < 0.3, 0.0, gen.uniform(-1, 5, (k, 9)))
+        valid = gen.random((k, 9)) < 0.7
+        seed = int(gen.integers(1 << 30))
+        want = [np.zeros((n, 2)), np.zeros(n, bool), np.full(n, 4, np.int64)]
+        rng = np.random.default_rng(seed)
+        choice = planner.plan(idx, here, rewards if planner.needs_rewards else None, valid, rng)
+        kmotion.set_waypoints(idx, here, centroids, np.asarray(choice, np.int64), valid, 0.5, 19.5, *want)
+        got = [np.zeros((n, 2)), np.zeros(n, bool), np.full(n, 4, np.int64)]
+        drawing = np.random.default_rng(seed)
+        kmotion.choose_waypoints(idx, here, rewards, valid, state_words(drawing), planner.compiled_rule(),
+                                 TIE_TOLERANCE, centroids, 0.5, 19.5, *got)
+        for a, b in zip(got, want, strict=True):
+            np.testing.assert_array_equal(a, b)
+        assert drawing.bit_generator.state == rng.bit_generator.state

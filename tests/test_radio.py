@@ -18,6 +18,7 @@ from swarmsim.radio import (
     exchange,
     neighbour_pairs,
 )
+from swarmsim.rng import state_words
 
 
 def brute_pairs(positions: np.ndarray, radius: float) -> set[tuple[int, int]]:
@@ -222,6 +223,13 @@ def test_the_steps_exchange_is_the_full_exchange(monkeypatch, model, rule):
         np.testing.assert_array_equal(senders, ex.delivered_sender)
         np.testing.assert_array_equal(receivers, ex.delivered_receiver)
         assert messages == ex.messages_delivered and type(messages) is int
+        drawing = np.random.default_rng(seed)  # and with the draws made in the compiled call
+        got = radio.exchange(pairs, quality, drawing, state_words(drawing))
+        for a, b in zip(got, (obs_c, senders, receivers, messages), strict=True):
+            np.testing.assert_array_equal(a, b)
+        twin = np.random.default_rng(seed)
+        twin.random((2, 2 * len(pairs)))
+        assert drawing.bit_generator.state == twin.bit_generator.state
 
 
 def test_the_radio_refuses_unknown_names():

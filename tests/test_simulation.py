@@ -104,6 +104,25 @@ def test_streams_refuse_an_unknown_name():
         _ = streams.planer
 
 
+@pytest.mark.parametrize(("movement", "strategy", "empty"), [("caco", "dmmd", "zero"), ("cag", "dc", "skip"),
+                                                           ("rb", "mfdm", "zero")])
+def test_kernels_drawing_or_python_drawing_is_the_same_run(monkeypatch, make_scenario, movement, strategy, empty):
+    """Where a stream cannot be aliased (rng.state_words gives None) every draw is made in Python:
+    the same run, and every stream ends in the same state."""
+    scenario = make_scenario({"planner.movement": movement, "decision.strategy": strategy,
+                              "radio.empty_observation": empty, "run.stop_at_consensus": False})
+    drawing = Simulation(scenario, seed=4)
+    assert all(words is not None for words in drawing._words) and drawing._choice_rule is not None
+    monkeypatch.setattr("swarmsim.rng.state_words", lambda generator: None)
+    python = Simulation(scenario, seed=4)
+    assert python._words == (None, None, None)
+    drawing.run(max_steps=120)
+    python.run(max_steps=120)
+    assert drawing.trajectory_hash == python.trajectory_hash
+    for name in STREAMS:
+        assert getattr(drawing.streams, name).bit_generator.state == getattr(python.streams, name).bit_generator.state
+
+
 # -- reading the run --------------------------------------------------------------------------
 
 

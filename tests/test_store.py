@@ -16,6 +16,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from swarmsim.rng import state_words
 from swarmsim.store import ObservationStore
 
 MARGIN, TINY = 1e-9, 1e-199
@@ -108,8 +109,9 @@ def offer_runs(draw):
 
 
 @settings(max_examples=300, deadline=None)
-@given(offer_runs())
-def test_the_kernel_leaves_the_arrays_of_the_previous_formulation(run):
+@given(offer_runs(), st.booleans())
+def test_the_kernel_leaves_the_arrays_of_the_previous_formulation(run, drawn):
+    """The arrays of the previous formulation, the draws made in Python or in the compiled call."""
     robots, capacity, points, observe, values, max_age, log_steps = run
     store = ObservationStore(robots, capacity, max_age)
     store.LOG_STEPS = log_steps  # the log applied every few steps: hints carry over a robot's offers
@@ -117,7 +119,7 @@ def test_the_kernel_leaves_the_arrays_of_the_previous_formulation(run):
     rng_store, rng_ref = np.random.default_rng(3), np.random.default_rng(3)
     for t in range(len(points)):
         idx = np.flatnonzero(observe[t])
-        store.add(idx, points[t, idx], values[t, idx], t, rng_store)
+        store.add(idx, points[t, idx], values[t, idx], t, rng_store, state_words(rng_store) if drawn else None)
         full = [i for i in idx if ref["count"][i] >= capacity]
         draws = dict(zip(full, rng_ref.random(len(full)) if full else [], strict=True))
         for i in idx:
@@ -125,3 +127,4 @@ def test_the_kernel_leaves_the_arrays_of_the_previous_formulation(run):
                            -1 if max_age is None else max_age)
     for name in ObservationStore._ARRAYS:
         assert np.array_equal(getattr(store, name), ref[name]), name
+    assert rng_store.bit_generator.state == rng_ref.bit_generator.state

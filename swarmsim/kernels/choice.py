@@ -31,9 +31,30 @@ def nth_true(mask, u, empty):
     return empty
 
 
+#: The built-in planners' choices (:attr:`swarmsim.planners.base.Planner.rule`): :func:`pick_among`,
+#: :func:`greatest`, :func:`proportional`.
+UNIFORM, GREATEST, PROPORTIONAL = 0, 1, 2
+
+
+@inner
+def choose(rule, rewards, valid, u, tolerance):
+    """The choice of :data:`UNIFORM` (``rewards`` not read), :data:`GREATEST` or :data:`PROPORTIONAL`."""
+    if rule == UNIFORM:
+        return _pick_among(valid, u)
+    if rule == GREATEST:
+        return _greatest(rewards, valid, u, tolerance)
+    return _proportional(rewards, valid, u)
+
+
 @kernel("i8[::1](b1[:, ::1], f8[::1])")
 def pick_among(mask, u):
     """Per row, the ``floor(u * count)``-th True entry of ``mask`` (uniform among them)."""
+    return _pick_among(mask, u)
+
+
+@inner
+def _pick_among(mask, u):
+    """The body of :func:`pick_among`."""
     out = np.empty(mask.shape[0], np.int64)
     for r in range(mask.shape[0]):
         out[r] = nth_true(mask[r], u[r], 0)
@@ -44,6 +65,12 @@ def pick_among(mask, u):
 def greatest(rewards, valid, u, tolerance):
     """Per row, a candidate of greatest reward, uniform among those within ``tolerance *
     (|best| + 1)`` of the best."""
+    return _greatest(rewards, valid, u, tolerance)
+
+
+@inner
+def _greatest(rewards, valid, u, tolerance):
+    """The body of :func:`greatest`."""
     k, areas = rewards.shape
     out = np.empty(k, np.int64)
     tied = np.empty(areas, np.bool_)
@@ -63,6 +90,12 @@ def greatest(rewards, valid, u, tolerance):
 def proportional(rewards, valid, u):
     """Per row, a candidate with probability proportional to its reward (negative counts as
     0); uniform among the candidates when every reward is 0."""
+    return _proportional(rewards, valid, u)
+
+
+@inner
+def _proportional(rewards, valid, u):
+    """The body of :func:`proportional`."""
     k, areas = rewards.shape
     out = np.empty(k, np.int64)
     weights = np.empty(areas)

@@ -14,7 +14,9 @@ import math
 import numpy as np
 
 from swarmsim.jit import inner, kernel
+from swarmsim.kernels.choice import choose
 from swarmsim.kernels.decision import DISSEMINATION
+from swarmsim.kernels.pcg import fill
 
 
 @inner
@@ -69,6 +71,25 @@ def candidate_flags(positions, centroids, size, centre):
 def set_waypoints(idx, here, centroids, choice, valid, low, high, waypoints, has_waypoint, since_plan):
     """Robot ``idx[r]`` heads for the centroid of its chosen area (stays at ``here[r]`` if it
     has no candidate), clipped to ``[low, high]``; its plan counter restarts."""
+    _set_waypoints(idx, here, centroids, choice, valid, low, high, waypoints, has_waypoint, since_plan)
+
+
+@kernel("void(i8[::1], f8[:, ::1], f8[:, ::1], b1[:, ::1], u8[::1], i8, f8, f8[:, ::1], f8, f8, f8[:, ::1], b1[::1],"
+        " i8[::1])")
+def choose_waypoints(idx, here, rewards, valid, words, rule, tolerance, centroids, low, high, waypoints,
+                     has_waypoint, since_plan):
+    """A built-in planner's choice (``rule``, :func:`swarmsim.kernels.choice.choose`; one uniform per
+    robot drawn here from the stream ``words``, :mod:`swarmsim.kernels.pcg`) and then
+    :func:`set_waypoints`: the planner's call and the waypoints' in one."""
+    u = np.empty(len(idx))
+    fill(words, u)
+    choice = choose(rule, rewards, valid, u, tolerance)
+    _set_waypoints(idx, here, centroids, choice, valid, low, high, waypoints, has_waypoint, since_plan)
+
+
+@inner
+def _set_waypoints(idx, here, centroids, choice, valid, low, high, waypoints, has_waypoint, since_plan):
+    """The body of :func:`set_waypoints`."""
     for r in range(len(idx)):
         i = idx[r]
         stuck = True

@@ -14,6 +14,7 @@ import math
 import numpy as np
 
 from swarmsim.jit import inner, kernel
+from swarmsim.kernels.pcg import fill
 
 
 @inner
@@ -236,12 +237,9 @@ def exchange(pair_i, pair_j, n, draws, p_heartbeat, p_ack, skip_empty):
 SENDER, BOTH = 0, 1
 
 
-@kernel("Tuple((f8[::1], i8[::1], i8[::1], i8))(i8[::1], i8[::1], f8[::1], f8[:, ::1], i8, b1)")
-def delivered(pair_i, pair_j, quality, draws, rule, skip_empty):
-    """What a step keeps of :func:`exchange` under the loss model ``rule`` (:data:`SENDER` or
-    :data:`BOTH`), its probabilities computed here from ``quality`` (q_c at each robot): obs_c,
-    the senders and receivers of the heartbeats that arrived, and the messages (heartbeats and
-    acknowledgements) that arrived. The same draws give the same outcome as :func:`exchange`."""
+@inner
+def _delivered(pair_i, pair_j, quality, draws, rule, skip_empty):
+    """The body of :func:`delivered`."""
     q_sender, q_receiver = _endpoint_quality(pair_i, pair_j, quality)
     if rule == SENDER:
         p_heartbeat, p_ack = q_sender, q_receiver
@@ -249,3 +247,28 @@ def delivered(pair_i, pair_j, quality, draws, rule, skip_empty):
         p_heartbeat, p_ack = q_sender * q_receiver, q_receiver * q_sender
     out = _exchange(pair_i, pair_j, len(quality), draws, p_heartbeat, p_ack, skip_empty)
     return out[6], out[7], out[8], len(out[7]) + out[9]
+
+
+@kernel("Tuple((f8[::1], i8[::1], i8[::1], i8))(i8[::1], i8[::1], f8[::1], f8[:, ::1], i8, b1)")
+def delivered(pair_i, pair_j, quality, draws, rule, skip_empty):
+    """What a step keeps of :func:`exchange` under the loss model ``rule`` (:data:`SENDER` or
+    :data:`BOTH`), its probabilities computed here from ``quality`` (q_c at each robot): obs_c,
+    the senders and receivers of the heartbeats that arrived, and the messages (heartbeats and
+    acknowledgements) that arrived. The same draws give the same outcome as :func:`exchange`."""
+    return _delivered(pair_i, pair_j, quality, draws, rule, skip_empty)
+
+
+@inner
+def draw_exchange(words, pairs):
+    """The uniforms of one exchange over ``pairs`` unordered pairs, ``Generator.random((2, 2 * pairs))``
+    of the stream ``words`` (:mod:`swarmsim.kernels.pcg`)."""
+    draws = np.empty(4 * pairs)
+    fill(words, draws)
+    return draws.reshape((2, 2 * pairs))
+
+
+@kernel("Tuple((f8[::1], i8[::1], i8[::1], i8))(i8[::1], i8[::1], f8[::1], u8[::1], i8, b1)")
+def delivered_drawn(pair_i, pair_j, quality, words, rule, skip_empty):
+    """:func:`delivered` with its uniforms drawn here from the stream ``words`` (the draws of
+    ``Generator.random((2, 2 * len(pair_i)))``: the same outcome and the same stream after)."""
+    return _delivered(pair_i, pair_j, quality, draw_exchange(words, len(pair_i)), rule, skip_empty)

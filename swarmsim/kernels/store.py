@@ -26,6 +26,7 @@ import math
 import numpy as np
 
 from swarmsim.jit import inner, kernel
+from swarmsim.kernels.pcg import next_double
 
 _MARGIN = 1e-9  # relative: far above the squares' rounding (1e-16), far below any real gap
 _TINY = 1e-199  # absolute: where a square underflows, the root decides
@@ -160,20 +161,19 @@ def count_full(idx, count, capacity):
     return full
 
 
-@kernel("void(i8[::1], f8[:, ::1], f8[::1], i8, f8[::1], i8[::1], i8, f8[:, :, ::1], i8[::1])")
-def log_offers(idx, points, values, t, u, held, capacity, log, pending):
-    """Log offer m (robot ``idx[m]``: ``points[m]``, ``values[m]``, step t) as its robot's next
-    pending record ``log[i, pending[i]] = (x, y, value, t, draw)``: a robot's pending offers lie
-    together, in their order. The draw is the next of ``u`` (in the order of the robots that are
-    full) or NaN where the store is not full (no draw); ``held`` (the counts once the offers are
-    applied) goes one on, up to capacity."""
+@inner(inline="always")
+def _log_offers(idx, points, values, t, u, words, held, capacity, log, pending):
+    """The body of :func:`log_offers` (the draws ``u``) and of :func:`log_offers_drawn` (``words``)."""
     drawn = 0
     for m in range(len(idx)):
         i = idx[m]
         draw = np.nan
         if held[i] >= capacity:
-            draw = u[drawn]
-            drawn += 1
+            if len(words) == 4:
+                draw = next_double(words)
+            else:
+                draw = u[drawn]
+                drawn += 1
         else:
             held[i] += 1
         k = pending[i]
@@ -183,6 +183,23 @@ def log_offers(idx, points, values, t, u, held, capacity, log, pending):
         log[i, k, 3] = t
         log[i, k, 4] = draw
         pending[i] = k + 1
+
+
+@kernel("void(i8[::1], f8[:, ::1], f8[::1], i8, f8[::1], i8[::1], i8, f8[:, :, ::1], i8[::1])")
+def log_offers(idx, points, values, t, u, held, capacity, log, pending):
+    """Log offer m (robot ``idx[m]``: ``points[m]``, ``values[m]``, step t) as its robot's next
+    pending record ``log[i, pending[i]] = (x, y, value, t, draw)``: a robot's pending offers lie
+    together, in their order. The draw is the next of ``u`` (in the order of the robots that are
+    full) or NaN where the store is not full (no draw); ``held`` (the counts once the offers are
+    applied) goes one on, up to capacity."""
+    _log_offers(idx, points, values, t, u, np.empty(0, np.uint64), held, capacity, log, pending)
+
+
+@kernel("void(i8[::1], f8[:, ::1], f8[::1], i8, u8[::1], i8[::1], i8, f8[:, :, ::1], i8[::1])")
+def log_offers_drawn(idx, points, values, t, words, held, capacity, log, pending):
+    """:func:`log_offers` with each full robot's uniform drawn here, in turn, from the stream
+    ``words`` (:mod:`swarmsim.kernels.pcg`): the draws of ``Generator.random(count_full(...))``."""
+    _log_offers(idx, points, values, t, np.empty(0), words, held, capacity, log, pending)
 
 
 @inner(inline="always")

@@ -90,10 +90,26 @@ class Planner:
     #: (``swarmsim tune`` reuses them; tests/test_reads.py checks every claim).
     ignores: tuple[str, ...] = ()
     hears_links = False
+    #: The compiled choice that is this planner's :meth:`choose` (:data:`swarmsim.kernels.choice.UNIFORM`,
+    #: ``GREATEST`` or ``PROPORTIONAL``; the built-ins set it), or None (a plug-in's): the step then
+    #: chooses, draws and sets the waypoints in one compiled call (:meth:`compiled_rule`).
+    rule: int | None = None
 
     def __init__(self, cfg: PlannerKeys):
         self.cfg = cfg
         self.window_geometry = WindowGeometry.from_config(cfg)
+
+    def compiled_rule(self) -> int | None:
+        """:attr:`rule` where it describes this planner's choice, else None: the class that sets it
+        must define :meth:`choose`, and no class may override :meth:`plan` (a plug-in's state)."""
+        for klass in type(self).__mro__:
+            if klass is Planner:
+                return None
+            if "plan" in vars(klass):
+                return None
+            if "choose" in vars(klass):
+                return vars(klass).get("rule")
+        return None
 
     def setup(self, scenario, count: int) -> None:
         """Called once with the whole scenario (a plug-in's own section included) and the robot count."""

@@ -19,6 +19,7 @@ class CoordinatedCommsAware(Planner):
     name = "caco"
     label = "CA-Co"
     colour = "tab:orange"
+    rule = kchoice.PROPORTIONAL
 
     def choose(self, rewards, valid, rng):
         u = rng.random(len(valid))

@@ -19,6 +19,7 @@ class GreedyCommsAware(Planner):
     name = "cag"
     label = "CA-G"
     colour = "tab:blue"
+    rule = kchoice.GREATEST
 
     def choose(self, rewards, valid, rng):
         u = rng.random(len(valid))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from swarmsim.kernels import choice as kchoice
 from swarmsim.planners.base import Planner, pick_among
 
 
@@ -13,6 +14,7 @@ class RandomBaseline(Planner):
     colour = "tab:grey"
     needs_rewards = False
     ignores = ("samples", "explore_reward")
+    rule = kchoice.UNIFORM
 
     def choose(self, rewards, valid, rng):
         return pick_among(valid, rng.random(len(valid)))
