@@ -78,7 +78,9 @@ def instrument(sim: Simulation, timers: Timers) -> None:
     targets = {
         sim: ("_observe_map_error", "_plan", "_check_consensus", "_change_map"),
         sim.diagnostics: ("observe_states", "visit_at"), sim.store: ("add",), sim.loop: ("step",), sim.radio: ("exchange",),
-        sim.planner: ("plan", "on_links"), sim.gp: ("window_rewards", "sync", "_predict_kernel", "_rewards_kernel"),
+        # (a wrapped plan() would take the step off a built-in planner's compiled choice, choose_waypoints)
+        sim.planner: ("plan", "on_links") if getattr(sim, "_choice_rule", None) is None else ("on_links",),
+        sim.gp: ("window_rewards", "sync", "_predict_kernel", "_rewards_kernel"),
         sim.arena: ("set_velocities", "step", "positions"), sim._hash: ("update",),
         sim._near: ("pairs",),
     }

@@ -187,3 +187,37 @@ class RunResult:
 
     def as_dict(self) -> dict:
         return dict(self.__dict__)
+
+
+def frozen(a: np.ndarray) -> np.ndarray:
+    """A read-only copy of ``a`` (what a :class:`Snapshot` holds)."""
+    a = np.array(a, copy=True)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """A read-only view of the run after ``t`` completed timesteps (all arrays are copies)."""
+
+    t: int
+    positions: np.ndarray  # (N, 2)
+    waypoints: np.ndarray  # (N, 2)
+    state: np.ndarray  # (N,) 0 = E, 1 = D
+    belief: np.ndarray  # (N,)
+    locked: np.ndarray  # (N,) bool (MFDM)
+    concentration: np.ndarray  # (N,) NaN unless MFDM
+    estimate: np.ndarray  # (N,) estimate of the feature-1 ratio
+    obs_c: np.ndarray  # (N,) this step's observation, NaN where none
+    store_count: np.ndarray  # (N,) observations held
+    links: np.ndarray  # (M, 2) delivered heartbeats this step, (sender, receiver)
+    messages_delivered: int
+    fraction_one: float
+    fraction_d: float
+    consensus_step: int | None
+    consensus_belief: int | None
+    outcome: str | None  # None while the run goes on
+    done: bool
+    map_version: int  # 0 for the initial map, +1 at every change
+    map_changed_at: int  # t of the last map change (0: the initial map)
+    denied_ratio: float  # fraction of denied cells in the current map

@@ -27,6 +27,7 @@ import numpy as np
 
 from swarmsim.jit import arg
 from swarmsim.kernels import radio as kradio
+from swarmsim.kernels import sense as ksense
 from swarmsim.loss_models import LOSS_MODELS
 
 
@@ -195,4 +196,18 @@ class Radio:
         draws = rng.random((2, 2 * len(pair_i)))
         obs_c, got_s, got_r, messages = kradio.delivered(pair_i, arg(pairs.j, np.int64), arg(quality, np.float64),
                                                          draws, self._rule, self._skip)
+        return obs_c, got_s, got_r, int(messages)
+
+    def exchange_and_log(self, pairs: Neighbours, quality: np.ndarray, words: np.ndarray, store, positions: np.ndarray,
+                         t: int, store_words: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int] | None:
+        """:meth:`exchange` (drawing from ``words``) and ``store.add`` of the robots that observed, at
+        their ``positions``, on step ``t`` (drawing from ``store_words``: an
+        :class:`~swarmsim.store.ObservationStore`'s stream) in one compiled call; None (nothing done)
+        for a loss model without a compiled rule."""
+        if self._rule is None:
+            return None
+        obs_c, got_s, got_r, messages, offers = ksense.exchange_and_log(
+            arg(pairs.i, np.int64), arg(pairs.j, np.int64), arg(quality, np.float64), words, self._rule, self._skip,
+            arg(positions, np.float64), int(t), store_words, *store.log_room())
+        store.logged(int(offers))
         return obs_c, got_s, got_r, int(messages)

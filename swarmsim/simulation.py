@@ -15,8 +15,6 @@ outside world reads it through :meth:`snapshot` (copies), :attr:`quality_map` an
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from swarmsim import jit
@@ -32,11 +30,13 @@ from swarmsim.kernels.decision import DISSEMINATION
 from swarmsim.outcomes import (
     MapHistory,
     RunResult,
+    Snapshot,
     Trace,
     TrajectoryHash,
     classify,
     consensus_belief,
     estimate_error,
+    frozen,
 )
 from swarmsim.physics import Arena, place_robots, substeps_for
 from swarmsim.planners import PLANNERS
@@ -48,39 +48,6 @@ from swarmsim.strategies import STRATEGIES
 from swarmsim.world import WorldMaps, cells_of, make_world, sample_maps_at
 
 _NO_REWARDS = np.empty((0, 0))  # what a planner that needs no rewards is given (not read)
-
-
-def _frozen(a: np.ndarray) -> np.ndarray:
-    a = np.array(a, copy=True)
-    a.setflags(write=False)
-    return a
-
-
-@dataclass(frozen=True)
-class Snapshot:
-    """A read-only view of the run after ``t`` completed timesteps (all arrays are copies)."""
-
-    t: int
-    positions: np.ndarray  # (N, 2)
-    waypoints: np.ndarray  # (N, 2)
-    state: np.ndarray  # (N,) 0 = E, 1 = D
-    belief: np.ndarray  # (N,)
-    locked: np.ndarray  # (N,) bool (MFDM)
-    concentration: np.ndarray  # (N,) NaN unless MFDM
-    estimate: np.ndarray  # (N,) estimate of the feature-1 ratio
-    obs_c: np.ndarray  # (N,) this step's observation, NaN where none
-    store_count: np.ndarray  # (N,) observations held
-    links: np.ndarray  # (M, 2) delivered heartbeats this step, (sender, receiver)
-    messages_delivered: int
-    fraction_one: float
-    fraction_d: float
-    consensus_step: int | None
-    consensus_belief: int | None
-    outcome: str | None  # None while the run goes on
-    done: bool
-    map_version: int  # 0 for the initial map, +1 at every change
-    map_changed_at: int  # t of the last map change (0: the initial map)
-    denied_ratio: float  # fraction of denied cells in the current map
 
 
 class Simulation:
@@ -169,6 +136,7 @@ class Simulation:
         self._waypoint_bounds = (float(r.radius), float(sc.arena.size - r.radius))
         # the kernels draw from the streams' own state (None: in Python); a Simulation is not copied
         self._words = tuple(self.streams.words(name) for name in ("radio", "store", "planner"))
+        self._drawn = self._words[0] is not None and self._words[1] is not None  # exchange_and_log can
         self._choice_rule, self._planner_hooks = self.planner.compiled_rule(), vars(self.planner)  # None: plan()
 
     # -- the loop -------------------------------------------------------------------------
@@ -193,14 +161,10 @@ class Simulation:
                                                     self.trace is not None)
         map_error = self._observe_map_error(quality)
         denied_ratio = self.denied_ratio if self.trace is not None else None  # before the map changes
-        streams, words = self.streams, self._words
-        obs_c, senders, receivers, messages = self.radio.exchange(radio_pairs, quality, streams.radio, words[0])
+        sensed = self._drawn and self.radio.exchange_and_log(radio_pairs, quality, self._words[0], self.store, pos,
+                                                             self.t, self._words[1])  # one call, or None / False
+        obs_c, senders, receivers, messages = sensed or self._sense(radio_pairs, quality, pos)
         self.obs_c = obs_c
-        if self._every_observes:  # radio.empty_observation: zero
-            self.store.add(self._all, pos, obs_c, self.t, streams.store, words[1])
-        else:
-            observing = np.flatnonzero(~np.isnan(obs_c))
-            self.store.add(observing, pos[observing], obs_c[observing], self.t, streams.store, words[1])
 
         self._link_sender, self._link_receiver = senders, receivers
         self.messages_delivered = messages
@@ -237,6 +201,17 @@ class Simulation:
                 map_error=map_error,
                 **step_diag,
             )
+
+    def _sense(self, radio_pairs, quality: np.ndarray, pos: np.ndarray) -> tuple:
+        """The exchange and the store's offers as two calls (a plug-in's loss model; Python draws)."""
+        streams, words = self.streams, self._words
+        obs_c, senders, receivers, messages = self.radio.exchange(radio_pairs, quality, streams.radio, words[0])
+        if self._every_observes:  # radio.empty_observation: zero
+            self.store.add(self._all, pos, obs_c, self.t, streams.store, words[1])
+        else:
+            observing = np.flatnonzero(~np.isnan(obs_c))
+            self.store.add(observing, pos[observing], obs_c[observing], self.t, streams.store, words[1])
+        return obs_c, senders, receivers, messages
 
     def _observe_map_error(self, quality: np.ndarray) -> float:
         """This step's map error (NaN on a step that is not sampled); draws no random number."""
@@ -352,16 +327,16 @@ class Simulation:
         d = self.decisions
         return Snapshot(
             t=self.t,
-            positions=_frozen(self.positions),
-            waypoints=_frozen(self.waypoints),
-            state=_frozen(d.state),
-            belief=_frozen(d.belief),
-            locked=_frozen(d.locked),
-            concentration=_frozen(d.concentration),
-            estimate=_frozen(d.estimate),
-            obs_c=_frozen(self.obs_c),
-            store_count=_frozen(self.store.count),
-            links=_frozen(self.links),
+            positions=frozen(self.positions),
+            waypoints=frozen(self.waypoints),
+            state=frozen(d.state),
+            belief=frozen(d.belief),
+            locked=frozen(d.locked),
+            concentration=frozen(d.concentration),
+            estimate=frozen(d.estimate),
+            obs_c=frozen(self.obs_c),
+            store_count=frozen(self.store.count),
+            links=frozen(self.links),
             messages_delivered=self.messages_delivered,
             fraction_one=float(d.belief.mean()),
             fraction_d=float((d.state == DISSEMINATION).mean()),

@@ -79,19 +79,30 @@ class ObservationStore:
         if points.shape != (len(idx), 2) or values.shape != idx.shape:  # the kernel reads them unchecked
             raise ValueError(f"{len(idx)} robots need points (k, 2) and values (k,), not {points.shape} and "
                              f"{values.shape}")
+        held, capacity, log, pending = self.log_room()
+        if words is not None:
+            kstore.log_offers_drawn(idx, points, values, int(t), words, held, capacity, log, pending)
+        else:
+            full = kstore.count_full(idx, held, capacity)
+            kstore.log_offers(idx, points, values, int(t), rng.random(full) if full else _NO_DRAWS, held, capacity,
+                              log, pending)
+        self.logged(len(idx))
+
+    def log_room(self) -> tuple[np.ndarray, int, np.ndarray, np.ndarray]:
+        """The arguments of :func:`swarmsim.kernels.store.log_offers` after ``u`` (``held``, the
+        capacity, the log and the pending counts), with room for one more step's offers; a kernel
+        that logs the step's offers itself is followed by :meth:`logged`."""
         if self._log.shape[1] < self.LOG_STEPS:
             self._grow_log()
-        if words is not None:
-            kstore.log_offers_drawn(idx, points, values, int(t), words, self._held, self.capacity, self._log,
-                                    self._pending)
-        else:
-            full = kstore.count_full(idx, self._held, self.capacity)
-            u = rng.random(full) if full else _NO_DRAWS
-            kstore.log_offers(idx, points, values, int(t), u, self._held, self.capacity, self._log, self._pending)
-        self._logged += len(idx)
-        self._log_steps += 1
-        if self._log_steps >= self.LOG_STEPS:
-            self.flush()
+        return self._held, self.capacity, self._log, self._pending
+
+    def logged(self, offers: int) -> None:
+        """Account for the ``offers`` offers (to distinct robots) one step logged; none: as no step."""
+        if offers:
+            self._logged += offers
+            self._log_steps += 1
+            if self._log_steps >= self.LOG_STEPS:
+                self.flush()
 
     def flush(self, robots: np.ndarray | None = None) -> None:
         """Apply the logged offers (reading any array does), or only those of ``robots`` (what the

@@ -19,6 +19,7 @@ from swarmsim.radio import (
     neighbour_pairs,
 )
 from swarmsim.rng import state_words
+from swarmsim.store import ObservationStore
 
 
 def brute_pairs(positions: np.ndarray, radius: float) -> set[tuple[int, int]]:
@@ -230,6 +231,34 @@ def test_the_steps_exchange_is_the_full_exchange(monkeypatch, model, rule):
         twin = np.random.default_rng(seed)
         twin.random((2, 2 * len(pairs)))
         assert drawing.bit_generator.state == twin.bit_generator.state
+
+
+@pytest.mark.parametrize("model", ["sender", "both", "half"])
+@pytest.mark.parametrize("rule", ["zero", "skip"])
+def test_the_exchange_and_its_logged_offers_in_one_call_are_the_two_calls(monkeypatch, model, rule):
+    """Radio.exchange_and_log (kernels/sense) gives exchange()'s outcome and leaves the store and both
+    streams as exchange() and ObservationStore.add of the robots that observed do; None for a plug-in."""
+    monkeypatch.setitem(LOSS_MODELS, "half", HalfLoss())
+    gen = np.random.default_rng(5)
+    radio = Radio(model, rule)
+    one, two = ObservationStore(30, 4), ObservationStore(30, 4)
+    streams = [np.random.default_rng(s) for s in (1, 2, 1, 2)]
+    for t in range(25):
+        positions = gen.uniform(0, 12, (30, 2))
+        pairs, quality = neighbour_pairs(positions, 3.0), gen.choice([0.0, 0.3, 0.8, 1.0], 30)
+        got = radio.exchange_and_log(pairs, quality, state_words(streams[0]), one, positions, t,
+                                     state_words(streams[1]))
+        if model == "half":
+            assert got is None
+            return
+        want = radio.exchange(pairs, quality, streams[2])
+        observing = np.flatnonzero(~np.isnan(want[0]))
+        two.add(observing, positions[observing], want[0][observing], t, streams[3])
+        for a, b in zip(got, want, strict=True):
+            np.testing.assert_array_equal(a, b)
+    for name in ObservationStore._ARRAYS:
+        np.testing.assert_array_equal(getattr(one, name), getattr(two, name))
+    assert [s.bit_generator.state for s in streams[:2]] == [s.bit_generator.state for s in streams[2:]]
 
 
 def test_the_radio_refuses_unknown_names():
