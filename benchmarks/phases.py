@@ -72,12 +72,13 @@ def overhead_ns() -> float:
 def instrument(sim: Simulation, timers: Timers) -> None:
     """Wrap every call of the step (module functions in the simulation's namespace, the components' methods)."""
     for name in ("sample_maps_at",):
-        setattr(simmodule, name, timers.wrap(name, getattr(simmodule, name)))
+        if hasattr(simmodule, name):  # (an engine before Diagnostics.sample_and_observe)
+            setattr(simmodule, name, timers.wrap(name, getattr(simmodule, name)))
     for name in ("planning", "candidate_flags", "set_waypoints", "choose_waypoints", "steer", "steer_and_count"):
         setattr(kmotion, name, timers.wrap(name, getattr(kmotion, name)))
     targets = {
         sim: ("_observe_map_error", "_plan", "_check_consensus", "_change_map"),
-        sim.diagnostics: ("observe_states", "visit_at"), sim.store: ("add",), sim.loop: ("step",), sim.radio: ("exchange",),
+        sim.diagnostics: ("observe_states", "sample_and_observe", "visit_at"), sim.store: ("add",), sim.loop: ("step",), sim.radio: ("exchange", "exchange_and_log"),
         # (a wrapped plan() would take the step off a built-in planner's compiled choice, choose_waypoints)
         sim.planner: ("plan", "on_links") if getattr(sim, "_choice_rule", None) is None else ("on_links",),
         sim.gp: ("window_rewards", "sync", "_predict_kernel", "_rewards_kernel"),

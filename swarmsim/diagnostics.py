@@ -77,13 +77,25 @@ class Diagnostics:
     def observe_states(self, pair_i: np.ndarray, pair_j: np.ndarray, on_denied: np.ndarray,
                        state: np.ndarray, in_d: int, values: bool = True) -> dict[str, float] | None:
         """:meth:`observe` with the robots in D those whose ``state`` (int8) is ``in_d``, in one compiled call."""
-        counts = self._counts
         kdiag.count_step(arg(pair_i, np.int64), arg(pair_j, np.int64), arg(on_denied, bool), arg(state, np.int8),
-                         in_d, counts, self._sums)
-        if not values:
-            return None
-        n, pairs = self.count, len(pair_i)
-        cluster, d_robots, denied, denied_d, degree_d = (int(c) for c in counts)
+                         in_d, self._counts, self._sums)
+        return self._values(len(pair_i)) if values else None
+
+    def sample_and_observe(self, maps, positions: np.ndarray, pair_i: np.ndarray, pair_j: np.ndarray,
+                           state: np.ndarray, in_d: int, values: bool = True) -> tuple:
+        """The maps (a :class:`swarmsim.world.WorldMaps`) sampled at ``positions`` (N, 2) as
+        :func:`swarmsim.world.sample_maps_at` does (q_c, features, denied flags), and then
+        :meth:`observe_states` with those denied flags, in one compiled call: the three arrays and
+        the step's values (None without ``values``)."""
+        quality, features, on_denied = kdiag.sample_and_count(
+            arg(positions, np.float64), maps.quality, maps.features, maps.denied, arg(pair_i, np.int64),
+            arg(pair_j, np.int64), arg(state, np.int8), in_d, self._counts, self._sums)
+        return quality, features, on_denied, self._values(len(pair_i)) if values else None
+
+    def _values(self, pairs: int) -> dict[str, float]:
+        """This step's diagnostics from its counts and its number of pairs."""
+        n = self.count
+        cluster, d_robots, denied, denied_d, degree_d = (int(c) for c in self._counts)
         return {
             "mean_neighbours": 2.0 * pairs / n,
             "mean_neighbours_e": _ratio(2 * pairs - degree_d, n - d_robots),

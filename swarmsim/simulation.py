@@ -45,7 +45,7 @@ from swarmsim.radio import NeighbourSearch, Radio
 from swarmsim.rng import Streams, as_seed_sequence
 from swarmsim.store import ObservationStore
 from swarmsim.strategies import STRATEGIES
-from swarmsim.world import WorldMaps, cells_of, make_world, sample_maps_at
+from swarmsim.world import WorldMaps, cells_of, make_world
 
 _NO_REWARDS = np.empty((0, 0))  # what a planner that needs no rewards is given (not read)
 
@@ -156,9 +156,8 @@ class Simulation:
         near = self._near.pairs(pos)
         radio_pairs = near if self._radio_range is None else near.within(self._radio_range)
 
-        quality, features, on_denied = sample_maps_at(self.maps, pos)
-        step_diag = self.diagnostics.observe_states(radio_pairs.i, radio_pairs.j, on_denied, d.state, DISSEMINATION,
-                                                    self.trace is not None)
+        quality, features, on_denied, step_diag = self.diagnostics.sample_and_observe(  # world.sample_maps_at and
+            self.maps, pos, radio_pairs.i, radio_pairs.j, d.state, DISSEMINATION, self.trace is not None)  # the counts
         map_error = self._observe_map_error(quality)
         denied_ratio = self.denied_ratio if self.trace is not None else None  # before the map changes
         sensed = self._drawn and self.radio.exchange_and_log(radio_pairs, quality, self._words[0], self.store, pos,

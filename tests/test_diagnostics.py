@@ -12,13 +12,13 @@ import math
 import numpy as np
 import pytest
 
-from swarmsim import Simulation
+from swarmsim import Scenario, Simulation
 from swarmsim.diagnostics import DIAGNOSTIC_FIELDS, Diagnostics, MapError, largest_component
 from swarmsim.kernels.decision import DISSEMINATION
 from swarmsim.outcomes import TRACE_COLUMNS
 from swarmsim.overrides import get_dotted
 from swarmsim.runcache import run_key
-from swarmsim.world import cells_of
+from swarmsim.world import cells_of, make_world, sample_maps_at
 
 
 def edges(pairs):
@@ -81,6 +81,27 @@ def test_observe_states_is_observe_of_the_robots_in_the_state(rng):
         assert got.keys() == want.keys() and all(same(got[k], want[k]) for k in want)
     got, want = by_states.summary(), by_flags.summary()
     assert all(same(got[k], want[k]) for k in want) and by_states.steps == 20
+
+
+def test_sample_and_observe_is_sample_maps_at_then_observe_states(rng):
+    """One compiled call for the maps' samples and the step's counts: the two calls' arrays and values."""
+    maps = make_world(Scenario(), np.random.default_rng(3))
+    one, two = (Diagnostics(12, maps.quality.shape[0], np.zeros(12, dtype=np.int64), np.zeros(12, dtype=np.int64))
+                for _ in range(2))
+    for _ in range(20):
+        positions = rng.uniform(0, maps.quality.shape[0], (12, 2))
+        state = rng.integers(0, 2, 12).astype(np.int8)
+        pairs = [(a, b) for a in range(12) for b in range(a + 1, 12) if rng.random() < 0.15]
+        quality, features, on_denied = sample_maps_at(maps, positions)
+        want = two.observe_states(*edges(pairs), on_denied, state, 1)
+        got = one.sample_and_observe(maps, positions, *edges(pairs), state, 1)
+        for a, b in zip(got[:3], (quality, features, on_denied), strict=True):
+            np.testing.assert_array_equal(a, b)
+        assert got[3].keys() == want.keys() and all(same(got[3][k], want[k]) for k in want)
+        assert one.sample_and_observe(maps, positions, *edges(pairs), state, 1, False)[3] is None
+        two.observe_states(*edges(pairs), on_denied, state, 1)
+    got, want = one.summary(), two.summary()
+    assert all(same(got[k], want[k]) for k in want)
 
 
 def same(a: float, b: float) -> bool:

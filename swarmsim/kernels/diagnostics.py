@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 
-from swarmsim.jit import kernel
-from swarmsim.kernels.world import cell
+from swarmsim.jit import inner, kernel
+from swarmsim.kernels.world import _sample_at, cell
 
 
 @kernel("void(i8[::1], i8[::1], b1[:, ::1])")
@@ -72,6 +72,22 @@ def count_step(pair_i, pair_j, on_denied, state, in_d, counts, sums):
     component, robots in D, robots on a denied cell, of which in D, pair ends in D), and added
     to ``sums`` (steps, pairs, pair ends in D, largest components, robots in D, on a denied
     cell, of which in D)."""
+    _count_step(pair_i, pair_j, on_denied, state, in_d, counts, sums)
+
+
+@kernel("Tuple((f8[::1], i1[::1], b1[::1]))(f8[:, ::1], ro(f8[:, ::1]), ro(i1[:, ::1]), ro(b1[:, ::1]), i8[::1],"
+        " i8[::1], i1[::1], i1, i8[::1], i8[::1])")
+def sample_and_count(positions, quality, features, denied, pair_i, pair_j, state, in_d, counts, sums):
+    """The maps sampled at ``positions`` (:func:`swarmsim.kernels.world.sample_at`: q_c, the feature,
+    whether denied) and then :func:`count_step` with the robots on denied cells so found."""
+    q, f, on_denied = _sample_at(positions, quality, features, denied)
+    _count_step(pair_i, pair_j, on_denied, state, in_d, counts, sums)
+    return q, f, on_denied
+
+
+@inner
+def _count_step(pair_i, pair_j, on_denied, state, in_d, counts, sums):
+    """The body of :func:`count_step`."""
     n = len(on_denied)
     d_robots = denied = denied_d = degree_d = 0
     for k in range(n):

@@ -41,6 +41,12 @@ def sample(ix, iy, quality, features, denied):
 @kernel("Tuple((f8[::1], i1[::1], b1[::1]))(f8[:, ::1], ro(f8[:, ::1]), ro(i1[:, ::1]), ro(b1[:, ::1]))")
 def sample_at(positions, quality, features, denied):
     """:func:`sample` at the cells of ``positions`` (:func:`cells_of` on the maps' grid)."""
+    return _sample_at(positions, quality, features, denied)
+
+
+@inner
+def _sample_at(positions, quality, features, denied):
+    """The body of :func:`sample_at`."""
     n, size = positions.shape[0], quality.shape[0]
     q, f, d = np.empty(n), np.empty(n, np.int8), np.empty(n, np.bool_)
     for k in range(n):
