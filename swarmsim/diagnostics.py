@@ -114,6 +114,15 @@ class Diagnostics:
         """:meth:`visit` the cells of ``positions`` (N, 2) (:func:`swarmsim.world.cells_of`), in one call."""
         kdiag.mark_at(arg(positions, np.float64), self.visited)
 
+    def visit_and_record(self, positions: np.ndarray, trajectory_hash, state: np.ndarray, belief: np.ndarray) -> bool:
+        """:meth:`visit_at` and ``trajectory_hash.update(positions, state, belief)`` (a
+        :class:`swarmsim.outcomes.TrajectoryHash`) in one compiled call; whether every belief is the first."""
+        positions, state, belief = arg(positions, np.float64), arg(state, np.int8), arg(belief, np.int8)
+        nbytes = positions.nbytes + state.nbytes + belief.nbytes
+        same = kdiag.visit_and_record(positions, self.visited, state, belief, *trajectory_hash.room(nbytes))
+        trajectory_hash.wrote(nbytes)
+        return same
+
     @property
     def coverage(self) -> float:
         """Fraction of the arena's cells visited so far."""

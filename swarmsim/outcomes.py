@@ -58,39 +58,57 @@ class TrajectoryHash:
     """A sha256 chain over every timestep's positions (float64), states (int8) and beliefs (int8).
 
     ``digest_t = sha256(digest_{t-1} || positions || states || beliefs)``, starting from 32
-    zero bytes. Equal final digests mean identical trajectories. A step's bytes are kept and
-    chained with the next ones' when :data:`PENDING_BYTES` are held or the digest is read (the
-    same chain: hashing a run's steps together costs less than one by one between its other
-    work); the state is a few kilobytes, so a simulation that holds it can be copied and pickled.
+    zero bytes. Equal final digests mean identical trajectories. A step's bytes are kept in a
+    buffer of :data:`PENDING_BYTES` and chained with the next ones' when it is full or the digest
+    is read (the same chain: hashing a run's steps together costs less than one by one between
+    its other work). A kernel may write a step's bytes itself (:meth:`room`, then :meth:`wrote`).
+    The state is some 64 kB, so a simulation that holds it can be copied and pickled.
     """
 
-    #: The steps' bytes held before they are chained.
+    #: The size of the buffer of the steps' bytes not yet chained (larger if one step needs it).
     PENDING_BYTES = 1 << 16
 
     def __init__(self) -> None:
         self._digest = bytes(32)
-        self._pending: list[bytes] = []
+        self._buffer = np.empty(self.PENDING_BYTES, dtype=np.uint8)
+        self._blocks: list[int] = []  # the byte counts of the steps in the buffer, in order
         self._held = 0
 
     def update(self, positions: np.ndarray, states: np.ndarray, beliefs: np.ndarray) -> None:
         """Add one timestep (the arrays' bytes are copied)."""
-        block = b"".join((np.ascontiguousarray(positions, dtype=np.float64), np.ascontiguousarray(states, dtype=np.int8),
-                          np.ascontiguousarray(beliefs, dtype=np.int8)))
-        self._pending.append(block)
-        self._held += len(block)
-        if self._held >= self.PENDING_BYTES:
+        parts = [np.ascontiguousarray(a, dtype=t).reshape(-1).view(np.uint8)
+                 for a, t in ((positions, np.float64), (states, np.int8), (beliefs, np.int8))]
+        nbytes = sum(len(p) for p in parts)
+        buffer, at = self.room(nbytes)
+        for p in parts:
+            buffer[at:at + len(p)] = p
+            at += len(p)
+        self.wrote(nbytes)
+
+    def room(self, nbytes: int) -> tuple[np.ndarray, int]:
+        """The buffer (uint8) and the offset at which the next step's ``nbytes`` bytes go."""
+        if self._held + nbytes > len(self._buffer):
             self._chain()
+            if nbytes > len(self._buffer):
+                self._buffer = np.empty(nbytes, dtype=np.uint8)
+        return self._buffer, self._held
+
+    def wrote(self, nbytes: int) -> None:
+        """Account for a step of ``nbytes`` bytes written at the offset :meth:`room` gave."""
+        self._blocks.append(nbytes)
+        self._held += nbytes
 
     def _chain(self) -> None:
-        digest = self._digest
-        for block in self._pending:
+        digest, at, data = self._digest, 0, memoryview(self._buffer)
+        for nbytes in self._blocks:
             h = hashlib.sha256(digest)
-            h.update(block)
+            h.update(data[at:at + nbytes])
             digest = h.digest()
-        self._digest, self._pending, self._held = digest, [], 0
+            at += nbytes
+        self._digest, self._blocks, self._held = digest, [], 0
 
     def hexdigest(self) -> str:
-        if self._pending:
+        if self._blocks:
             self._chain()
         return self._digest.hex()
 

@@ -25,7 +25,6 @@ from swarmsim.diagnostics import Diagnostics, MapError
 from swarmsim.dynamics import make_dynamics
 from swarmsim.jit import arg
 from swarmsim.kernels import motion as kmotion
-from swarmsim.kernels import world as kworld
 from swarmsim.kernels.decision import DISSEMINATION
 from swarmsim.outcomes import (
     MapHistory,
@@ -179,13 +178,11 @@ class Simulation:
         arena.set_velocities(arena.velocity)
         arena.step()
         self.positions = arena.positions()
-        self.diagnostics.visit_at(self.positions)
+        same = self.diagnostics.visit_and_record(self.positions, self._hash, d.state, d.belief)  # visits, hash
         self.t += 1
         if self.dynamics is not None:
             self._change_map()
-
-        self._hash.update(self.positions, d.state, d.belief)
-        if self.consensus_step is None and kworld.all_equal(d.belief, d.belief[0]):
+        if self.consensus_step is None and same:  # every belief equal: maybe consensus
             self._check_consensus()
         if self.trace is not None:
             self.trace.append(

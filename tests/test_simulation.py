@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import re
 
 import numpy as np
@@ -9,7 +10,8 @@ import pytest
 from threadpoolctl import threadpool_info, threadpool_limits
 
 from swarmsim import Simulation
-from swarmsim.outcomes import TRACE_COLUMNS
+from swarmsim.kernels import diagnostics as kdiag
+from swarmsim.outcomes import TRACE_COLUMNS, TrajectoryHash
 from swarmsim.rng import STREAMS, Streams, replicate_seed
 
 pytestmark = pytest.mark.usefixtures("one_blas_thread")
@@ -58,6 +60,29 @@ def test_hash_covers_every_step(make_scenario):
         seen.add(sim.trajectory_hash)
     assert len(seen) == 11
     assert all(re.fullmatch("[0-9a-f]{64}", h) for h in seen)  # sha256, hex
+
+
+def test_hash_is_its_sha256_chain_however_its_steps_are_written(make_scenario):
+    """The digest is sha256(previous || positions || states || beliefs) per step, whether a step
+    is added by update() or written by Diagnostics.visit_and_record, across buffer refills."""
+    scenario = make_scenario({"swarm.count": 300, "arena.size": 64})
+    sim = Simulation(scenario, seed=3)
+    want = bytes(32)
+    want = hashlib.sha256(want + sim.positions.tobytes() + sim.decisions.state.tobytes()
+                          + sim.decisions.belief.tobytes()).digest()
+    by_update = TrajectoryHash()
+    by_update.update(sim.positions, sim.decisions.state, sim.decisions.belief)
+    for t in range(30):  # 5.4 kB a step: the 64 kB buffer chains along the way
+        sim.step()
+        d = sim.decisions
+        want = hashlib.sha256(want + sim.positions.tobytes() + d.state.tobytes() + d.belief.tobytes()).digest()
+        by_update.update(sim.positions, d.state, d.belief)
+        if t % 7 == 0:
+            assert sim.trajectory_hash == want.hex() == by_update.hexdigest()
+    assert sim.trajectory_hash == want.hex() == by_update.hexdigest()
+    visited = sim.diagnostics.visited.copy()
+    kdiag.mark_at(sim.positions, visited)
+    assert np.array_equal(visited, sim.diagnostics.visited)  # the last positions' cells are marked
 
 
 def test_seed_none_takes_the_scenario_seed(make_scenario):

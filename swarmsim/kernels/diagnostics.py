@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from swarmsim.jit import inner, kernel
-from swarmsim.kernels.world import _sample_at, cell
+from swarmsim.kernels.world import _all_equal, _sample_at, cell
 
 
 @kernel("void(i8[::1], i8[::1], b1[:, ::1])")
@@ -24,6 +24,20 @@ def mark_at(positions, visited):
     size = visited.shape[0]
     for k in range(positions.shape[0]):
         visited[cell(positions[k, 0], size), cell(positions[k, 1], size)] = True
+
+
+@kernel("b1(f8[:, ::1], b1[:, ::1], i1[::1], i1[::1], u1[::1], i8)")
+def visit_and_record(positions, visited, state, belief, buffer, at):
+    """:func:`mark_at`, the step's bytes (``positions``, ``state``, ``belief``, as
+    :class:`swarmsim.outcomes.TrajectoryHash` chains them) written into ``buffer`` from ``at``, and
+    whether every belief equals the first (:func:`swarmsim.kernels.world.all_equal`)."""
+    size = visited.shape[0]
+    for k in range(positions.shape[0]):
+        visited[cell(positions[k, 0], size), cell(positions[k, 1], size)] = True
+    for part in (positions.reshape(-1).view(np.uint8), state.view(np.uint8), belief.view(np.uint8)):
+        buffer[at:at + len(part)] = part
+        at += len(part)
+    return len(belief) == 0 or _all_equal(belief, belief[0])
 
 
 @kernel("f8[::1](f8[::1], f8[::1])")

@@ -58,6 +58,12 @@ def _sample_at(positions, quality, features, denied):
 @kernel("b1(ro(i1[::1]), i1)")
 def all_equal(values, value):
     """Whether every entry of ``values`` is ``value``."""
+    return _all_equal(values, value)
+
+
+@inner
+def _all_equal(values, value):
+    """The body of :func:`all_equal`."""
     for v in values:
         if v != value:
             return False
