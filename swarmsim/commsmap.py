@@ -126,6 +126,7 @@ class BatchedGP(GPBackend):
         self.pt = np.zeros((count, capacity))  # observation times, in factor order
         self.y = np.zeros((count, capacity))
         self.alpha = np.zeros((count, capacity))
+        self.z = np.zeros((count, capacity))  # L^-1 y, kept with the factor (alpha = L^-T z)
         self.slot_of = np.zeros((count, capacity), dtype=np.int64)
         self.position = np.full((count, capacity), -1, dtype=np.int64)
         self.seen = np.zeros((count, capacity), dtype=np.int64)  # slot versions in the factor
@@ -135,7 +136,7 @@ class BatchedGP(GPBackend):
         self._rate = 0.0 if cfg.time_scale is None else 1.0 / cfg.time_scale  # of the temporal factor
         self._bind()
 
-    _FACTOR = ("fitted_version", "seen", "px", "py", "pt", "y", "L", "alpha", "slot_of", "position", "size")
+    _FACTOR = ("fitted_version", "seen", "px", "py", "pt", "y", "L", "alpha", "z", "slot_of", "position", "size")
 
     def _bind(self) -> None:
         """The kernels' arguments after the store's: the factor arrays (never replaced), the kernel's parameters."""

@@ -103,10 +103,14 @@ def remove(L: np.ndarray, n: int, p: int, x: np.ndarray) -> None:
 
 
 @inner(fastmath=_DOT)
-def solve(L: np.ndarray, n: int, y: np.ndarray, out: np.ndarray) -> None:
-    """``out[:n] = K^-1 y[:n]`` from the factor (forward, then backward substitution)."""
+def solve(L: np.ndarray, n: int, y: np.ndarray, z: np.ndarray, first: int, out: np.ndarray) -> None:
+    """``out[:n] = K^-1 y[:n]`` from the factor: ``z = L^-1 y`` (forward substitution), then
+    ``L^-T z`` (backward). ``z[:first]`` is kept from before: a row of ``z`` depends only on the
+    factor's rows up to it and ``y``, so where neither changed since, it is the same bit for bit."""
+    for j in range(first, n):
+        z[j] = (y[j] - dot(L[j], z, j)) / L[j, j]
     for j in range(n):
-        out[j] = (y[j] - dot(L[j], out, j)) / L[j, j]
+        out[j] = z[j]
     for i in range(n - 1, -1, -1):
         out[i] /= L[i, i]
         a = out[i]

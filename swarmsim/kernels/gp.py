@@ -52,7 +52,7 @@ def _has_expired(pt, n, now, max_age) -> bool:
 
 
 @inner
-def sync_robot(store_pos, store_value, store_time, count, slot_version, seen, px, py, pt, y, L, alpha, slot_of,
+def sync_robot(store_pos, store_value, store_time, count, slot_version, seen, px, py, pt, y, L, alpha, z, slot_of,
                position, n, scale, variance, noise, code, now, max_age, rate, scratch, kv) -> int:
     """Bring one robot's factor (``n`` points) in step with its store (``count`` slots): the
     slots written since it last saw them, and the observations expired at ``now``, leave;
@@ -60,10 +60,12 @@ def sync_robot(store_pos, store_value, store_time, count, slot_version, seen, px
 
     Returns the new factor size, or -1 if the kernel matrix is not positive definite.
     """
+    first = n  # the first position whose row of the factor changes
     for p in range(n - 1, -1, -1):  # leaving, the last position first
         s = slot_of[p]
         if slot_version[s] != seen[s] or _expired(pt[p], now, max_age):
             factor.remove(L, n, p, scratch)
+            first = p
             for q in range(p, n - 1):
                 px[q], py[q], pt[q], y[q], slot_of[q] = px[q + 1], py[q + 1], pt[q + 1], y[q + 1], slot_of[q + 1]
                 position[slot_of[q]] = q
@@ -81,15 +83,15 @@ def sync_robot(store_pos, store_value, store_time, count, slot_version, seen, px
         position[s] = n
         seen[s] = slot_version[s]
         n += 1
-    factor.solve(L, n, y, alpha)
+    factor.solve(L, n, y, z, first, alpha)
     return n
 
 
 @kernel("i8(i8[::1], f8[:, :, ::1], f8[:, ::1], i8[:, ::1], i8[::1], i8[::1], i8[:, ::1], i8[::1], i8[:, ::1], "
-        "f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, :, ::1], f8[:, ::1], i8[:, ::1], i8[:, ::1], "
-        "i8[::1], f8, f8, f8, i8, i8, i8, f8)")
+        "f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, :, ::1], f8[:, ::1], f8[:, ::1], i8[:, ::1], "
+        "i8[:, ::1], i8[::1], f8, f8, f8, i8, i8, i8, f8)")
 def sync(robots, store_pos, store_value, store_time, count, version, slot_version, fitted, seen, px, py, pt, y, L,
-         alpha, slot_of, position, size, scale, variance, noise, code, now, max_age, rate):
+         alpha, z, slot_of, position, size, scale, variance, noise, code, now, max_age, rate):
     """Sync, for good, every robot of ``robots`` whose store version differs from its fitted one
     or whose factor holds an observation expired at ``now``.
 
@@ -101,7 +103,7 @@ def sync(robots, store_pos, store_value, store_time, count, version, slot_versio
     synced = 0
     for i in robots:
         done = sync_if_stale(i, store_pos, store_value, store_time, count, version, slot_version, fitted, seen, px,
-                             py, pt, y, L, alpha, slot_of, position, size, scale, variance, noise, code, now,
+                             py, pt, y, L, alpha, z, slot_of, position, size, scale, variance, noise, code, now,
                              max_age, rate, scratch, kv)
         if done < 0:
             return -1 - i
@@ -111,14 +113,14 @@ def sync(robots, store_pos, store_value, store_time, count, version, slot_versio
 
 @inner
 def sync_if_stale(i, store_pos, store_value, store_time, count, version, slot_version, fitted, seen, px, py, pt, y,
-                  L, alpha, slot_of, position, size, scale, variance, noise, code, now, max_age, rate, scratch,
+                  L, alpha, z, slot_of, position, size, scale, variance, noise, code, now, max_age, rate, scratch,
                   kv) -> int:
     """Sync robot ``i`` if its store version differs from its fitted one or its factor holds an
     observation expired at ``now``: 1 if synced, 0 if not needed, -1 if not positive definite."""
     if fitted[i] == version[i] and not _has_expired(pt[i], size[i], now, max_age):
         return 0
     n = sync_robot(store_pos[i], store_value[i], store_time[i], count[i], slot_version[i], seen[i], px[i], py[i],
-                   pt[i], y[i], L[i], alpha[i], slot_of[i], position[i], size[i], scale, variance, noise, code,
+                   pt[i], y[i], L[i], alpha[i], z[i], slot_of[i], position[i], size[i], scale, variance, noise, code,
                    now, max_age, rate, scratch, kv)
     if n < 0:
         return -1

@@ -84,10 +84,10 @@ def area_sums(mean, std, counts, area_of, exploring, explore, variance, rewards)
 
 @kernel("i8(f8[:, ::1], f8[:, ::1], f8[:, :, ::1], f8, i8, i8[::1], b1[::1], i8, f8[:, :, ::1], f8[:, ::1], "
         "i8[:, ::1], i8[::1], i8[::1], i8[:, ::1], i8[::1], i8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], "
-        "f8[:, ::1], f8[:, :, ::1], f8[:, ::1], i8[:, ::1], i8[:, ::1], i8[::1], f8, f8, f8, i8, i8, i8, f8, "
-        "f8[:, ::1], b1[:, ::1])", slp=True)
+        "f8[:, ::1], f8[:, :, ::1], f8[:, ::1], f8[:, ::1], i8[:, ::1], i8[:, ::1], i8[::1], f8, f8, f8, i8, i8, "
+        "i8, f8, f8[:, ::1], b1[:, ::1])", slp=True)
 def rewards(positions, centroids, offsets, size, centre, robots, exploring, explore, store_pos, store_value,
-            store_time, count, version, slot_version, fitted, seen, px, py, pt, y, L, alpha, slot_of, position,
+            store_time, count, version, slot_version, fitted, seen, px, py, pt, y, L, alpha, z, slot_of, position,
             gp_size, scale, variance, noise, code, now, max_age, rate, out, valid):
     """The whole planning step of robots ``robots`` at ``positions``, one robot at a time: its
     lattice points (:func:`lattice`), the sync of its GP, for good (:func:`swarmsim.kernels.gp.sync`),
@@ -111,7 +111,7 @@ def rewards(positions, centroids, offsets, size, centre, robots, exploring, expl
         k = _lattice_row(positions[r, 0], positions[r, 1], centroids, offsets, size, centre, qx, qy, area_of,
                          valid[r])
         done = kgp.sync_if_stale(i, store_pos, store_value, store_time, count, version, slot_version, fitted, seen,
-                                 px, py, pt, y, L, alpha, slot_of, position, gp_size, scale, variance, noise, code,
+                                 px, py, pt, y, L, alpha, z, slot_of, position, gp_size, scale, variance, noise, code,
                                  now, max_age, rate, scratch, kv)
         if done < 0:
             return -1 - i
