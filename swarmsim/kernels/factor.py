@@ -18,6 +18,7 @@ import numpy as np
 from swarmsim.jit import inner
 
 _DOT = {"reassoc", "contract"}  # dot products may be vectorised (summed in another order)
+_FMA = {"contract"}  # fused multiply-adds only: the order of every sum is the one written
 
 
 @inner(fastmath=_DOT)
@@ -36,8 +37,8 @@ def append(L: np.ndarray, n: int, kv: np.ndarray, kvv: float) -> bool:
     Returns False (and leaves row ``n`` undefined) if the result is not positive definite.
     """
     w = L[n]
-    for j in range(n):
-        w[j] = (kv[j] - dot(L[j], w, j)) / L[j, j]
+    for j in range(n):  # times the diagonal's reciprocal, which does not wait for the entries before
+        w[j] = (kv[j] - dot(L[j], w, j)) * (1.0 / L[j, j])
     d = kvv - dot(w, w, n)
     if not d > 0.0:
         return False
@@ -48,7 +49,7 @@ def append(L: np.ndarray, n: int, kv: np.ndarray, kvv: float) -> bool:
 _BLOCK = 8  # columns whose rotations are applied together, row by row (see remove)
 
 
-@inner
+@inner(fastmath=_FMA)
 def remove(L: np.ndarray, n: int, p: int, x: np.ndarray) -> None:
     """Take point ``p`` out of the factor of ``n`` points (``x`` is scratch of length n)."""
     m = n - 1
@@ -58,24 +59,27 @@ def remove(L: np.ndarray, n: int, p: int, x: np.ndarray) -> None:
         for j in range(p):
             row[j] = below[j]
     # The trailing block, shifted up and left by one (S[i, j] = L[i + 1, j + 1], p <= j <= i < m),
-    # holds L22 with L22 L22^T = K22 - x x^T: update it by x x^T, one rotation per column (c, s
-    # from the diagonal and x). Each rotation reads its column of S where it lies and writes it
-    # in place, moved: an element is read before the one written over it (rows and columns go up).
-    # Rotations are applied a block of columns at a time, row by row: rows are contiguous, and
-    # independent of each other.
-    cos, inv_c, sin = np.empty(_BLOCK), np.empty(_BLOCK), np.empty(_BLOCK)
+    # holds L22 with L22 L22^T = K22 - x x^T: update it by x x^T, one Givens rotation per column,
+    # (S[i, k], x[i]) -> (c S[i, k] + s x[i], c x[i] - s S[i, k]) with c, s from the diagonal and x
+    # (each new x from the old S, so a row's chain of rotations is one fused multiply-add long a
+    # column). Each rotation reads its column of S where it lies and writes it in place, moved: an
+    # element is read before the one written over it (rows and columns go up). Rotations are
+    # applied a block of columns at a time, row by row: rows are contiguous, and independent.
+    cos, sin = np.empty(_BLOCK), np.empty(_BLOCK)
     for k0 in range(p, m, _BLOCK):
         k1 = min(k0 + _BLOCK, m)
         for k in range(k0, k1):  # the block's own rows: its rotations
             b = k - k0
             lkk = L[k + 1, k + 1]
             r = math.sqrt(lkk * lkk + x[k] * x[k])
-            cos[b], inv_c[b], sin[b] = r / lkk, lkk / r, x[k] / lkk
+            inv_r = 1.0 / r
+            c, sk = lkk * inv_r, x[k] * inv_r
+            cos[b], sin[b] = c, sk
             L[k, k] = r
             for i in range(k + 1, k1):
-                lik = (L[i + 1, k + 1] + sin[b] * x[i]) * inv_c[b]
-                L[i, k] = lik
-                x[i] = cos[b] * x[i] - sin[b] * lik
+                v = L[i + 1, k + 1]
+                L[i, k] = c * v + sk * x[i]
+                x[i] = c * x[i] - sk * v
         i = k1
         while i + 4 <= m:  # every row below: the block's rotations in order, four rows at a time
             r0, r1, r2, r3 = L[i], L[i + 1], L[i + 2], L[i + 3]
@@ -83,11 +87,10 @@ def remove(L: np.ndarray, n: int, p: int, x: np.ndarray) -> None:
             x0, x1, x2, x3 = x[i], x[i + 1], x[i + 2], x[i + 3]
             for k in range(k0, k1):
                 b = k - k0
-                c, ic, sk = cos[b], inv_c[b], sin[b]
-                l0, l1 = (s0[k + 1] + sk * x0) * ic, (s1[k + 1] + sk * x1) * ic
-                l2, l3 = (s2[k + 1] + sk * x2) * ic, (s3[k + 1] + sk * x3) * ic
-                r0[k], r1[k], r2[k], r3[k] = l0, l1, l2, l3
-                x0, x1, x2, x3 = c * x0 - sk * l0, c * x1 - sk * l1, c * x2 - sk * l2, c * x3 - sk * l3
+                c, sk = cos[b], sin[b]
+                v0, v1, v2, v3 = s0[k + 1], s1[k + 1], s2[k + 1], s3[k + 1]
+                r0[k], r1[k], r2[k], r3[k] = c * v0 + sk * x0, c * v1 + sk * x1, c * v2 + sk * x2, c * v3 + sk * x3
+                x0, x1, x2, x3 = c * x0 - sk * v0, c * x1 - sk * v1, c * x2 - sk * v2, c * x3 - sk * v3
             x[i], x[i + 1], x[i + 2], x[i + 3] = x0, x1, x2, x3
             i += 4
         for rest in range(i, m):
@@ -95,9 +98,9 @@ def remove(L: np.ndarray, n: int, p: int, x: np.ndarray) -> None:
             xi = x[rest]
             for k in range(k0, k1):
                 b = k - k0
-                lik = (source[k + 1] + sin[b] * xi) * inv_c[b]
-                row[k] = lik
-                xi = cos[b] * xi - sin[b] * lik
+                v = source[k + 1]
+                row[k] = cos[b] * v + sin[b] * xi
+                xi = cos[b] * xi - sin[b] * v
             x[rest] = xi
     L[m, :n] = 0.0  # the last row, read above as S's last row
 
@@ -107,12 +110,12 @@ def solve(L: np.ndarray, n: int, y: np.ndarray, z: np.ndarray, first: int, out: 
     """``out[:n] = K^-1 y[:n]`` from the factor: ``z = L^-1 y`` (forward substitution), then
     ``L^-T z`` (backward). ``z[:first]`` is kept from before: a row of ``z`` depends only on the
     factor's rows up to it and ``y``, so where neither changed since, it is the same bit for bit."""
-    for j in range(first, n):
-        z[j] = (y[j] - dot(L[j], z, j)) / L[j, j]
+    for j in range(first, n):  # as in append, times the diagonal's reciprocal
+        z[j] = (y[j] - dot(L[j], z, j)) * (1.0 / L[j, j])
     for j in range(n):
         out[j] = z[j]
     for i in range(n - 1, -1, -1):
-        out[i] /= L[i, i]
+        out[i] *= 1.0 / L[i, i]
         a = out[i]
         row = L[i]
         for j in range(i):
@@ -120,7 +123,6 @@ def solve(L: np.ndarray, n: int, y: np.ndarray, z: np.ndarray, first: int, out: 
 
 
 _ROWS, POINTS = 3, 16  # a block of rows of L, and the points solved together (see solved_squares)
-_FMA = {"contract"}  # fused multiply-adds only: the order of every sum is the one written
 
 
 @inner(fastmath=_FMA)
