@@ -4,7 +4,9 @@ Each robot's GP holds its stored points in *factor order* (``px``, ``py``, ``y``
 factor ``L``; ``slot_of[p]`` is the store slot at factor position ``p`` and
 ``position[s]`` the factor position of slot ``s``, -1 if none; ``seen[s]`` the slot's
 version when it joined). Syncing a robot whose store changed takes every slot written
-since out of the factor and appends its new point at the end; then ``alpha = K^-1 y``.
+since out of the factor and appends its new point at the end; then ``alpha = K^-1 y`` as
+``L^-T z`` from ``z = L^-1 y``, which is kept with the factor and redone only from the first
+position that changed (:func:`swarmsim.kernels.factor.solve`).
 Mean and variance do not depend on the order of the points, but their last bits depend
 on the history of syncs, so only the step syncs for good; a read of a map syncs a copy
 (:class:`swarmsim.commsmap.BatchedGP`).
