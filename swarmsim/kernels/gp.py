@@ -54,6 +54,13 @@ def _has_expired(pt, n, now, max_age) -> bool:
 
 
 @inner
+def _leaves(s, t, slot_version, seen, now, max_age) -> bool:
+    """Whether the factor's point of slot ``s``, observed at ``t``, leaves at a sync at ``now``:
+    the slot was written since, or the observation expired."""
+    return slot_version[s] != seen[s] or _expired(t, now, max_age)
+
+
+@inner
 def sync_robot(store_pos, store_value, store_time, count, slot_version, seen, px, py, pt, y, L, alpha, z, slot_of,
                position, n, scale, variance, noise, code, now, max_age, rate, scratch, kv) -> int:
     """Bring one robot's factor (``n`` points) in step with its store (``count`` slots): the
@@ -62,17 +69,22 @@ def sync_robot(store_pos, store_value, store_time, count, slot_version, seen, px
 
     Returns the new factor size, or -1 if the kernel matrix is not positive definite.
     """
-    first = n  # the first position whose row of the factor changes
+    first, kept = n, n  # the first position whose row of the factor changes; the points kept
     for p in range(n - 1, -1, -1):  # leaving, the last position first
-        s = slot_of[p]
-        if slot_version[s] != seen[s] or _expired(pt[p], now, max_age):
-            factor.remove(L, n, p, scratch)
+        if _leaves(slot_of[p], pt[p], slot_version, seen, now, max_age):
+            factor.remove(L, kept, p, scratch)
             first = p
-            for q in range(p, n - 1):
-                px[q], py[q], pt[q], y[q], slot_of[q] = px[q + 1], py[q + 1], pt[q + 1], y[q + 1], slot_of[q + 1]
-                position[slot_of[q]] = q
+            kept -= 1
+    q = first  # the points kept move up over those leaving, in one pass
+    for p in range(first, n):
+        s = slot_of[p]
+        if _leaves(s, pt[p], slot_version, seen, now, max_age):
             position[s] = -1
-            n -= 1
+            continue
+        px[q], py[q], pt[q], y[q], slot_of[q] = px[p], py[p], pt[p], y[p], s
+        position[s] = q
+        q += 1
+    n = kept
     for s in range(count):  # joining, in slot order, at the end
         if position[s] >= 0 or _expired(store_time[s], now, max_age):
             continue
