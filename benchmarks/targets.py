@@ -3,6 +3,7 @@
     python benchmarks/targets.py                 # every row but the grid
     python benchmarks/targets.py paper rb1000    # some rows
     python benchmarks/targets.py grid            # the 900-run grid: needs an idle machine (long)
+    python benchmarks/targets.py --against ../old paper   # and an older checkout's engine, pair by pair
 
 Each row (and its map-error-off variant) runs in a fresh process on one BLAS thread; the run and
 its floor are measured in that same process, one after the other (peak memory: the run's own).
@@ -23,6 +24,11 @@ variant, the variants in turn (A B A B ...), and a row gives the median of the p
 
 The ratio is floor time / measured time (1.0 = at the floor); the target is judged on the median
 ratio. Prints the load average (the largest seen over the row's pairs) with every row.
+
+``--against CHECKOUT`` measures another checkout's engine too (``git worktree add --detach DIR
+COMMIT``), each of its pairs right after this engine's, and prints its rows and, per row, the median
+(and range) of the pairs' ratio differences: the one number that says whether a change moved a row
+on a VM whose speed drifts more than the change.
 """
 
 from __future__ import annotations
@@ -103,13 +109,15 @@ def _median(rows: list[dict], key) -> float:
     return statistics.median(key(r) for r in rows)
 
 
-def _row(name: str, pairs: list[dict], off: list[dict] | None) -> str:
+def _row(name: str, pairs: list[dict], off: list[dict] | None, engine: str = "") -> str:
     """The row's lines: the default scenario, and with the map error off where measured; each
-    cell the median over the pairs (the ratio's range beside it)."""
+    cell the median over the pairs (the ratio's range beside it); ``engine`` names another checkout's."""
     target = TARGETS[name]
     what = {"paper": "36 robots, DMMD + CA-Co, 9000 steps", "caco1000": "1000 robots, CA-Co, steps 500-600",
             "rb1000": "1000 robots, RB, steps 150-250", "rb10000": "10,000 robots, RB, steps 0-100",
             "rb10000-late": "10,000 robots, RB, steps 300-400"}[name]
+    if engine:
+        what = f"[{engine}] {what}"
     lines = []
     for label, rows in (("", pairs), (", map error off", off)):
         if not rows:
@@ -132,9 +140,31 @@ def _row(name: str, pairs: list[dict], off: list[dict] | None) -> str:
     return "\n".join(lines)
 
 
-def _child(name: str) -> dict:
-    done = subprocess.run([sys.executable, __file__, "--one", name], stdout=subprocess.PIPE, text=True, check=True)
+def _child(name: str, tree: str | None = None) -> dict:
+    """One pair in a fresh process: this checkout's engine, or that of the checkout ``tree`` (its own
+    targets.py, run in it with its package first on the path)."""
+    if tree is None:
+        command, cwd, env = [sys.executable, __file__, "--one", name], None, None
+    else:
+        tree = os.path.abspath(tree)
+        command = [sys.executable, os.path.join(tree, "benchmarks", "targets.py"), "--one", name]
+        cwd, env = tree, {**os.environ, "PYTHONPATH": tree}
+    done = subprocess.run(command, cwd=cwd, env=env, stdout=subprocess.PIPE, text=True, check=True)
     return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def paired_difference(mine: list[dict], theirs: list[dict]) -> tuple[float, float, float]:
+    """The median (and range) over pairs of this engine's ratio minus the other's, pair k against
+    pair k (measured next to each other)."""
+    diffs = [a["floor_s"] / a["measured_s"] - b["floor_s"] / b["measured_s"] for a, b in zip(mine, theirs, strict=True)]
+    return statistics.median(diffs), min(diffs), max(diffs)
+
+
+def _against_line(name: str, label: str, tree: str, mine: list[dict], theirs: list[dict]) -> str:
+    mid, low, high = paired_difference(mine, theirs)
+    same = "same hash" if {r["hash"] for r in mine} == {r["hash"] for r in theirs} else "other hash"
+    return (f"| {name}{label}: this engine's ratio minus {tree}'s, pair by pair ({same}) | | | "
+            f"{mid:+.2f} ({low:+.2f} to {high:+.2f}) | {len(mine)} | | | |")
 
 
 def grid(out: str) -> None:
@@ -150,6 +180,9 @@ def main() -> None:
     parser.add_argument("rows", nargs="*", metavar="ROW", help=f"of {', '.join([*TARGETS, 'grid'])} (default: all but grid)")
     parser.add_argument("--out", default="results/targets-grid", help="the grid's results folder (it resumes)")
     parser.add_argument("--pairs", type=int, default=5, help="run-and-floor pairs per variant (default 5)")
+    parser.add_argument("--against", metavar="CHECKOUT",
+                        help="also measure another checkout's engine (a git worktree of an older commit), pair by "
+                             "pair next to this one, and print the median of the pairs' ratio differences")
     parser.add_argument("--one", help=argparse.SUPPRESS)  # a row in this process (the parent's child)
     args = parser.parse_args()
     if args.one:
@@ -157,6 +190,8 @@ def main() -> None:
         return
     if args.pairs < 1:
         parser.error("--pairs must be at least 1")
+    if args.against and not os.path.isfile(os.path.join(args.against, "benchmarks", "targets.py")):
+        parser.error(f"--against {args.against}: no benchmarks/targets.py there (give a checkout of swarmsim)")
     print("| run | steps/s (CPU time) | floor steps/s | floor / measured, median (range) | pairs | target | "
           "peak MB | load |")
     print("|---|---:|---:|---:|---:|---|---:|---:|")
@@ -168,10 +203,18 @@ def main() -> None:
             continue
         variants = [name] if name == "paper" else [name, f"{name}:off"]
         pairs: dict[str, list[dict]] = {v: [] for v in variants}
-        for _ in range(args.pairs):  # the variants in turn, so that a drift of the machine reaches both
+        other: dict[str, list[dict]] = {v: [] for v in variants}
+        for _ in range(args.pairs):  # the variants (and engines) in turn, so that a drift of the machine reaches all
             for v in variants:
                 pairs[v].append(_child(v))
+                if args.against:
+                    other[v].append(_child(v, args.against))
         print(_row(name, pairs[name], pairs.get(f"{name}:off")), flush=True)
+        if args.against:
+            print(_row(name, other[name], other.get(f"{name}:off"), engine=args.against), flush=True)
+            for v in variants:
+                print(_against_line(name, ", map error off" if v.endswith(":off") else "", args.against, pairs[v],
+                                    other[v]), flush=True)
 
 
 if __name__ == "__main__":

@@ -75,3 +75,27 @@ def test_the_floors_cross_kernel_rows_are_the_kernel_from_positions(floor):
                      scale_of(cfg.nu, cfg.length_scale), cfg.variance, nu_code(cfg.nu), out)
     np.testing.assert_allclose(out, matern(cdist(lattice, stored), cfg), rtol=1e-12, atol=1e-15)
     assert np.isfinite(floor.peak_flops())
+
+
+@pytest.fixture
+def targets(monkeypatch):
+    monkeypatch.syspath_prepend(str(REPO / "benchmarks"))
+    spec = importlib.util.spec_from_file_location("targets_benchmark", REPO / "benchmarks" / "targets.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _pairs(ratios, digest="h"):
+    return [{"floor_s": r, "measured_s": 1.0, "hash": digest, "peak_mb": 1.0, "load": 0.5} for r in ratios]
+
+
+def test_against_compares_the_engines_pair_by_pair(targets):
+    mine, theirs = _pairs([0.8, 0.7, 0.9]), _pairs([0.6, 0.75, 0.7], digest="other")
+    # per pair +0.20, -0.05, +0.20: median +0.20, not the difference of the medians (0.8 - 0.7)
+    assert targets.paired_difference(mine, theirs) == pytest.approx((0.2, -0.05, 0.2))
+    line = targets._against_line("paper", "", "../old", mine, theirs)
+    assert "+0.20 (-0.05 to +0.20)" in line and "other hash" in line
+    assert targets._row("paper", theirs, None, engine="../old").startswith("| [../old] 36 robots")
+    with pytest.raises(ValueError):
+        targets.paired_difference(mine, theirs[:2])
