@@ -10,6 +10,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from swarmsim.diagnostics import DIAGNOSTIC_FIELDS
+from swarmsim.jit import arg
+from swarmsim.kernels import diagnostics as kdiag
 from swarmsim.kernels import world as kworld
 
 TRACE_COLUMNS = ("t", "fraction_one", "fraction_d", "mean_obs_c", "messages_delivered", "locked_fraction",
@@ -76,13 +78,9 @@ class TrajectoryHash:
 
     def update(self, positions: np.ndarray, states: np.ndarray, beliefs: np.ndarray) -> None:
         """Add one timestep (the arrays' bytes are copied)."""
-        parts = [np.ascontiguousarray(a, dtype=t).reshape(-1).view(np.uint8)
-                 for a, t in ((positions, np.float64), (states, np.int8), (beliefs, np.int8))]
-        nbytes = sum(len(p) for p in parts)
-        buffer, at = self.room(nbytes)
-        for p in parts:
-            buffer[at:at + len(p)] = p
-            at += len(p)
+        positions, states, beliefs = arg(positions, np.float64), arg(states, np.int8), arg(beliefs, np.int8)
+        nbytes = positions.nbytes + states.nbytes + beliefs.nbytes
+        kdiag.write_step(positions, states, beliefs, *self.room(nbytes))
         self.wrote(nbytes)
 
     def room(self, nbytes: int) -> tuple[np.ndarray, int]:

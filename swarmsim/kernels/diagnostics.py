@@ -34,10 +34,23 @@ def visit_and_record(positions, visited, state, belief, buffer, at):
     size = visited.shape[0]
     for k in range(positions.shape[0]):
         visited[cell(positions[k, 0], size), cell(positions[k, 1], size)] = True
+    _write_step(positions, state, belief, buffer, at)
+    return len(belief) == 0 or _all_equal(belief, belief[0])
+
+
+@kernel("void(f8[:, ::1], i1[::1], i1[::1], u1[::1], i8)")
+def write_step(positions, state, belief, buffer, at):
+    """One step's bytes as :class:`swarmsim.outcomes.TrajectoryHash` chains them (``positions``,
+    then ``state``, then ``belief``) written into ``buffer`` from ``at``."""
+    _write_step(positions, state, belief, buffer, at)
+
+
+@inner
+def _write_step(positions, state, belief, buffer, at):
+    """The body of :func:`write_step`: the one place that lays out a step's bytes."""
     for part in (positions.reshape(-1).view(np.uint8), state.view(np.uint8), belief.view(np.uint8)):
         buffer[at:at + len(part)] = part
         at += len(part)
-    return len(belief) == 0 or _all_equal(belief, belief[0])
 
 
 @kernel("f8[::1](f8[::1], f8[::1])")
