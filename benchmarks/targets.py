@@ -148,7 +148,8 @@ def _child(name: str, tree: str | None = None) -> dict:
     else:
         tree = os.path.abspath(tree)
         command = [sys.executable, os.path.join(tree, "benchmarks", "targets.py"), "--one", name]
-        cwd, env = tree, {**os.environ, "PYTHONPATH": tree}
+        path = os.pathsep.join(p for p in (tree, os.environ.get("PYTHONPATH", "")) if p)
+        cwd, env = tree, {**os.environ, "PYTHONPATH": path}
     done = subprocess.run(command, cwd=cwd, env=env, stdout=subprocess.PIPE, text=True, check=True)
     return json.loads(done.stdout.strip().splitlines()[-1])
 
