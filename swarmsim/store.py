@@ -40,6 +40,8 @@ class ObservationStore:
         self.max_age = max_age  # gp.max_age: a full store replaces its oldest expired observation first
         self.now = 0  # the step the maps are read at (set by the simulation; forgetting uses it)
         self._pos = np.zeros((count, capacity, 2))
+        self._xs = np.zeros((count, capacity))  # the positions' x and y apart: the kernel's passes read these
+        self._ys = np.zeros((count, capacity))
         self._value = np.zeros((count, capacity))
         self._time = np.zeros((count, capacity), dtype=np.int64)
         self._count = np.zeros(count, dtype=np.int64)
@@ -111,7 +113,7 @@ class ObservationStore:
             return
         pos = self._pos
         self._logged -= kstore.apply_logged(self._all if robots is None else arg(robots, np.int64), self._pending,
-                                            self._log, self._hint, pos.reshape((len(pos), -1)), self._value,
+                                            self._log, self._hint, pos.reshape((len(pos), -1)), self._xs, self._ys, self._value,
                                             self._time, self._count, self._version, self._slot_version,
                                             self._nn_dist, self._closest,
                                             -1 if self.max_age is None else int(self.max_age), *self._scratch)
@@ -124,6 +126,7 @@ class ObservationStore:
         out.capacity, out.now, out.max_age = self.capacity, self.now, self.max_age
         for name in self._ARRAYS:
             setattr(out, "_" + name, getattr(self, name)[idx])
+        out._xs, out._ys = self._xs[idx], self._ys[idx]
         out._held = out._count.copy()
         out._hint = np.full(len(out._count), -1, dtype=np.int64)
         out._all = np.arange(len(out._count), dtype=np.int64)
@@ -158,9 +161,13 @@ for _name in ObservationStore._ARRAYS:
 
 
 _RECORD = 5  # a logged offer: x, y, value, step, draw (NaN: no draw)
+
+
 def _scratch(capacity: int) -> tuple[np.ndarray, ...]:
-    """The store kernel's scratch rows: squares, other squares, flags, lost slots."""
-    return np.empty(capacity), np.empty(capacity), np.empty(capacity, dtype=bool), np.empty(capacity, dtype=np.int64)
+    """The store kernel's scratch rows: squares, other squares, flags (padded to whole words) and
+    the same flags as 64-bit words, lost slots."""
+    flag = np.zeros(8 * ((capacity + 7) // 8), dtype=bool)
+    return np.empty(capacity), np.empty(capacity), flag, flag.view(np.uint64), np.empty(capacity, dtype=np.int64)
 
 
 _NO_DRAWS = np.empty(0)

@@ -12,9 +12,10 @@ relative margin (:func:`_low`, :func:`_high`), and take the root only inside tha
 rounded root is monotone, the root of the smallest squared distance is the smallest
 distance, and every result is the one the roots alone would give, bit for bit. The passes
 over a store (squares, their least, counts, flags) have no branch, so that they run as vector
-code: the positions are read as one flat row per robot (``x0, y0, x1, ...``, a constant stride)
+code: they read the positions' x and y as rows of their own (``xs``, ``ys``, kept beside the
+positions, which the GP reads), so that a vector of slots is two plain loads, with no shuffles,
 and no row is taken as a view (a view's reference count costs calls, offer after offer). The few
-slots within a margin are then settled one by one. A robot's offers are applied one after the
+slots within a margin are then settled one by one, found by reading the flags eight at a time. A robot's offers are applied one after the
 other, and most that are kept out are kept out by the slot that kept out (or took) the previous
 one, which is tried first: such an offer needs no pass over the store.
 """
@@ -25,7 +26,7 @@ import math
 
 import numpy as np
 
-from swarmsim.jit import inner, kernel
+from swarmsim.jit import inner, kernel, trailing_zeros
 from swarmsim.kernels.pcg import next_double
 
 _MARGIN = 1e-9  # relative: far above the squares' rounding (1e-16), far below any real gap
@@ -45,19 +46,18 @@ def _high(near: float) -> float:
 
 
 @inner(inline="always")
-def _square(xy: np.ndarray, i: int, k: int, x: float, y: float) -> float:
-    """The squared distance from ``(x, y)`` to point k of robot i (``xy[i]``: its positions
-    flat, ``x0, y0, x1, ...``; a constant stride, so that loops over k are vector code)."""
-    dx = xy[i, 2 * k] - x
-    dy = xy[i, 2 * k + 1] - y
+def _square(xs: np.ndarray, ys: np.ndarray, i: int, k: int, x: float, y: float) -> float:
+    """The squared distance from ``(x, y)`` to point k of robot i (``xs[i, k]``, ``ys[i, k]``)."""
+    dx = xs[i, k] - x
+    dy = ys[i, k] - y
     return dx * dx + dy * dy
 
 
 @inner(inline="always")
-def _squares(xy: np.ndarray, i: int, n: int, x: float, y: float, out: np.ndarray) -> None:
+def _squares(xs: np.ndarray, ys: np.ndarray, i: int, n: int, x: float, y: float, out: np.ndarray) -> None:
     """``out[k]`` = squared distance from ``(x, y)`` to point k of robot i, for ``k < n``."""
     for k in range(n):
-        out[k] = _square(xy, i, k, x, y)
+        out[k] = _square(xs, ys, i, k, x, y)
 
 
 @inner(inline="always")
@@ -101,14 +101,14 @@ def _first_min(values: np.ndarray, i: int, n: int) -> int:
 
 
 @inner(inline="always")
-def _squares_counted(xy: np.ndarray, i: int, n: int, x: float, y: float, low: float, high: float,
+def _squares_counted(xs: np.ndarray, ys: np.ndarray, i: int, n: int, x: float, y: float, low: float, high: float,
                      out: np.ndarray) -> tuple:
     """:func:`_squares` into ``out``, and in the same pass how many are below ``low``, how many
     not above ``high``, and the last k whose square is below ``low`` (-1 if none)."""
     below = within = 0
     last = -1
     for k in range(n):
-        square = _square(xy, i, k, x, y)
+        square = _square(xs, ys, i, k, x, y)
         out[k] = square
         is_below = square < low
         below += is_below
@@ -134,17 +134,19 @@ def _first_root(square: np.ndarray, n: int, d: float) -> int:
 
 
 @inner(inline="always")
-def _nearest_distance(xy: np.ndarray, i: int, n: int, j: int, buffer: np.ndarray) -> float:
+def _nearest_distance(xs: np.ndarray, ys: np.ndarray, i: int, n: int, j: int, buffer: np.ndarray) -> float:
     """The distance from robot i's slot ``j`` to its nearest other slot (inf if none)."""
-    _squares(xy, i, n, xy[i, 2 * j], xy[i, 2 * j + 1], buffer)
+    _squares(xs, ys, i, n, xs[i, j], ys[i, j], buffer)
     buffer[j] = np.inf
     return math.sqrt(_least(buffer, n))
 
 
 @inner(inline="always")
-def _write(i, slot, x, y, v, t, xy, value, time, version, slot_version):
+def _write(i, slot, x, y, v, t, xy, xs, ys, value, time, version, slot_version):
     xy[i, 2 * slot] = x
     xy[i, 2 * slot + 1] = y
+    xs[i, slot] = x
+    ys[i, slot] = y
     value[i, slot] = v
     time[i, slot] = t
     version[i] += 1
@@ -203,10 +205,11 @@ def log_offers_drawn(idx, points, values, t, words, held, capacity, log, pending
 
 
 @inner(inline="always")
-def _offer(i, x, y, v, t, draw, xy, value, time, count, version, slot_version, nn, closest, max_age, hint, square,
-           other, flag, lost):
+def _offer(i, x, y, v, t, draw, xy, xs, ys, value, time, count, version, slot_version, nn, closest, max_age, hint, square,
+           other, flag, words, lost):
     """Offer the point (x, y) with value v, observed at step t, to robot i's store (Algorithm 4);
-    ``draw`` is its uniform if the store is full. ``xy``: the positions, ``(N, 2 capacity)``.
+    ``draw`` is its uniform if the store is full. ``xy``: the positions, ``(N, 2 capacity)``, written;
+    ``xs``, ``ys``: their x and y, ``(N, capacity)`` each, written and read.
     ``closest[i]`` is the first slot of robot i's smallest nearest-neighbour distance (the
     closest pair), kept up to date with ``nn``. With ``max_age >= 0`` a full store replaces its
     oldest observation first if that is older than ``max_age`` steps (the first slot among
@@ -215,11 +218,11 @@ def _offer(i, x, y, v, t, draw, xy, value, time, count, version, slot_version, n
     ``lost``: scratch."""
     n = count[i]
     if n < nn.shape[1]:  # append: the new point can only bring the others closer
-        _squares(xy, i, n, x, y, square)
+        _squares(xs, ys, i, n, x, y, square)
         for k in range(n):
             if square[k] <= _high(nn[i, k]):
                 nn[i, k] = min(nn[i, k], math.sqrt(square[k]))
-        _write(i, n, x, y, v, t, xy, value, time, version, slot_version)
+        _write(i, n, x, y, v, t, xy, xs, ys, value, time, version, slot_version)
         nn[i, n] = math.sqrt(_least(square, n))
         count[i] = n + 1
         closest[i] = _first_min(nn, i, n + 1)
@@ -233,9 +236,9 @@ def _offer(i, x, y, v, t, draw, xy, value, time, count, version, slot_version, n
         a = closest[i]  # the first slot of the closest pair
         limit = nn[i, a]
         lo, hi = _low(limit), _high(limit)
-        if 0 <= hint < n and _near(_square(xy, i, hint, x, y), lo, hi, limit):  # kept out: no pass
+        if 0 <= hint < n and _near(_square(xs, ys, i, hint, x, y), lo, hi, limit):  # kept out: no pass
             return hint
-        below, within, last = _squares_counted(xy, i, n, x, y, lo, hi, square)
+        below, within, last = _squares_counted(xs, ys, i, n, x, y, lo, hi, square)
         if below > 0:  # kept out (by any of them: ``last`` is the next offer's hint)
             return last
         k = -1
@@ -247,57 +250,56 @@ def _offer(i, x, y, v, t, draw, xy, value, time, count, version, slot_version, n
                     return k
         slot = a
         if not draw < 0.5:  # the first slot nearest to a
-            _squares(xy, i, n, xy[i, 2 * a], xy[i, 2 * a + 1], other)
+            _squares(xs, ys, i, n, xs[i, a], ys[i, a], other)
             other[a] = np.inf
             slot = _first_root(other, n, math.sqrt(_least(other, n)))
     else:
-        _squares(xy, i, n, x, y, square)
+        _squares(xs, ys, i, n, x, y, square)
     # The slots whose nearest point was the replaced one (their distance to it equals nn)
     # are recomputed below; the others fold the new point's distance in. One vector pass
     # flags the slots within the margin of their nn from either point (the replaced slot
-    # may flag itself); the next visits the flagged ones.
-    sx, sy = xy[i, 2 * slot], xy[i, 2 * slot + 1]
+    # may flag itself); the flags are then read eight at a time (``words``: the same bytes,
+    # zero past n), so that only the flagged slots cost a branch.
+    sx, sy = xs[i, slot], ys[i, slot]
     square[slot] = np.inf
-    flagged = 0
     for k in range(n):
-        o = _square(xy, i, k, sx, sy)
+        o = _square(xs, ys, i, k, sx, sy)
         other[k] = o
-        f = min(o, square[k]) <= _high(nn[i, k])
-        flag[k] = f
-        flagged += f
+        flag[k] = min(o, square[k]) <= _high(nn[i, k])
+    for k in range(n, 8 * ((n + 7) // 8)):
+        flag[k] = False
     nlost = 0
-    k = -1
-    while flagged > 0:  # up to the last flagged slot
-        k += 1
-        if not flag[k]:
-            continue
-        flagged -= 1
-        if k != slot:
-            high = _high(nn[i, k])
-            if other[k] <= high and math.sqrt(other[k]) == nn[i, k]:
-                lost[nlost] = k
-                nlost += 1
-            elif square[k] <= high:
-                nn[i, k] = min(nn[i, k], math.sqrt(square[k]))
-    _write(i, slot, x, y, v, t, xy, value, time, version, slot_version)
+    for w in range((n + 7) // 8):
+        bits = words[w]
+        while bits:
+            k = 8 * w + (trailing_zeros(bits) >> 3)
+            bits &= bits - np.uint64(1)
+            if k != slot:
+                high = _high(nn[i, k])
+                if other[k] <= high and math.sqrt(other[k]) == nn[i, k]:
+                    lost[nlost] = k
+                    nlost += 1
+                elif square[k] <= high:
+                    nn[i, k] = min(nn[i, k], math.sqrt(square[k]))
+    _write(i, slot, x, y, v, t, xy, xs, ys, value, time, version, slot_version)
     nn[i, slot] = math.sqrt(_least(square, n))
     for r in range(nlost):
-        nn[i, lost[r]] = _nearest_distance(xy, i, n, lost[r], other)
+        nn[i, lost[r]] = _nearest_distance(xs, ys, i, n, lost[r], other)
     closest[i] = _first_min(nn, i, n)
     return slot
 
 
-@kernel("i8(i8[::1], i8[::1], f8[:, :, ::1], i8[::1], f8[:, ::1], f8[:, ::1], i8[:, ::1], i8[::1], i8[::1], "
-        "i8[:, ::1], f8[:, ::1], i8[::1], i8, f8[::1], f8[::1], b1[::1], i8[::1])", _nrt=False)
-def apply_logged(robots, pending, log, hints, xy, value, time, count, version, slot_version, nn_dist, closest,
-                 max_age, square, other, flag, lost):
+@kernel("i8(i8[::1], i8[::1], f8[:, :, ::1], i8[::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], i8[:, ::1], i8[::1], i8[::1], "
+        "i8[:, ::1], f8[:, ::1], i8[::1], i8, f8[::1], f8[::1], b1[::1], u8[::1], i8[::1])", _nrt=False)
+def apply_logged(robots, pending, log, hints, xy, xs, ys, value, time, count, version, slot_version, nn_dist, closest,
+                 max_age, square, other, flag, words, lost):
     """Apply the pending offers of ``robots`` (:func:`log_offers`), robot after robot, each robot's
     in their order (its store stays in cache, and its records lie together); the stores end as the
     same offers applied step by step would leave them (tests/test_commsmap.py). ``xy``: the
-    positions, ``(N, 2 capacity)``. ``hints[i]``: the slot that kept out (or took) robot i's last
+    positions, ``(N, 2 capacity)``; ``xs``, ``ys``: the same x and y apart, ``(N, capacity)``. ``hints[i]``: the slot that kept out (or took) robot i's last
     offer, tried first by the next (a robot's successive points are near each other), so that most
-    offers kept out need no pass over the store. ``square``, ``other``, ``flag``, ``lost``: scratch
-    of ``capacity`` each. Compiled without reference counts (it allocates nothing), which inlined
+    offers kept out need no pass over the store. ``square``, ``other``, ``flag``, ``words``, ``lost``:
+    scratch (:func:`swarmsim.store._scratch`; ``words`` is a view of ``flag``, zero-padded to whole words). Compiled without reference counts (it allocates nothing), which inlined
     helpers taking arrays would otherwise count offer after offer. Returns the number of offers
     applied."""
     capacity = value.shape[1]
@@ -312,9 +314,9 @@ def apply_logged(robots, pending, log, hints, xy, value, time, count, version, s
         lost[0] = touched
         hint = hints[i]
         for q in range(waiting):
-            hint = _offer(i, log[i, q, 0], log[i, q, 1], log[i, q, 2], np.int64(log[i, q, 3]), log[i, q, 4], xy,
+            hint = _offer(i, log[i, q, 0], log[i, q, 1], log[i, q, 2], np.int64(log[i, q, 3]), log[i, q, 4], xy, xs, ys,
                           value, time, count, version, slot_version, nn_dist, closest, max_age, hint, square,
-                          other, flag, lost)
+                          other, flag, words, lost)
         hints[i] = hint
         pending[i] = 0
         applied += waiting
