@@ -258,6 +258,10 @@ class DecisionLoop:
         self.strategy = strategy
         self.explore_steps = int(explore_steps)
         self.disseminate_steps = int(disseminate_steps)
+        # a built-in strategy's hooks as one compiled call (None: the hooks), unless replaced on the instance
+        compiled = getattr(strategy, "compiled_rule", None)
+        self._rule = compiled() if compiled is not None else None
+        self._hooks = vars(strategy) if hasattr(strategy, "__dict__") else {}
 
     def step(
         self,
@@ -270,7 +274,22 @@ class DecisionLoop:
     ) -> None:
         """One timestep of decision work after the radio exchange (see module docstring)."""
         features = arg(feature_samples, np.int8)
-        if self.strategy.hears_beliefs:
+        if self._rule is not None and not any(h in self._hooks for h in self.strategy.HOOKS):
+            sender, receiver = arg(sender, np.int64), arg(receiver, np.int64)
+            b = d.beliefs
+            start = kdecision.decide(sender, receiver, d.state, d.belief, d.estimate, b.sender, b.opinion, b.rho,
+                                     b.size, d.phase_t, d.phase_len, d.samples_one, d.samples_total, features, d.g,
+                                     self.explore_steps, self.disseminate_steps, self._rule)
+            if start == len(sender):
+                return
+            taken = np.empty(len(sender), dtype=bool)  # a B full: the hooks' way from there
+            while start < len(sender):
+                b.grow()
+                start = kdecision.record(sender, receiver, d.belief, d.state, d.belief, d.estimate, b.sender,
+                                         b.opinion, b.rho, b.size, taken, start)
+            end_e, end_d = kdecision.advance(d.state, d.phase_t, d.phase_len, d.samples_one, d.samples_total,
+                                             features)
+        elif self.strategy.hears_beliefs:
             taken = record_beliefs(d, sender, receiver, self.strategy.vote(d))
             if taken.any():
                 self.strategy.on_beliefs(d, receiver[taken], sender[taken], t)

@@ -538,3 +538,51 @@ def test_mfdm_locked_robot_votes_its_decision(make_scenario, decision_state):
 def test_mfdm_own_vote_is_a_retired_key(make_scenario):
     with pytest.raises(ScenarioError, match=r"mfdm.own_vote: unknown key \(replaced by 'mfdm.vote'\)"):
         make_scenario({"mfdm.own_vote": "estimate"})
+
+
+class _HooksInPython(DirectModulationMajority):
+    """DMMD with a hook of its own (the same update): the loop calls the hooks, not the compiled rule."""
+
+    def end_dissemination(self, d, idx, rng):
+        super().end_dissemination(d, idx, rng)
+
+
+def test_dmmd_compiled_rule_and_who_loses_it(make_scenario):
+    from swarmsim.kernels.decision import MAJORITY_KEEP, MAJORITY_ONE
+
+    assert DirectModulationMajority(make_scenario()).compiled_rule() == MAJORITY_KEEP
+    assert DirectModulationMajority(make_scenario({"dmmd.tie": "one"})).compiled_rule() == MAJORITY_ONE
+    assert _HooksInPython(make_scenario()).compiled_rule() is None
+    assert all(cls(make_scenario()).compiled_rule() is None for name, cls in STRATEGIES.items() if name != "dmmd")
+
+    class Listening(DirectModulationMajority):
+        hears_beliefs = True
+
+    assert Listening(make_scenario()).compiled_rule() is None
+
+
+@pytest.mark.parametrize("tie", ["keep", "one"])
+@pytest.mark.parametrize("slots", [8, 1])
+def test_dmmd_compiled_rule_is_the_hooks(monkeypatch, make_scenario, tie, slots):
+    """The compiled decision step (kernels/decision.decide) is DMMD's hooks: the same run as a subclass
+    that takes the Python path, as one where the hooks are replaced on the instance, and with B
+    starting at one slot (a full B hands the step back to the hooks midway)."""
+    from swarmsim import Simulation, decision
+
+    monkeypatch.setattr(decision.BeliefSet.__init__, "__defaults__", (slots,))
+    scenario = make_scenario({"decision.strategy": "dmmd", "dmmd.tie": tie, "planner.movement": "rb",
+                              "run.stop_at_consensus": False, "swarm.initial_phase": "zero",
+                              "decision.explore_steps": 5, "decision.disseminate_steps": 8})
+    compiled = Simulation(scenario, seed=3)
+    assert compiled.loop._rule is not None
+    python = Simulation(scenario, seed=3)
+    python.strategy.__class__ = _HooksInPython
+    python.loop = DecisionLoop(python.strategy, 5, 8)
+    assert python.loop._rule is None
+    patched = Simulation(scenario, seed=3)
+    patched.strategy.end_exploration = patched.strategy.end_exploration  # on the instance: the hooks' way
+    for sim in (compiled, python, patched):
+        sim.run(max_steps=80)
+    assert compiled.trajectory_hash == python.trajectory_hash == patched.trajectory_hash
+    assert np.array_equal(compiled.decisions.estimate, python.decisions.estimate)
+    assert np.array_equal(compiled.decisions.g, python.decisions.g)

@@ -155,16 +155,7 @@ def majority(idx, belief, own, b_opinion, b_size, tie_one):
     a tie keeps its belief, or gives 1 if ``tie_one``."""
     out = np.empty(len(idx), np.int8)
     for r in range(len(idx)):
-        i = idx[r]
-        ones = zeros = 0
-        for k in range(b_size[i]):
-            if b_opinion[i, k] == 1:
-                ones += 1
-            elif b_opinion[i, k] == 0:
-                zeros += 1
-        ones += own[r] == 1
-        zeros += own[r] == 0
-        out[r] = 1 if ones > zeros else (0 if zeros > ones else (1 if tie_one else belief[i]))
+        out[r] = _majority_of(idx[r], own[r], belief, b_opinion, b_size, tie_one)
     return out
 
 
@@ -190,27 +181,83 @@ def random_sender(idx, u, b_sender, b_size):
     return out
 
 
+@inner(inline="always")
+def _enter_d(i, g, last_g, state, phase_t, phase_len, disseminate_steps):
+    """Robot ``i`` enters D for ``max(1, round(disseminate_steps * g))`` steps."""
+    last_g[i] = g
+    state[i] = DISSEMINATION
+    phase_t[i] = 0
+    phase_len[i] = max(1, round(disseminate_steps * g))
+
+
+@inner(inline="always")
+def _enter_e(i, b_size, state, phase_t, phase_len, samples_one, samples_total, explore_steps):
+    """Robot ``i`` clears B and enters E (counters restart)."""
+    b_size[i] = 0
+    state[i] = EXPLORATION
+    phase_t[i] = 0
+    phase_len[i] = explore_steps
+    samples_one[i] = 0
+    samples_total[i] = 0
+
+
 @kernel("void(i8[::1], f8[::1], f8[::1], i1[::1], i8[::1], i8[::1], i8)")
 def begin_dissemination(idx, g, last_g, state, phase_t, phase_len, disseminate_steps):
     """Robots ``idx`` enter D for ``max(1, round(disseminate_steps * g))`` steps."""
     for r in range(len(idx)):
-        i = idx[r]
-        last_g[i] = g[r]
-        state[i] = DISSEMINATION
-        phase_t[i] = 0
-        phase_len[i] = max(1, round(disseminate_steps * g[r]))
+        _enter_d(idx[r], g[r], last_g, state, phase_t, phase_len, disseminate_steps)
 
 
 @kernel("void(i8[::1], i8[::1], i1[::1], i8[::1], i8[::1], i8[::1], i8[::1], i8)")
 def begin_exploration(idx, b_size, state, phase_t, phase_len, samples_one, samples_total, explore_steps):
     """Robots ``idx`` clear B and enter E (counters restart)."""
     for i in idx:
-        b_size[i] = 0
-        state[i] = EXPLORATION
-        phase_t[i] = 0
-        phase_len[i] = explore_steps
-        samples_one[i] = 0
-        samples_total[i] = 0
+        _enter_e(i, b_size, state, phase_t, phase_len, samples_one, samples_total, explore_steps)
+
+
+#: The compiled strategies of :func:`decide` (``Strategy.rule``): DMMD, its ties kept or given to 1.
+MAJORITY_KEEP, MAJORITY_ONE = 0, 1
+
+
+@inner(inline="always")
+def _majority_of(i, own, belief, b_opinion, b_size, tie_one):
+    """The majority of robot ``i``'s B plus its own vote ``own`` (the body of :func:`majority`)."""
+    ones = zeros = 0
+    for k in range(b_size[i]):
+        if b_opinion[i, k] == 1:
+            ones += 1
+        elif b_opinion[i, k] == 0:
+            zeros += 1
+    ones += own == 1
+    zeros += own == 0
+    return 1 if ones > zeros else (0 if zeros > ones else (1 if tie_one else belief[i]))
+
+
+@kernel("i8(i8[::1], i8[::1], i1[::1], i1[::1], f8[::1], i8[:, ::1], i1[:, ::1], f8[:, ::1], i8[::1], i8[::1], "
+        "i8[::1], i8[::1], i8[::1], ro(i1[::1]), f8[::1], i8, i8, i8)")
+def decide(sender, receiver, state, belief, estimate, b_sender, b_opinion, b_rho, b_size, phase_t, phase_len,
+           samples_one, samples_total, features, last_g, explore_steps, disseminate_steps, rule):
+    """One step of a compiled strategy's decision work (``rule``: :data:`MAJORITY_KEEP` or
+    :data:`MAJORITY_ONE`, DMMD): :func:`record_and_advance` of the heartbeats (votes: the beliefs),
+    then, as the strategy's hooks would, the robots whose E ended take the estimate of that period
+    and enter D for ``g = rho``, and those whose D ended take the majority of B and their own belief
+    and enter E. Returns ``len(sender)``, or where a full B stopped the recording (nothing else done:
+    the caller grows B and goes on as :class:`swarmsim.decision.DecisionLoop` does)."""
+    taken = np.empty(len(sender), np.bool_)
+    start = _record(sender, receiver, belief, state, belief, estimate, b_sender, b_opinion, b_rho, b_size, taken, 0)
+    if start < len(sender):
+        return start
+    end_e, end_d = _advance(state, phase_t, phase_len, samples_one, samples_total, features)
+    for i in end_e:  # estimate_last_period, rho, begin_dissemination
+        if samples_total[i] > 0:
+            estimate[i] = samples_one[i] / samples_total[i]
+        g = estimate[i] if belief[i] == 1 else 1.0 - estimate[i]
+        _enter_d(i, g, last_g, state, phase_t, phase_len, disseminate_steps)
+    tie_one = rule == MAJORITY_ONE
+    for i in end_d:  # majority, begin_exploration
+        belief[i] = _majority_of(i, belief[i], belief, b_opinion, b_size, tie_one)
+        _enter_e(i, b_size, state, phase_t, phase_len, samples_one, samples_total, explore_steps)
+    return start
 
 
 @kernel("void(i8[::1], i8[::1], i8[::1], f8[::1])")

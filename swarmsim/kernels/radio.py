@@ -17,7 +17,7 @@ from swarmsim.jit import inner, kernel
 from swarmsim.kernels.pcg import fill
 
 
-@inner
+@inner(inline="always")
 def _neighbours_above(i, positions, r2, cx, cy, nx, ny, start, members, found):
     """The robots j > i within range of robot i, ascending, into ``found``; returns how many.
 

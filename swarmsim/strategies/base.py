@@ -27,9 +27,29 @@ class Strategy:
     #: The strategy-specific sections (``dmmd``, ``mfdm``) it reads; runs that differ only
     #: in another one are the same run (``swarmsim tune`` reuses them; tests/test_reads.py).
     reads_sections: tuple[str, ...] = ("dmmd", "mfdm")
+    #: The compiled decision work that is this strategy's hooks (:func:`swarmsim.kernels.decision.decide`;
+    #: DMMD sets it), or None (a plug-in's): the loop then calls the hooks (:meth:`compiled_rule`).
+    rule: int | None = None
+    #: The hooks a compiled rule stands for: a class below the one that sets :attr:`rule` that
+    #: overrides any of them (or an instance that replaces one) takes the Python path.
+    HOOKS = ("vote", "end_exploration", "end_dissemination", "on_beliefs", "after_step")
 
     def __init__(self, scenario):
         self.scenario = scenario
+
+    def compiled_rule(self) -> int | None:
+        """:attr:`rule` (for DMMD, with its ``dmmd.tie``) where it describes this strategy's hooks, else
+        None: the class that sets it must be the last to define any of :attr:`HOOKS`, and
+        :attr:`hears_beliefs` must be False."""
+        klass = next((k for k in type(self).__mro__ if "rule" in vars(k)), Strategy)
+        rule = vars(klass)["rule"]
+        if rule is None or self.hears_beliefs or any(getattr(type(self), h) is not getattr(klass, h) for h in self.HOOKS):
+            return None
+        return self.rule_for(rule)
+
+    def rule_for(self, rule: int) -> int:
+        """The compiled rule of :attr:`rule` under this run's scenario (DMMD: its tie rule)."""
+        return rule
 
     def setup(self, d: DecisionState) -> None:
         """Initialise any strategy-specific arrays of ``d`` (called once)."""

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from swarmsim.decision import DecisionState
+from swarmsim.kernels.decision import MAJORITY_KEEP, MAJORITY_ONE
 from swarmsim.strategies.base import Strategy, majority
 
 
@@ -21,6 +22,10 @@ class DirectModulationMajority(Strategy):
     name = "dmmd"
     label = "DMMD"
     reads_sections = ("dmmd",)
+    rule = MAJORITY_KEEP  # the hooks below, compiled (kernels/decision.decide)
+
+    def rule_for(self, rule: int) -> int:
+        return MAJORITY_ONE if self.scenario.dmmd.tie == "one" else MAJORITY_KEEP
 
     def end_exploration(self, d: DecisionState, idx: np.ndarray) -> np.ndarray:
         self.update_estimate_last_period(d, idx)
