@@ -4,7 +4,8 @@ Each timestep the controller sets every robot's velocity toward its waypoint
 (capped at ``max_speed`` units per step) plus a short-range avoidance term, and
 pymunk resolves the remaining contacts. One timestep is ``substeps`` calls of
 ``space.step(1 / substeps)``, so velocities are in units per timestep.
-Bodies are read and written through pymunk's batch API.
+Bodies are read and written in chipmunk's own body records (their layout checked against
+pymunk's batch API when the arena is made), else through that batch API.
 """
 
 from __future__ import annotations
@@ -22,6 +23,9 @@ from swarmsim.kernels import motion as kmotion
 
 WALL_THICKNESS = 2.0
 COLLISION_SLOP = 0.05
+#: Byte offsets of the position ``p`` and the velocity ``v`` in chipmunk's ``struct cpBody`` (two
+#: function pointers and m, m_inv, i, i_inv, cog come first); :class:`Arena` checks them on every body.
+BODY_P, BODY_V = 64, 80
 _cp_space_step = _chipmunk.cpSpaceStep
 _cp_each_body = _chipmunk.cpSpaceEachBody
 
@@ -140,6 +144,34 @@ class Arena:
         #: The velocities :meth:`set_velocities` sends, (count, 2): filling it in place (``steer``'s
         #: ``out``) and passing it saves a copy. In the usual order it is the send buffer itself.
         self.velocity = self._rows[: self.count] if self._in_order else np.zeros((self.count, 2))
+        self._direct = self._body_fields()  # (memory, where each body's p is, where its v is), or None
+
+    def _body_fields(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """The robots' position and velocity fields in chipmunk's own body records: a float64 view
+        from the lowest body's address over the bodies, and each robot's index of ``p`` and of
+        ``v`` in it (offsets :data:`BODY_P` and :data:`BODY_V` of ``struct cpBody``), so that
+        :meth:`positions` and :meth:`set_velocities` are one compiled loop each instead of
+        chipmunk's body iterator. Checked here on every body against the batch API (the
+        positions, and velocities set through it and read back); None if any differs (another
+        layout): the batch API then stays."""
+        if self.count == 0:
+            return None
+        address = np.array([int(_ffi.cast("uintptr_t", body._body)) for body in self.bodies], dtype=np.int64)
+        base = int(address.min())
+        if (address % 8).any():
+            return None
+        span = int(address.max()) - base + BODY_V + 16
+        memory = np.frombuffer(_ffi.buffer(_ffi.cast("char *", base), span), dtype=np.float64)
+        at_p, at_v = (address - base + BODY_P) // 8, (address - base + BODY_V) // 8
+        out = np.empty((self.count, 2))
+        kmotion.read_pairs(memory, at_p, out)
+        if not np.array_equal(out, self._batch_positions()):
+            return None
+        probe = np.stack([np.arange(self.count) + 0.5, -np.arange(self.count) - 0.25], axis=1)
+        self._batch_velocities(probe)
+        kmotion.read_pairs(memory, at_v, out)
+        self._batch_velocities(np.zeros((self.count, 2)))  # as made (the bodies start at rest)
+        return (memory, at_p, at_v) if np.array_equal(out, probe) else None
 
     def _add_walls(self) -> None:
         s, t = self.size, WALL_THICKNESS
@@ -170,6 +202,14 @@ class Arena:
 
     def positions(self) -> np.ndarray:
         """A fresh ``(count, 2)`` array of robot positions."""
+        if self._direct is not None:
+            out = np.empty((self.count, 2))
+            kmotion.read_pairs(self._direct[0], self._direct[1], out)
+            return out
+        return self._batch_positions()
+
+    def _batch_positions(self) -> np.ndarray:
+        """:meth:`positions` through pymunk's batch API."""
         floats = self._buffer._float_arr
         floats.num = 0  # what Buffer.clear does to the float records (positions write no ints)
         _cp_each_body(*self._get)
@@ -185,7 +225,19 @@ class Arena:
         return out
 
     def set_velocities(self, velocity: np.ndarray) -> None:
-        """Set every robot's velocity (units per timestep); ``velocity`` may be :attr:`velocity`."""
+        """Set every robot's velocity (units per timestep); ``velocity`` may be :attr:`velocity`.
+
+        Written into the bodies' records as ``cpBodySetVelocity`` writes them; it also wakes a
+        sleeping body, and this space never sleeps (its ``sleep_time_threshold`` stays infinite)."""
+        if self._direct is not None and self.space.sleep_time_threshold == math.inf:
+            kmotion.write_pairs(self._direct[0], self._direct[2], arg(velocity, np.float64))
+            if velocity is not self.velocity:
+                self.velocity[:] = velocity
+            return
+        self._batch_velocities(velocity)
+
+    def _batch_velocities(self, velocity: np.ndarray) -> None:
+        """:meth:`set_velocities` through pymunk's batch API."""
         if velocity is not self.velocity:
             self.velocity[:] = velocity
         if not self._in_order:

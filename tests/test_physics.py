@@ -183,3 +183,36 @@ def test_auto_substeps_keep_the_approach_per_substep_within_the_slop(speed, expe
     assert substeps_for(speed) == expected
     assert 2 * speed / expected <= COLLISION_SLOP + 1e-12
     assert substeps_for(speed, 3) == 3
+
+
+def test_direct_body_fields_are_the_batch_api(rng):
+    """Positions read and velocities written in chipmunk's body records are those of pymunk's batch
+    API: a crowd driven both ways runs the same bodies bit for bit."""
+    start = place_robots(60, 16, 0.5, np.random.default_rng(8))
+    direct, batch = Arena(16, start, 0.5), Arena(16, start, 0.5)
+    assert direct._direct is not None
+    batch._direct = None
+    way = start
+    for t in range(60):
+        pos = direct.positions()
+        assert np.array_equal(pos, batch.positions()) and np.array_equal(pos, direct._batch_positions())
+        if t % 20 == 0:
+            way = rng.uniform(0.5, 15.5, (60, 2))
+        near = neighbour_pairs(pos, 1.5)
+        v = steer(pos, way, near.i, near.j, near.distance, 0.5, 1.5)
+        direct.set_velocities(v)
+        batch.set_velocities(v)
+        assert all(tuple(body.velocity) == tuple(row) for body, row in zip(direct.bodies, v, strict=True))
+        direct.step()
+        batch.step()
+    assert np.array_equal(direct.positions(), batch.positions())
+
+
+def test_another_body_layout_keeps_the_batch_api(monkeypatch):
+    monkeypatch.setattr("swarmsim.physics.BODY_P", 72)  # not where chipmunk keeps p
+    start = place_robots(10, 16, 0.5, np.random.default_rng(2))
+    arena = Arena(16, start, 0.5)
+    assert arena._direct is None
+    assert np.array_equal(arena.positions(), start)
+    arena.set_velocities(np.full((10, 2), 0.25))
+    assert all(tuple(body.velocity) == (0.25, 0.25) for body in arena.bodies)

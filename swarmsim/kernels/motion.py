@@ -151,3 +151,17 @@ def _steer(positions, waypoints, pair_i, pair_j, pair_d, max_speed, avoid_distan
             scale = max_speed / max(norm, 1e-300)
             v[i, 0] *= scale
             v[i, 1] *= scale
+
+
+@kernel("void(f8[::1], i8[::1], f8[:, ::1])")
+def read_pairs(memory, at, out):
+    """``out[k] = memory[at[k]], memory[at[k] + 1]`` (a body's position or velocity, :class:`swarmsim.physics.Arena`)."""
+    for k in range(len(at)):
+        out[k, 0], out[k, 1] = memory[at[k]], memory[at[k] + 1]
+
+
+@kernel("void(f8[::1], i8[::1], f8[:, ::1])")
+def write_pairs(memory, at, values):
+    """``memory[at[k]], memory[at[k] + 1] = values[k]``: the inverse of :func:`read_pairs`."""
+    for k in range(len(at)):
+        memory[at[k]], memory[at[k] + 1] = values[k, 0], values[k, 1]
