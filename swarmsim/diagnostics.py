@@ -58,6 +58,7 @@ class Diagnostics:
         self._counts = np.zeros(5, dtype=np.int64)  # the last step's (kernels/diagnostics.count_step)
         self.visited = np.zeros((size, size), dtype=bool)
         self.visited[ix, iy] = True
+        self._packed_of, self._packed = None, np.empty((0, 0, 2))  # the maps sampled last, packed
 
     @property
     def steps(self) -> int:
@@ -87,9 +88,11 @@ class Diagnostics:
         :func:`swarmsim.world.sample_maps_at` does (q_c, features, denied flags), and then
         :meth:`observe_states` with those denied flags, in one compiled call: the three arrays and
         the step's values (None without ``values``)."""
-        quality, features, on_denied = kdiag.sample_and_count(
-            arg(positions, np.float64), maps.quality, maps.features, maps.denied, arg(pair_i, np.int64),
-            arg(pair_j, np.int64), arg(state, np.int8), in_d, self._counts, self._sums)
+        if self._packed_of is not maps:  # the maps in one array (kernels/diagnostics.pack_maps), once per maps
+            self._packed_of, self._packed = maps, kdiag.pack_maps(maps.quality, maps.features, maps.denied)
+        quality, features, on_denied = kdiag.sample_packed_and_count(
+            arg(positions, np.float64), self._packed, arg(pair_i, np.int64), arg(pair_j, np.int64),
+            arg(state, np.int8), in_d, self._counts, self._sums)
         return quality, features, on_denied, self._values(len(pair_i)) if values else None
 
     def _values(self, pairs: int) -> dict[str, float]:

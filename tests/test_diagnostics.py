@@ -278,3 +278,46 @@ def test_map_error_samples_are_numpys_figures(rng, n):
     want = float(err.mean()) if n else float("nan")
     assert got == want or (math.isnan(got) and math.isnan(want))
     assert error._sum == float(err.sum()) or (math.isnan(error._sum) and math.isnan(float(err.sum())))
+
+
+def test_packed_maps_sample_as_the_maps(rng):
+    """kernels/diagnostics.sample_packed_and_count (the maps packed once) gives the values and counts of
+    sample_and_count, features of either sign and denied cells included; a new maps object is packed anew."""
+    from swarmsim.kernels import diagnostics as kdiag
+    from swarmsim.world import WorldMaps
+
+    size, n = 20, 50
+    quality = rng.random((size, size))
+    quality[rng.random((size, size)) < 0.2] = 0.0
+    features = rng.integers(-128, 128, (size, size)).astype(np.int8)
+    maps = WorldMaps(features=features, quality=quality, denied=quality == 0.0)
+    positions = rng.uniform(-1.0, size + 1.0, (n, 2))  # off the grid too: clipped
+    i, j = np.array([0, 1, 2, 7], dtype=np.int64), np.array([1, 5, 9, 8], dtype=np.int64)
+    state = rng.integers(0, 2, n).astype(np.int8)
+    counts, sums = np.zeros(5, np.int64), np.zeros(7, np.int64)
+    want = kdiag.sample_and_count(positions, quality, features, maps.denied, i, j, state, 1, counts, sums)
+    packed_counts, packed_sums = np.zeros(5, np.int64), np.zeros(7, np.int64)
+    got = kdiag.sample_packed_and_count(positions, kdiag.pack_maps(quality, features, maps.denied), i, j, state, 1,
+                                        packed_counts, packed_sums)
+    for a, b in zip(want, got, strict=True):
+        assert a.dtype == b.dtype and np.array_equal(a, b)
+    assert np.array_equal(counts, packed_counts) and np.array_equal(sums, packed_sums)
+    diag = Diagnostics(n, size, *cells_of(positions, size))
+    assert np.array_equal(diag.sample_and_observe(maps, positions, i, j, state, 1)[0], want[0])
+    other = WorldMaps(features=features, quality=1.0 - quality, denied=maps.denied)
+    assert np.array_equal(diag.sample_and_observe(other, positions, i, j, state, 1)[0], 1.0 - want[0])
+
+
+@pytest.mark.parametrize("count", [1, 3, 4, 36])
+def test_a_steps_bytes_at_any_offset(rng, count):
+    """kernels/diagnostics.write_step lays out positions, states and beliefs at aligned and unaligned offsets."""
+    from swarmsim.kernels import diagnostics as kdiag
+
+    positions = rng.random((count, 2))
+    state, belief = rng.integers(0, 2, count).astype(np.int8), rng.integers(0, 2, count).astype(np.int8)
+    want = positions.tobytes() + state.tobytes() + belief.tobytes()
+    for at in (0, 1, 8, 13, 64):
+        for size in (at + len(want), at + len(want) + 3, 1 << 12):
+            buffer = np.zeros(size, np.uint8)
+            kdiag.write_step(positions, state, belief, buffer, at)
+            assert buffer[at:at + len(want)].tobytes() == want and not buffer[:at].any()

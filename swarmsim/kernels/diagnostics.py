@@ -47,8 +47,19 @@ def write_step(positions, state, belief, buffer, at):
 
 @inner
 def _write_step(positions, state, belief, buffer, at):
-    """The body of :func:`write_step`: the one place that lays out a step's bytes."""
-    for part in (positions.reshape(-1).view(np.uint8), state.view(np.uint8), belief.view(np.uint8)):
+    """The body of :func:`write_step`: the one place that lays out a step's bytes (the positions as
+    8-byte words where they fall on a word of the buffer: the same bytes, a few times faster)."""
+    flat = positions.reshape(-1)
+    if at % 8 == 0 and len(buffer) % 8 == 0:
+        words, source, first = buffer.view(np.uint64), flat.view(np.uint64), at // 8
+        for k in range(len(source)):
+            words[first + k] = source[k]
+        at += 8 * len(source)
+    else:
+        part = flat.view(np.uint8)
+        buffer[at:at + len(part)] = part
+        at += len(part)
+    for part in (state.view(np.uint8), belief.view(np.uint8)):
         buffer[at:at + len(part)] = part
         at += len(part)
 
@@ -108,6 +119,33 @@ def sample_and_count(positions, quality, features, denied, pair_i, pair_j, state
     """The maps sampled at ``positions`` (:func:`swarmsim.kernels.world.sample_at`: q_c, the feature,
     whether denied) and then :func:`count_step` with the robots on denied cells so found."""
     q, f, on_denied = _sample_at(positions, quality, features, denied)
+    _count_step(pair_i, pair_j, on_denied, state, in_d, counts, sums)
+    return q, f, on_denied
+
+
+@kernel("f8[:, :, ::1](ro(f8[:, ::1]), ro(i1[:, ::1]), ro(b1[:, ::1]))")
+def pack_maps(quality, features, denied):
+    """The three maps in one array, ``[x, y] = (q_c, code)`` with ``code = features + 128 + 256 * denied``
+    (exact in a float64): one cache line per robot for :func:`sample_packed_and_count`."""
+    rows, cols = quality.shape
+    out = np.empty((rows, cols, 2))
+    for x in range(rows):
+        for y in range(cols):
+            out[x, y, 0] = quality[x, y]
+            out[x, y, 1] = np.float64(np.int64(features[x, y]) + 128 + 256 * np.int64(denied[x, y]))
+    return out
+
+
+@kernel("Tuple((f8[::1], i1[::1], b1[::1]))(f8[:, ::1], f8[:, :, ::1], i8[::1], i8[::1], i1[::1], i1, i8[::1],"
+        " i8[::1])")
+def sample_packed_and_count(positions, packed, pair_i, pair_j, state, in_d, counts, sums):
+    """:func:`sample_and_count` over the maps of :func:`pack_maps`: the same values."""
+    n, size = positions.shape[0], packed.shape[0]
+    q, f, on_denied = np.empty(n), np.empty(n, np.int8), np.empty(n, np.bool_)
+    for k in range(n):
+        x, y = cell(positions[k, 0], size), cell(positions[k, 1], size)
+        code = np.int64(packed[x, y, 1])
+        q[k], f[k], on_denied[k] = packed[x, y, 0], (code & 255) - 128, code >= 256
     _count_step(pair_i, pair_j, on_denied, state, in_d, counts, sums)
     return q, f, on_denied
 
