@@ -386,3 +386,33 @@ def test_neighbour_search_gives_the_pairs_of_neighbour_pairs_as_robots_move():
         pos = pos + rng.uniform(-speed, speed, pos.shape)
     assert 1 < search.rebuilds < 200
     assert len(search.pairs(pos[:1])) == 0  # another swarm size: rebuilt
+
+
+def _glibc() -> tuple[int, ...]:
+    import platform
+
+    name, version = platform.libc_ver()
+    return tuple(int(part) for part in version.split(".")[:2]) if name == "glibc" and version else ()
+
+
+@pytest.mark.skipif(_glibc() < (2, 35), reason="the algorithm is glibc's since 2.35 (another libm may round otherwise)")
+def test_the_inlined_hypot_is_the_library_call():
+    """kernels/radio.hypot (glibc's algorithm, inlined) gives math.hypot's bits: random operands of
+    every scale and sign, equal and near-equal ones, and the special values (the library call's path)."""
+    import math
+
+    from swarmsim.kernels import radio as kradio
+
+    gen = np.random.default_rng(11)
+    n = 200_000
+    scale = gen.choice([1e-300, 1e-9, 1e-3, 1.0, 1e3, 1e300], n)
+    a = (gen.random(n) - 0.5) * scale
+    b = np.concatenate([(gen.random(n // 2) - 0.5) * gen.choice([1e-310, 1e-2, 1.0, 1e200], n // 2),
+                        a[n // 2:] * gen.choice([1.0, -1.0, 2.0, 0.5, 1e-17, 0.0, 1.0 + 2e-16], n - n // 2)])
+    near = np.round(gen.random((2, n)) * 337, 3)  # position differences in an arena
+    for x, y in ((a, b), (near[0] - near[1], gen.random(n) - 0.5), (gen.standard_normal(n), gen.standard_normal(n))):
+        assert np.array_equal(kradio.hypots(x, y).view(np.int64), np.hypot(x, y).view(np.int64))
+    special = np.array([0.0, -0.0, np.inf, -np.inf, np.nan, 5e-324, 1.7e308, 2.0 ** 511, 2.0 ** -511, 3.0])
+    x, y = np.repeat(special, len(special)), np.tile(special, len(special))
+    want = np.array([math.hypot(p, q) for p, q in zip(x, y, strict=True)])
+    assert np.array_equal(kradio.hypots(x, y), want, equal_nan=True)

@@ -1,15 +1,13 @@
 """Kernels of motion: which robots plan, their new waypoints, and the steering controller.
 
 They repeat the definitions' floating-point operations in the same order (``hypot``
-for distances, the avoidance pushes added first for every pair's lower index, then for
-its upper one), so that trajectories stay bit for bit what they were. Where a distance is
+for distances, inlined: :func:`swarmsim.kernels.radio.hypot`; the avoidance pushes added
+first for every pair's lower index, then for its upper one), so that trajectories stay bit for bit what they were. Where a distance is
 only compared with a bound, its square is compared first and the ``hypot`` taken only
 within a relative margin of 1e-9 (the same answer: hypot is exact to an ulp).
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 
@@ -17,6 +15,7 @@ from swarmsim.jit import inner, kernel
 from swarmsim.kernels.choice import choose
 from swarmsim.kernels.decision import DISSEMINATION
 from swarmsim.kernels.pcg import fill
+from swarmsim.kernels.radio import hypot
 
 
 @inner
@@ -32,7 +31,7 @@ def _need_plan(positions, waypoints, has_waypoint, since_plan, tolerance, replan
         if not plan:  # the gap's hypot only where its square is within a margin of the tolerance's
             dx, dy = waypoints[i, 0] - positions[i, 0], waypoints[i, 1] - positions[i, 1]
             square = dx * dx + dy * dy
-            plan = square < low or (square <= high and math.hypot(dx, dy) <= tolerance)
+            plan = square < low or (square <= high and hypot(dx, dy) <= tolerance)
         if plan:
             out[k] = i
             k += 1
@@ -123,7 +122,7 @@ def _steer(positions, waypoints, pair_i, pair_j, pair_d, max_speed, avoid_distan
     for i in range(n):
         dx = waypoints[i, 0] - positions[i, 0]
         dy = waypoints[i, 1] - positions[i, 1]
-        dist = math.hypot(dx, dy)
+        dist = hypot(dx, dy)
         if dist > 1e-12:
             s = min(dist, max_speed) / dist
             v[i, 0], v[i, 1] = dx * s, dy * s
@@ -146,7 +145,7 @@ def _steer(positions, waypoints, pair_i, pair_j, pair_d, max_speed, avoid_distan
                     v[j, 0] -= px
                     v[j, 1] -= py
     for i in range(n):
-        norm = math.hypot(v[i, 0], v[i, 1])
+        norm = hypot(v[i, 0], v[i, 1])
         if norm > max_speed:
             scale = max_speed / max(norm, 1e-300)
             v[i, 0] *= scale

@@ -16,6 +16,41 @@ import numpy as np
 from swarmsim.jit import inner, kernel
 from swarmsim.kernels.pcg import fill
 
+_LARGE, _TINY, _EPS = 2.0 ** 511, 2.0 ** -511, 2.0 ** -54
+
+
+@inner(inline="always")
+def hypot(x, y):
+    """``math.hypot(x, y)`` bit for bit, inlined: glibc's own algorithm (since 2.35, without FMA:
+    ``sqrt(ax^2 + ay^2)`` less Borges' correction) for the common operands, and the library call itself
+    for the rest (NaN, infinities, huge or tiny operands). About twice as fast in a loop as the call."""
+    ax, ay = abs(x), abs(y)
+    if ax < ay:
+        ax, ay = ay, ax
+    if not (ax <= _LARGE and ay >= _TINY):
+        return math.hypot(x, y)
+    if ay <= ax * _EPS:
+        return ax + ay
+    h = math.sqrt(ax * ax + ay * ay)
+    if h <= 2.0 * ay:
+        delta = h - ay
+        t1 = ax * (2.0 * delta - ax)
+        t2 = (delta - 2.0 * (ax - ay)) * delta
+    else:
+        delta = h - ax
+        t1 = 2.0 * delta * (ax - 2.0 * ay)
+        t2 = (4.0 * delta - ay) * ay + delta * delta
+    return h - (t1 + t2) / (2.0 * h)
+
+
+@kernel("f8[::1](f8[::1], f8[::1])")
+def hypots(x, y):
+    """:func:`hypot` elementwise (tests compare it with ``math.hypot``)."""
+    out = np.empty(len(x))
+    for k in range(len(x)):
+        out[k] = hypot(x[k], y[k])
+    return out
+
 
 @inner(inline="always")
 def _neighbours_above(i, positions, r2, cx, cy, nx, ny, start, members, found):
@@ -100,7 +135,7 @@ def _distances(pi, pj, positions):
     pd = np.empty(len(pi))
     for q in range(len(pi)):
         i, j = pi[q], pj[q]
-        pd[q] = math.hypot(positions[i, 0] - positions[j, 0], positions[i, 1] - positions[j, 1])
+        pd[q] = hypot(positions[i, 0] - positions[j, 0], positions[i, 1] - positions[j, 1])
     return pd
 
 
