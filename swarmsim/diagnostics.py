@@ -88,12 +88,22 @@ class Diagnostics:
         :func:`swarmsim.world.sample_maps_at` does (q_c, features, denied flags), and then
         :meth:`observe_states` with those denied flags, in one compiled call: the three arrays and
         the step's values (None without ``values``)."""
-        if self._packed_of is not maps:  # the maps in one array (kernels/diagnostics.pack_maps), once per maps
-            self._packed_of, self._packed = maps, kdiag.pack_maps(maps.quality, maps.features, maps.denied)
+        packed, counts, sums = self.counting(maps)
         quality, features, on_denied = kdiag.sample_packed_and_count(
-            arg(positions, np.float64), self._packed, arg(pair_i, np.int64), arg(pair_j, np.int64),
-            arg(state, np.int8), in_d, self._counts, self._sums)
+            arg(positions, np.float64), packed, arg(pair_i, np.int64), arg(pair_j, np.int64), arg(state, np.int8),
+            in_d, counts, sums)
         return quality, features, on_denied, self._values(len(pair_i)) if values else None
+
+    def counting(self, maps) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The maps packed (:func:`swarmsim.kernels.diagnostics.pack_maps`, once per maps object) and the
+        arrays a step's counts go to: what a compiled call that samples and counts is given."""
+        if self._packed_of is not maps:
+            self._packed_of, self._packed = maps, kdiag.pack_maps(maps.quality, maps.features, maps.denied)
+        return self._packed, self._counts, self._sums
+
+    def values(self, pairs: int) -> dict[str, float]:
+        """This step's diagnostics (as :meth:`observe` gives them) once it is counted, over ``pairs`` pairs."""
+        return self._values(pairs)
 
     def _values(self, pairs: int) -> dict[str, float]:
         """This step's diagnostics from its counts and its number of pairs."""

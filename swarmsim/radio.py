@@ -75,6 +75,14 @@ class NeighbourSearch:
         self._cand_i = self._cand_j = np.empty(0, dtype=np.int64)
         self.rebuilds = 0
 
+    def candidates(self, positions: np.ndarray) -> tuple | None:
+        """What :func:`swarmsim.kernels.sense.sense` needs of the search (the candidate pairs, the positions
+        they were built at, the move limit, the radius), or None before a first list for such positions."""
+        built = self._built
+        if built is None or built.shape != positions.shape:
+            return None
+        return self._cand_i, self._cand_j, built, self._limit, self.radius
+
     def pairs(self, positions: np.ndarray) -> Neighbours:
         """The unordered pairs within :attr:`radius` of ``positions`` (N, 2)."""
         positions = arg(positions, np.float64)
@@ -197,6 +205,28 @@ class Radio:
         obs_c, got_s, got_r, messages = kradio.delivered(pair_i, arg(pairs.j, np.int64), arg(quality, np.float64),
                                                          draws, self._rule, self._skip)
         return obs_c, got_s, got_r, int(messages)
+
+    def sense(self, search: NeighbourSearch, positions: np.ndarray, counting: tuple, state: np.ndarray, in_d: int,
+              words: np.ndarray, store, t: int, store_words: np.ndarray) -> tuple | None:
+        """``search.pairs(positions)``, the maps sampled and the step counted
+        (``Diagnostics.sample_and_observe``; ``counting`` is its :meth:`~swarmsim.diagnostics.Diagnostics.counting`)
+        and :meth:`exchange_and_log` over those pairs, in one compiled call
+        (:func:`swarmsim.kernels.sense.sense`): the pairs, q_c and the features under the robots, obs_c, the
+        heartbeats delivered (senders, receivers) and the messages delivered. None, and nothing done,
+        for a loss model without a compiled rule or where the search must rebuild its candidates."""
+        positions = arg(positions, np.float64)
+        held = search.candidates(positions)
+        if self._rule is None or held is None:
+            return None
+        cand_i, cand_j, built, limit, radius = held
+        packed, counts, sums = counting
+        within, pi, pj, pd, q, f, obs_c, got_s, got_r, messages, offers = ksense.sense(
+            cand_i, cand_j, positions, built, limit, radius, packed, arg(state, np.int8), in_d, counts, sums, words,
+            self._rule, self._skip, int(t), store_words, *store.log_room())
+        if not within:
+            return None
+        store.logged(int(offers))
+        return Neighbours(pi, pj, pd), q, f, obs_c, got_s, got_r, int(messages)
 
     def exchange_and_log(self, pairs: Neighbours, quality: np.ndarray, words: np.ndarray, store, positions: np.ndarray,
                          t: int, store_words: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int] | None:

@@ -136,6 +136,7 @@ class Simulation:
         # the kernels draw from the streams' own state (None: in Python); a Simulation is not copied
         self._words = tuple(self.streams.words(name) for name in ("radio", "store", "planner"))
         self._drawn = self._words[0] is not None and self._words[1] is not None  # exchange_and_log can
+        self._at_once = self._drawn and self._radio_range is None  # and Radio.sense (every pair a radio pair)
         self._choice_rule, self._planner_hooks = self.planner.compiled_rule(), vars(self.planner)  # None: plan()
 
     # -- the loop -------------------------------------------------------------------------
@@ -152,16 +153,16 @@ class Simulation:
         d = self.decisions
         pos = self.positions
         self.store.now = self.t  # maps are read at the current step (forgetting, docs/model.md)
-        near = self._near.pairs(pos)
-        radio_pairs = near if self._radio_range is None else near.within(self._radio_range)
-
-        quality, features, on_denied, step_diag = self.diagnostics.sample_and_observe(  # world.sample_maps_at and
-            self.maps, pos, radio_pairs.i, radio_pairs.j, d.state, DISSEMINATION, self.trace is not None)  # the counts
-        map_error = self._observe_map_error(quality)
         denied_ratio = self.denied_ratio if self.trace is not None else None  # before the map changes
-        sensed = self._drawn and self.radio.exchange_and_log(radio_pairs, quality, self._words[0], self.store, pos,
-                                                             self.t, self._words[1])  # one call, or None / False
-        obs_c, senders, receivers, messages = sensed or self._sense(radio_pairs, quality, pos)
+        # neighbours, maps, counts, radio and the store's log in one call (None: a rebuild, the map error, a plug-in)
+        at_once = self._at_once and not self.map_error.due(self.t) and self.radio.sense(
+            self._near, pos, self.diagnostics.counting(self.maps), d.state, DISSEMINATION, self._words[0], self.store,
+            self.t, self._words[1])
+        if at_once:
+            near, _, features, obs_c, senders, receivers, messages = at_once
+            map_error, step_diag = float("nan"), self.diagnostics.values(len(near)) if self.trace is not None else None
+        else:
+            near, features, obs_c, senders, receivers, messages, map_error, step_diag = self._sense_apart(pos)
         self.obs_c = obs_c
 
         self._link_sender, self._link_receiver = senders, receivers
@@ -197,6 +198,20 @@ class Simulation:
                 map_error=map_error,
                 **step_diag,
             )
+
+    def _sense_apart(self, pos: np.ndarray) -> tuple:
+        """The step's senses call by call: neighbours, the maps and counts, the map error, the exchange and
+        the store's log (what :meth:`Radio.sense` does in one call where it can)."""
+        d = self.decisions
+        near = self._near.pairs(pos)
+        radio_pairs = near if self._radio_range is None else near.within(self._radio_range)
+        quality, features, _, step_diag = self.diagnostics.sample_and_observe(  # world.sample_maps_at and the counts
+            self.maps, pos, radio_pairs.i, radio_pairs.j, d.state, DISSEMINATION, self.trace is not None)
+        map_error = self._observe_map_error(quality)
+        sensed = self._drawn and self.radio.exchange_and_log(radio_pairs, quality, self._words[0], self.store, pos,
+                                                             self.t, self._words[1])  # one call, or None / False
+        obs_c, senders, receivers, messages = sensed or self._sense(radio_pairs, quality, pos)
+        return near, features, obs_c, senders, receivers, messages, map_error, step_diag
 
     def _sense(self, radio_pairs, quality: np.ndarray, pos: np.ndarray) -> tuple:
         """The exchange and the store's offers as two calls (a plug-in's loss model; Python draws)."""

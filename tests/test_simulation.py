@@ -373,3 +373,34 @@ def test_a_lone_robot_records_zero_or_nothing(make_scenario, rule, stored):
     assert len(values) == stored == sim.snapshot().store_count[0]
     assert (values == 0.0).all() and times.tolist() == list(range(stored))
     assert (sim.snapshot().obs_c == 0.0).all() if rule == "zero" else np.isnan(sim.snapshot().obs_c).all()
+
+
+@pytest.mark.parametrize(("movement", "every"), [("rb", 10), ("caco", 3), ("rb", 0)])
+def test_senses_at_once_or_call_by_call_are_the_same_run(make_scenario, movement, every):
+    """Radio.sense (neighbours, maps, counts, exchange and the store's log in one call, where the
+    candidates hold and the map error is not due) is the calls one by one: the same run, trace and streams."""
+    scenario = make_scenario({"planner.movement": movement, "run.stop_at_consensus": False,
+                              "run.map_error_every": every})
+    at_once, apart = Simulation(scenario, seed=6, record_trace=True), Simulation(scenario, seed=6, record_trace=True)
+    assert at_once._at_once
+    apart._at_once = False
+    calls = []
+    sense = at_once.radio.sense
+
+    def counted(*args):
+        out = sense(*args)
+        calls.append(out is not None)
+        return out
+
+    at_once.radio.sense = counted
+    for sim in (at_once, apart):
+        sim.run(max_steps=60)
+    assert sum(calls) > 10 and not all(calls)  # mostly at once; rebuilds and map errors apart
+    assert at_once.trajectory_hash == apart.trajectory_hash
+    mine, theirs = at_once.result(), apart.result()
+    assert repr(mine) == repr(theirs)  # (NaN fields compare equal by their text)
+    ours, others = at_once.trace.as_arrays(), apart.trace.as_arrays()
+    assert ours.keys() == others.keys()
+    assert all(np.array_equal(ours[k], others[k], equal_nan=ours[k].dtype.kind == "f") for k in ours)
+    for name in STREAMS:
+        assert getattr(at_once.streams, name).bit_generator.state == getattr(apart.streams, name).bit_generator.state

@@ -140,13 +140,20 @@ def pack_maps(quality, features, denied):
         " i8[::1])")
 def sample_packed_and_count(positions, packed, pair_i, pair_j, state, in_d, counts, sums):
     """:func:`sample_and_count` over the maps of :func:`pack_maps`: the same values."""
+    q, f, on_denied = _sample_packed(positions, packed)
+    _count_step(pair_i, pair_j, on_denied, state, in_d, counts, sums)
+    return q, f, on_denied
+
+
+@inner
+def _sample_packed(positions, packed):
+    """q_c, the feature and whether denied under each robot, from the maps of :func:`pack_maps`."""
     n, size = positions.shape[0], packed.shape[0]
     q, f, on_denied = np.empty(n), np.empty(n, np.int8), np.empty(n, np.bool_)
     for k in range(n):
         x, y = cell(positions[k, 0], size), cell(positions[k, 1], size)
         code = np.int64(packed[x, y, 1])
         q[k], f[k], on_denied[k] = packed[x, y, 0], (code & 255) - 128, code >= 256
-    _count_step(pair_i, pair_j, on_denied, state, in_d, counts, sums)
     return q, f, on_denied
 
 
