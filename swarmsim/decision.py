@@ -274,7 +274,7 @@ class DecisionLoop:
     ) -> None:
         """One timestep of decision work after the radio exchange (see module docstring)."""
         features = arg(feature_samples, np.int8)
-        if self._rule is not None and not any(h in self._hooks for h in self.strategy.HOOKS):
+        if self._rule is not None and self._hooks.keys().isdisjoint(self.strategy.HOOKS):
             sender, receiver = arg(sender, np.int64), arg(receiver, np.int64)
             b = d.beliefs
             start = kdecision.decide(sender, receiver, d.state, d.belief, d.estimate, b.sender, b.opinion, b.rho,

@@ -3,6 +3,9 @@
 :func:`exchange_and_log` is :func:`swarmsim.kernels.radio.delivered_drawn` followed by
 :func:`swarmsim.kernels.store.log_offers_drawn` for every robot that observed (obs_c not NaN),
 at its position: the same draws from the two streams, in the same order, the same outcome.
+:func:`sense` does the step's neighbour filter, map sampling and diagnostic counts first, in the
+same call (a step that rebuilds its neighbour candidates, or samples the map error, makes the calls
+one by one: the map error reads the store before the step's offers).
 """
 
 from __future__ import annotations
