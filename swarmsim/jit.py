@@ -35,7 +35,7 @@ from swarmsim.errors import EngineUnavailable
 try:
     import numba
     from numba.core import event as _event
-    from numba.cpython.unsafe.numbers import trailing_zeros  # an intrinsic: the index of the lowest set bit
+    from numba.cpython.unsafe.numbers import trailing_zeros  # the lowest set bit's index
 except Exception as exc:  # ImportError, or numba refusing this numpy / Python at import
     numba = trailing_zeros = None
     _IMPORT_ERROR: Exception | None = exc
