@@ -78,7 +78,8 @@ def instrument(sim: Simulation, timers: Timers) -> None:
         setattr(kmotion, name, timers.wrap(name, getattr(kmotion, name)))
     targets = {
         sim: ("_observe_map_error", "_plan", "_check_consensus", "_change_map"),
-        sim.diagnostics: ("observe_states", "sample_and_observe", "visit_at", "visit_and_record"), sim.store: ("add",), sim.loop: ("step",), sim.radio: ("exchange", "exchange_and_log"),
+        sim.diagnostics: ("observe_states", "sample_and_observe", "visit_at", "visit_and_record"), sim.store: ("add", "flush"), sim.loop: ("step",),
+        sim.radio: ("exchange", "exchange_and_log", "sense"),
         # (a wrapped plan() would take the step off a built-in planner's compiled choice, choose_waypoints)
         sim.planner: ("plan", "on_links") if getattr(sim, "_choice_rule", None) is None else ("on_links",),
         sim.gp: ("window_rewards", "sync", "_predict_kernel", "_rewards_kernel"),
