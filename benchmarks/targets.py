@@ -18,6 +18,8 @@ variant, the variants in turn (A B A B ...), and a row gives the median of the p
   150-250; 10,000 robots: steps 0-100, the issue's row, and 300-400, once every store is full and
   B's pages are touched), against the physics floor (chipmunk's C step x sub-steps replaying the
   run's velocities), with the map error at its default and off (``run.map_error_every=0``);
+- ``rb1000-long``: the 1000-robot row over steps 150-550, for information (the issue's row is
+  ``rb1000``: steps 150-250 are the run's dearest, its stores just filled);
 - ``caco1000``: 1000 robots CA-Co, steps 500-600, against ``floor.py``'s floor of those steps,
   also with the map error off (under CA that may change the trajectory: the row says);
 - ``grid``: the paper's grid (``benchmarks/grid.py --workers 2``); its target is a wall time.
@@ -44,7 +46,7 @@ import time
 
 from common import paper_density_side
 
-TARGETS = {"paper": 0.75, "rb1000": 0.80, "caco1000": 0.80, "rb10000": 0.70, "rb10000-late": 0.70}
+TARGETS = {"paper": 0.75, "rb1000": 0.80, "rb1000-long": 0.80, "caco1000": 0.80, "rb10000": 0.70, "rb10000-late": 0.70}
 PEAK_MB = 4096  # rb10000's memory target
 
 
@@ -93,7 +95,7 @@ def _one(name: str) -> dict:
         floor = measure_floor(robots, warmup, steps, seed=1, repeats=300 if robots <= 100 else 30)
         out.update(floor_s=floor["floor_s"], physics_s=floor["physics_s"])
     else:
-        robots, warmup, steps = {"rb1000": (1000, 150, 100), "rb10000": (10000, 0, 100),
+        robots, warmup, steps = {"rb1000": (1000, 150, 100), "rb1000-long": (1000, 150, 400), "rb10000": (10000, 0, 100),
                                  "rb10000-late": (10000, 300, 100)}[name]
         with one_blas_thread():
             out["measured_s"], sim, start, velocities = _timed_run(_scenario(robots, "rb", extra), warmup, steps,
@@ -114,7 +116,8 @@ def _row(name: str, pairs: list[dict], off: list[dict] | None, engine: str = "")
     cell the median over the pairs (the ratio's range beside it); ``engine`` names another checkout's."""
     target = TARGETS[name]
     what = {"paper": "36 robots, DMMD + CA-Co, 9000 steps", "caco1000": "1000 robots, CA-Co, steps 500-600",
-            "rb1000": "1000 robots, RB, steps 150-250", "rb10000": "10,000 robots, RB, steps 0-100",
+            "rb1000": "1000 robots, RB, steps 150-250", "rb1000-long": "1000 robots, RB, steps 150-550",
+            "rb10000": "10,000 robots, RB, steps 0-100",
             "rb10000-late": "10,000 robots, RB, steps 300-400"}[name]
     if engine:
         what = f"[{engine}] {what}"
