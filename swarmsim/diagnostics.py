@@ -80,7 +80,7 @@ class Diagnostics:
         """:meth:`observe` with the robots in D those whose ``state`` (int8) is ``in_d``, in one compiled call."""
         kdiag.count_step(arg(pair_i, np.int64), arg(pair_j, np.int64), arg(on_denied, bool), arg(state, np.int8),
                          in_d, self._counts, self._sums)
-        return self._values(len(pair_i)) if values else None
+        return self.values(len(pair_i)) if values else None
 
     def sample_and_observe(self, maps, positions: np.ndarray, pair_i: np.ndarray, pair_j: np.ndarray,
                            state: np.ndarray, in_d: int, values: bool = True) -> tuple:
@@ -92,7 +92,7 @@ class Diagnostics:
         quality, features, on_denied = kdiag.sample_packed_and_count(
             arg(positions, np.float64), packed, arg(pair_i, np.int64), arg(pair_j, np.int64), arg(state, np.int8),
             in_d, counts, sums)
-        return quality, features, on_denied, self._values(len(pair_i)) if values else None
+        return quality, features, on_denied, self.values(len(pair_i)) if values else None
 
     def counting(self, maps) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The maps packed (:func:`swarmsim.kernels.diagnostics.pack_maps`, once per maps object) and the
@@ -102,11 +102,8 @@ class Diagnostics:
         return self._packed, self._counts, self._sums
 
     def values(self, pairs: int) -> dict[str, float]:
-        """This step's diagnostics (as :meth:`observe` gives them) once it is counted, over ``pairs`` pairs."""
-        return self._values(pairs)
-
-    def _values(self, pairs: int) -> dict[str, float]:
-        """This step's diagnostics from its counts and its number of pairs."""
+        """This step's diagnostics (as :meth:`observe` gives them) from its counts, once it is counted,
+        and its number of pairs."""
         n = self.count
         cluster, d_robots, denied, denied_d, degree_d = (int(c) for c in self._counts)
         return {

@@ -282,9 +282,10 @@ def test_map_error_samples_are_numpys_figures(rng, n):
 
 def test_packed_maps_sample_as_the_maps(rng):
     """kernels/diagnostics.sample_packed_and_count (the maps packed once) gives the values and counts of
-    sample_and_count, features of either sign and denied cells included; a new maps object is packed anew."""
+    the maps sampled (world.sample_maps_at) and then counted (count_step), features of either sign and
+    denied cells included; a new maps object is packed anew."""
     from swarmsim.kernels import diagnostics as kdiag
-    from swarmsim.world import WorldMaps
+    from swarmsim.world import WorldMaps, sample_maps_at
 
     size, n = 20, 50
     quality = rng.random((size, size))
@@ -295,7 +296,8 @@ def test_packed_maps_sample_as_the_maps(rng):
     i, j = np.array([0, 1, 2, 7], dtype=np.int64), np.array([1, 5, 9, 8], dtype=np.int64)
     state = rng.integers(0, 2, n).astype(np.int8)
     counts, sums = np.zeros(5, np.int64), np.zeros(7, np.int64)
-    want = kdiag.sample_and_count(positions, quality, features, maps.denied, i, j, state, 1, counts, sums)
+    want = sample_maps_at(maps, positions)
+    kdiag.count_step(i, j, want[2], state, 1, counts, sums)
     packed_counts, packed_sums = np.zeros(5, np.int64), np.zeros(7, np.int64)
     got = kdiag.sample_packed_and_count(positions, kdiag.pack_maps(quality, features, maps.denied), i, j, state, 1,
                                         packed_counts, packed_sums)

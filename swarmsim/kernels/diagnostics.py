@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from swarmsim.jit import inner, kernel
-from swarmsim.kernels.world import _all_equal, _sample_at, cell
+from swarmsim.kernels.world import _all_equal, cell
 
 
 @kernel("void(i8[::1], i8[::1], b1[:, ::1])")
@@ -113,16 +113,6 @@ def count_step(pair_i, pair_j, on_denied, state, in_d, counts, sums):
     _count_step(pair_i, pair_j, on_denied, state, in_d, counts, sums)
 
 
-@kernel("Tuple((f8[::1], i1[::1], b1[::1]))(f8[:, ::1], ro(f8[:, ::1]), ro(i1[:, ::1]), ro(b1[:, ::1]), i8[::1],"
-        " i8[::1], i1[::1], i1, i8[::1], i8[::1])")
-def sample_and_count(positions, quality, features, denied, pair_i, pair_j, state, in_d, counts, sums):
-    """The maps sampled at ``positions`` (:func:`swarmsim.kernels.world.sample_at`: q_c, the feature,
-    whether denied) and then :func:`count_step` with the robots on denied cells so found."""
-    q, f, on_denied = _sample_at(positions, quality, features, denied)
-    _count_step(pair_i, pair_j, on_denied, state, in_d, counts, sums)
-    return q, f, on_denied
-
-
 @kernel("f8[:, :, ::1](ro(f8[:, ::1]), ro(i1[:, ::1]), ro(b1[:, ::1]))")
 def pack_maps(quality, features, denied):
     """The three maps in one array, ``[x, y] = (q_c, code)`` with ``code = features + 128 + 256 * denied``
@@ -139,7 +129,9 @@ def pack_maps(quality, features, denied):
 @kernel("Tuple((f8[::1], i1[::1], b1[::1]))(f8[:, ::1], f8[:, :, ::1], i8[::1], i8[::1], i1[::1], i1, i8[::1],"
         " i8[::1])")
 def sample_packed_and_count(positions, packed, pair_i, pair_j, state, in_d, counts, sums):
-    """:func:`sample_and_count` over the maps of :func:`pack_maps`: the same values."""
+    """The maps of :func:`pack_maps` sampled at ``positions`` (the values of
+    :func:`swarmsim.kernels.world.sample_at` on the maps packed: q_c, the feature, whether denied),
+    then :func:`count_step` with the robots on denied cells so found."""
     q, f, on_denied = _sample_packed(positions, packed)
     _count_step(pair_i, pair_j, on_denied, state, in_d, counts, sums)
     return q, f, on_denied
