@@ -76,8 +76,10 @@ def instrument(sim: Simulation, timers: Timers) -> None:
             setattr(simmodule, name, timers.wrap(name, getattr(simmodule, name)))
     for name in ("planning", "candidate_flags", "set_waypoints", "choose_waypoints", "steer", "steer_and_count"):
         setattr(kmotion, name, timers.wrap(name, getattr(kmotion, name)))
+    if hasattr(simmodule, "kact"):  # (an engine before Simulation._act)
+        simmodule.kact.act = timers.wrap("act kernel", simmodule.kact.act)
     targets = {
-        sim: ("_observe_map_error", "_plan", "_check_consensus", "_change_map"),
+        sim: ("_act", "_observe_map_error", "_plan", "_check_consensus", "_change_map"),
         sim.diagnostics: ("observe_states", "sample_and_observe", "visit_at", "visit_and_record"), sim.store: ("add", "flush"), sim.loop: ("step",),
         sim.radio: ("exchange", "exchange_and_log", "sense"),
         # (a wrapped plan() would take the step off a built-in planner's compiled choice, choose_waypoints)

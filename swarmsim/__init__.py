@@ -11,8 +11,9 @@
 
 from swarmsim.config import Scenario
 from swarmsim.errors import ScenarioError
+from swarmsim.outcomes import Snapshot
 from swarmsim.process import package_version
-from swarmsim.simulation import Simulation, Snapshot
+from swarmsim.simulation import Simulation
 
 
 def __getattr__(name: str):

@@ -274,29 +274,46 @@ class DecisionLoop:
     ) -> None:
         """One timestep of decision work after the radio exchange (see module docstring)."""
         features = arg(feature_samples, np.int8)
-        if self._rule is not None and self._hooks.keys().isdisjoint(self.strategy.HOOKS):
+        rule = self.compiled()
+        if rule is not None:
             sender, receiver = arg(sender, np.int64), arg(receiver, np.int64)
             b = d.beliefs
             start = kdecision.decide(sender, receiver, d.state, d.belief, d.estimate, b.sender, b.opinion, b.rho,
                                      b.size, d.phase_t, d.phase_len, d.samples_one, d.samples_total, features, d.g,
-                                     self.explore_steps, self.disseminate_steps, self._rule)
-            if start == len(sender):
-                return
-            taken = np.empty(len(sender), dtype=bool)  # a B full: the hooks' way from there
-            while start < len(sender):
-                b.grow()
-                start = kdecision.record(sender, receiver, d.belief, d.state, d.belief, d.estimate, b.sender,
-                                         b.opinion, b.rho, b.size, taken, start)
-            end_e, end_d = kdecision.advance(d.state, d.phase_t, d.phase_len, d.samples_one, d.samples_total,
-                                             features)
-        elif self.strategy.hears_beliefs:
+                                     self.explore_steps, self.disseminate_steps, rule)
+            if start < len(sender):
+                self.resume(d, t, sender, receiver, features, start, rng)
+            return
+        if self.strategy.hears_beliefs:
             taken = record_beliefs(d, sender, receiver, self.strategy.vote(d))
             if taken.any():
                 self.strategy.on_beliefs(d, receiver[taken], sender[taken], t)
             end_e, end_d = kdecision.advance(d.state, d.phase_t, d.phase_len, d.samples_one, d.samples_total, features)
         else:  # nothing between recording and advancing: one compiled call
             end_e, end_d = _record_and_advance(d, sender, receiver, self.strategy.vote(d), features)
+        self._end_periods(d, t, end_e, end_d, rng)
 
+    def compiled(self) -> int | None:
+        """The strategy's compiled rule (:func:`swarmsim.kernels.decision.decide`), or None where its hooks
+        must run: it has none, or one of them is replaced on the instance."""
+        return self._rule if self._rule is not None and self._hooks.keys().isdisjoint(self.strategy.HOOKS) else None
+
+    def resume(self, d: DecisionState, t: int, sender: np.ndarray, receiver: np.ndarray, features: np.ndarray,
+               start: int, rng: np.random.Generator) -> None:
+        """Go on where a full B stopped the compiled decisions at heartbeat ``start``: grow B, record
+        the rest, then the hooks' way (``sender``, ``receiver``: int64; ``features``: int8)."""
+        b = d.beliefs
+        taken = np.empty(len(sender), dtype=bool)
+        while start < len(sender):
+            b.grow()
+            start = kdecision.record(sender, receiver, d.belief, d.state, d.belief, d.estimate, b.sender, b.opinion,
+                                     b.rho, b.size, taken, start)
+        end_e, end_d = kdecision.advance(d.state, d.phase_t, d.phase_len, d.samples_one, d.samples_total, features)
+        self._end_periods(d, t, end_e, end_d, rng)
+
+    def _end_periods(self, d: DecisionState, t: int, end_e: np.ndarray, end_d: np.ndarray,
+                     rng: np.random.Generator) -> None:
+        """The hooks of the robots whose E or D period ended, and the strategy's :meth:`after_step`."""
         if len(end_e):
             g = arg(self.strategy.end_exploration(d, end_e), np.float64)
             kdecision.begin_dissemination(end_e, g, d.g, d.state, d.phase_t, d.phase_len, self.disseminate_steps)

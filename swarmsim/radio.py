@@ -92,10 +92,15 @@ class NeighbourSearch:
                                                                   self._limit, self.radius)
             if within:
                 return Neighbours(i, j, distance)
+        self.rebuild(positions)
+        return Neighbours(*kradio.pairs_among(self._cand_i, self._cand_j, positions, self.radius))
+
+    def rebuild(self, positions: np.ndarray) -> None:
+        """New candidates: the pairs within :attr:`radius` plus the skin of ``positions`` (float64,
+        C-contiguous), which :meth:`pairs` and :meth:`candidates` then serve until a robot moves too far."""
         self._cand_i, self._cand_j = kradio.pairs_only(positions, self.radius + self.skin)
         self._built = positions.copy()
         self.rebuilds += 1
-        return Neighbours(*kradio.pairs_among(self._cand_i, self._cand_j, positions, self.radius))
 
 
 @dataclass(slots=True)
@@ -205,6 +210,12 @@ class Radio:
         obs_c, got_s, got_r, messages = kradio.delivered(pair_i, arg(pairs.j, np.int64), arg(quality, np.float64),
                                                          draws, self._rule, self._skip)
         return obs_c, got_s, got_r, int(messages)
+
+    @property
+    def compiled(self) -> tuple[int, bool] | None:
+        """The loss model's compiled rule and whether a robot without a heartbeat skips its
+        observation (what the compiled senses take), or None: the loss model has no compiled rule."""
+        return None if self._rule is None else (self._rule, self._skip)
 
     def sense(self, search: NeighbourSearch, positions: np.ndarray, counting: tuple, state: np.ndarray, in_d: int,
               words: np.ndarray, store, t: int, store_words: np.ndarray) -> tuple | None:

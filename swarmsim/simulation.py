@@ -24,6 +24,7 @@ from swarmsim.decision import DecisionLoop, DecisionState, initial_beliefs, init
 from swarmsim.diagnostics import Diagnostics, MapError
 from swarmsim.dynamics import make_dynamics
 from swarmsim.jit import arg
+from swarmsim.kernels import act as kact
 from swarmsim.kernels import motion as kmotion
 from swarmsim.kernels.decision import DISSEMINATION
 from swarmsim.outcomes import (
@@ -32,24 +33,24 @@ from swarmsim.outcomes import (
     Snapshot,
     Trace,
     TrajectoryHash,
-    classify,
     consensus_belief,
-    estimate_error,
-    frozen,
 )
 from swarmsim.physics import Arena, place_robots, substeps_for
 from swarmsim.planners import PLANNERS
 from swarmsim.planners.base import TIE_TOLERANCE
 from swarmsim.radio import NeighbourSearch, Radio
+from swarmsim.reading import Reading
 from swarmsim.rng import Streams, as_seed_sequence
 from swarmsim.store import ObservationStore
 from swarmsim.strategies import STRATEGIES
 from swarmsim.world import WorldMaps, cells_of, make_world
 
+__all__ = ["Simulation", "Snapshot"]  # Snapshot: still importable from here (CHANGELOG)
+
 _NO_REWARDS = np.empty((0, 0))  # what a planner that needs no rewards is given (not read)
 
 
-class Simulation:
+class Simulation(Reading):
     """One seeded run of a scenario.
 
     ``seed`` is an int or a ``numpy.random.SeedSequence`` (a batch replicate's child);
@@ -138,6 +139,8 @@ class Simulation:
         self._drawn = self._words[0] is not None and self._words[1] is not None  # exchange_and_log can
         self._at_once = self._drawn and self._radio_range is None  # and Radio.sense (every pair a radio pair)
         self._choice_rule, self._planner_hooks = self.planner.compiled_rule(), vars(self.planner)  # None: plan()
+        self._centre = -1 if p.include_centre else self.window_geometry.centre  # the area a plan leaves out
+        self._acts = self._at_once and self.radio.compiled is not None  # Simulation._act may (if the hooks allow)
 
     # -- the loop -------------------------------------------------------------------------
 
@@ -154,28 +157,18 @@ class Simulation:
         pos = self.positions
         self.store.now = self.t  # maps are read at the current step (forgetting, docs/model.md)
         denied_ratio = self.denied_ratio if self.trace is not None else None  # before the map changes
-        # neighbours, maps, counts, radio and the store's log in one call (None: a rebuild, the map error, a plug-in)
-        at_once = self._at_once and not self.map_error.due(self.t) and self.radio.sense(
-            self._near, pos, self.diagnostics.counting(self.maps), d.state, DISSEMINATION, self._words[0], self.store,
-            self.t, self._words[1])
-        if at_once:
-            near, _, features, obs_c, senders, receivers, messages = at_once
-            map_error, step_diag = float("nan"), self.diagnostics.values(len(near)) if self.trace is not None else None
+        due = self.map_error.due(self.t)
+        acted = self._acts and not due and self._act(pos)  # senses, decisions, plans, steering: one call, or None
+        if acted:
+            obs_c, senders, receivers, messages, pairs = acted
+            map_error, step_diag = float("nan"), self.diagnostics.values(pairs) if self.trace is not None else None
         else:
-            near, features, obs_c, senders, receivers, messages, map_error, step_diag = self._sense_apart(pos)
+            obs_c, senders, receivers, messages, map_error, step_diag = self._sense_and_steer(pos, due)
         self.obs_c = obs_c
-
         self._link_sender, self._link_receiver = senders, receivers
         self.messages_delivered = messages
         self.total_messages += messages
-        self.loop.step(d, self.t, senders, receivers, features, self.streams.strategy)
-        if self.planner.hears_links:
-            self.planner.on_links(self.t, senders, receivers, pos)
-
-        self._plan(pos)
         arena = self.arena
-        kmotion.steer_and_count(pos, self.waypoints, near.i, near.j, near.distance, *self._steering,  # physics.steer
-                                arena.velocity, self.since_plan)  # and since_plan += 1
         arena.set_velocities(arena.velocity)
         arena.step()
         self.positions = arena.positions()
@@ -199,6 +192,55 @@ class Simulation:
                 **step_diag,
             )
 
+    def _act(self, pos: np.ndarray) -> tuple | None:
+        """The step's senses, decisions, plans and steering in one compiled call (:func:`swarmsim.kernels.act.act`)
+        where each has its compiled form: obs_c, the heartbeats delivered, the messages, the pairs; else None."""
+        rule, choice = self.loop.compiled(), self._choice()
+        if rule is None or choice is None or self.planner.needs_rewards or self.planner.hears_links:
+            return None
+        d, b, near, pos = self.decisions, self.decisions.beliefs, self._near, arg(pos, np.float64)
+        packed, counts, sums = self.diagnostics.counting(self.maps)
+        rest = (packed, d.state, DISSEMINATION, counts, sums, self._words[0], *self.radio.compiled, self.t,
+                self._words[1], *self.store.log_room(), d.belief, d.estimate, b.sender, b.opinion, b.rho, b.size,
+                d.phase_t, d.phase_len, d.samples_one, d.samples_total, d.g, self.loop.explore_steps,
+                self.loop.disseminate_steps, rule, self.waypoints, self.has_waypoint, self.since_plan, *self._replanning,
+                self.window_geometry.centroids, self._size, self._centre, self._words[2], choice, TIE_TOLERANCE,
+                *self._waypoint_bounds, *self._steering, self.arena.velocity)
+        held = near.candidates(pos)
+        out = kact.act(*held[:2], pos, *held[2:], *rest) if held is not None else None
+        if out is None or out[0] == kact.NOTHING:  # the candidates no longer hold: as NeighbourSearch.pairs would
+            near.rebuild(pos)
+            held = near.candidates(pos)
+            out = kact.act(*held[:2], pos, *held[2:], *rest)
+        done, start, pi, pj, pd, features, obs_c, senders, receivers, messages, offers = out
+        self.store.logged(int(offers))
+        if done == kact.DECIDING:  # a full B: the decisions' hooks from there, then the plans and the steering
+            self.loop.resume(d, self.t, senders, receivers, features, start, self.streams.strategy)
+            self._plan(pos)
+            kmotion.steer_and_count(pos, self.waypoints, pi, pj, pd, *self._steering, self.arena.velocity,
+                                    self.since_plan)
+        return obs_c, senders, receivers, int(messages), len(pi)
+
+    def _sense_and_steer(self, pos: np.ndarray, due: bool) -> tuple:
+        """What :meth:`_act` does, call by call: the senses (:meth:`Radio.sense` in one call where it can),
+        the decisions, the planner's links, the plans and the steering."""
+        d = self.decisions
+        at_once = self._at_once and not due and self.radio.sense(
+            self._near, pos, self.diagnostics.counting(self.maps), d.state, DISSEMINATION, self._words[0], self.store,
+            self.t, self._words[1])
+        if at_once:
+            near, _, features, obs_c, senders, receivers, messages = at_once
+            map_error, step_diag = float("nan"), self.diagnostics.values(len(near)) if self.trace is not None else None
+        else:
+            near, features, obs_c, senders, receivers, messages, map_error, step_diag = self._sense_apart(pos)
+        self.loop.step(d, self.t, senders, receivers, features, self.streams.strategy)
+        if self.planner.hears_links:
+            self.planner.on_links(self.t, senders, receivers, pos)
+        self._plan(pos)
+        kmotion.steer_and_count(pos, self.waypoints, near.i, near.j, near.distance, *self._steering,  # physics.steer
+                                self.arena.velocity, self.since_plan)  # and since_plan += 1
+        return obs_c, senders, receivers, messages, map_error, step_diag
+
     def _sense_apart(self, pos: np.ndarray) -> tuple:
         """The step's senses call by call: neighbours, the maps and counts, the map error, the exchange and
         the store's log (what :meth:`Radio.sense` does in one call where it can)."""
@@ -207,7 +249,7 @@ class Simulation:
         radio_pairs = near if self._radio_range is None else near.within(self._radio_range)
         quality, features, _, step_diag = self.diagnostics.sample_and_observe(  # world.sample_maps_at and the counts
             self.maps, pos, radio_pairs.i, radio_pairs.j, d.state, DISSEMINATION, self.trace is not None)
-        map_error = self._observe_map_error(quality)
+        map_error = self.map_error.sample(self.t, self.gp, self.store, self.positions, quality)  # NaN: not sampled
         sensed = self._drawn and self.radio.exchange_and_log(radio_pairs, quality, self._words[0], self.store, pos,
                                                              self.t, self._words[1])  # one call, or None / False
         obs_c, senders, receivers, messages = sensed or self._sense(radio_pairs, quality, pos)
@@ -223,10 +265,6 @@ class Simulation:
             observing = np.flatnonzero(~np.isnan(obs_c))
             self.store.add(observing, pos[observing], obs_c[observing], self.t, streams.store, words[1])
         return obs_c, senders, receivers, messages
-
-    def _observe_map_error(self, quality: np.ndarray) -> float:
-        """This step's map error (NaN on a step that is not sampled); draws no random number."""
-        return self.map_error.sample(self.t, self.gp, self.store, self.positions, quality)
 
     def _change_map(self) -> None:
         """Apply the dynamics after ``t`` completed steps (docs/model.md, "Dynamic maps")."""
@@ -256,15 +294,23 @@ class Simulation:
         else:
             centre = -1 if self._include_centre else geometry.centre
             valid = kmotion.candidate_flags(here, geometry.centroids, size, centre)
-        hooks = self._planner_hooks  # a built-in planner's choice in one call, unless replaced on the instance
-        if self._choice_rule is not None and self._words[2] is not None and "choose" not in hooks and "plan" not in hooks:
+        rule = self._choice()
+        if rule is not None:
             kmotion.choose_waypoints(idx, here, _NO_REWARDS if rewards is None else rewards, valid, self._words[2],
-                                     self._choice_rule, TIE_TOLERANCE, geometry.centroids, *self._waypoint_bounds,
+                                     rule, TIE_TOLERANCE, geometry.centroids, *self._waypoint_bounds,
                                      self.waypoints, self.has_waypoint, self.since_plan)
             return
         choice = self.planner.plan(idx, here, rewards, valid, self.streams.planner)
         kmotion.set_waypoints(idx, here, geometry.centroids, arg(choice, np.int64), valid, *self._waypoint_bounds,
                               self.waypoints, self.has_waypoint, self.since_plan)
+
+    def _choice(self) -> int | None:
+        """The built-in planner's choice as one compiled call with the waypoints' (its rule), or None:
+        none, Python draws, or ``choose`` or ``plan`` replaced on the instance."""
+        hooks = self._planner_hooks
+        if self._choice_rule is None or self._words[2] is None or "choose" in hooks or "plan" in hooks:
+            return None
+        return self._choice_rule
 
     def _check_consensus(self) -> None:
         if self.consensus_step is None:
@@ -281,104 +327,3 @@ class Simulation:
             if callback is not None:
                 callback(self)
         return self.result()
-
-    # -- reading ------------------------------------------------------------------------------
-
-    @property
-    def links(self) -> np.ndarray:
-        """The heartbeats delivered in the last step, ``(M, 2)`` rows of (sender, receiver)."""
-        return np.stack([self._link_sender, self._link_receiver], axis=1)
-
-    @property
-    def quality_map(self) -> np.ndarray:
-        """The current q_c map, ``(size, size)`` indexed ``[x, y]`` (read-only; replaced, never
-        written, when the map changes: compare :attr:`map_version` to see a change)."""
-        return self.maps.quality
-
-    @property
-    def denied_ratio(self) -> float:
-        """The fraction of denied cells (q_c = 0) in the current map."""
-        return self._denied_count / self.maps.denied.size
-
-    @property
-    def trajectory_hash(self) -> str:
-        """Hex sha256 over every timestep so far (equal hashes mean identical runs)."""
-        return self._hash.hexdigest()
-
-    @property
-    def outcome(self) -> str | None:
-        """``correct``/``incorrect``/``none`` once :attr:`done`, else None."""
-        if not self.done:
-            return None
-        return classify(self.consensus_value, self.maps.dominant_feature)
-
-    def result(self) -> RunResult:
-        """The outcomes of the run so far, with its mechanism diagnostics (docs/model.md)."""
-        d = self.decisions
-        outcome = classify(self.consensus_value, self.maps.dominant_feature)
-        return RunResult(
-            seed=self.seed,
-            outcome=outcome,
-            consensus_step=self.consensus_step,
-            consensus_belief=self.consensus_value,
-            correct=outcome == "correct",
-            steps_run=self.t,
-            estimate_error=estimate_error(d.estimate, self.maps.true_fill_ratio),
-            trajectory_hash=self.trajectory_hash,
-            true_fill_ratio=self.maps.true_fill_ratio,
-            mean_estimate=float(d.estimate.mean()),
-            locked_fraction=float(d.locked.mean()),
-            messages_delivered=self.total_messages,
-            map_error=self.map_error.value,
-            **self.diagnostics.summary(),
-        )
-
-    def snapshot(self) -> Snapshot:
-        """Copies of the current state, safe to hand to another thread."""
-        d = self.decisions
-        return Snapshot(
-            t=self.t,
-            positions=frozen(self.positions),
-            waypoints=frozen(self.waypoints),
-            state=frozen(d.state),
-            belief=frozen(d.belief),
-            locked=frozen(d.locked),
-            concentration=frozen(d.concentration),
-            estimate=frozen(d.estimate),
-            obs_c=frozen(self.obs_c),
-            store_count=frozen(self.store.count),
-            links=frozen(self.links),
-            messages_delivered=self.messages_delivered,
-            fraction_one=float(d.belief.mean()),
-            fraction_d=float((d.state == DISSEMINATION).mean()),
-            consensus_step=self.consensus_step,
-            consensus_belief=self.consensus_value,
-            outcome=self.outcome,
-            done=self.done,
-            map_version=self.map_version,
-            map_changed_at=self.map_changed_at,
-            denied_ratio=self.denied_ratio,
-        )
-
-    def predict_map(self, robots, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """GP mean and std of ``robots`` at ``points`` (P, 2); arrays of shape (len(robots), P).
-
-        Reading a map never changes the run: refits are deterministic functions of the stores.
-        """
-        return self.gp.predict(self.store, *self._map_request(robots, points), update=False)
-
-    def predict_mean_map(self, robots, points: np.ndarray) -> np.ndarray:
-        """GP mean alone of ``robots`` at ``points`` (P, 2), shape (len(robots), P); cheaper than
-        :meth:`predict_map` because the variance is not solved for."""
-        return self.gp.predict_mean(self.store, *self._map_request(robots, points), update=False)
-
-    @staticmethod
-    def _map_request(robots, points) -> tuple[np.ndarray, np.ndarray]:
-        """Robot indices and the points repeated per robot, as the GP backends take them."""
-        robots = np.atleast_1d(np.asarray(robots, dtype=np.intp))
-        pts = np.broadcast_to(np.asarray(points, dtype=float), (len(robots), *np.shape(points)))
-        return robots, np.ascontiguousarray(pts)
-
-    def observations(self, robot: int):
-        """Copies of one robot's stored (positions, obs_c values, times)."""
-        return self.store.observations(robot)

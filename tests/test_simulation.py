@@ -10,6 +10,7 @@ import pytest
 from threadpoolctl import threadpool_info, threadpool_limits
 
 from swarmsim import Simulation
+from swarmsim.decision import BeliefSet
 from swarmsim.kernels import diagnostics as kdiag
 from swarmsim.outcomes import TRACE_COLUMNS, TrajectoryHash
 from swarmsim.rng import STREAMS, Streams, replicate_seed
@@ -376,31 +377,46 @@ def test_a_lone_robot_records_zero_or_nothing(make_scenario, rule, stored):
 
 
 @pytest.mark.parametrize(("movement", "every"), [("rb", 10), ("caco", 3), ("rb", 0)])
-def test_senses_at_once_or_call_by_call_are_the_same_run(make_scenario, movement, every):
-    """Radio.sense (neighbours, maps, counts, exchange and the store's log in one call, where the
-    candidates hold and the map error is not due) is the calls one by one: the same run, trace and streams."""
-    scenario = make_scenario({"planner.movement": movement, "run.stop_at_consensus": False,
+def test_one_call_senses_at_once_or_call_by_call_are_the_same_run(make_scenario, movement, every):
+    """Simulation._act (senses, decisions, plans and steering in one call: RB's planner and DMMD's
+    rule), Radio.sense (neighbours, maps, counts, exchange and the store's log in one call, where the
+    candidates hold and the map error is not due) and the calls one by one: the same run, trace and
+    streams. B starts with one slot, so that a full B hands the one call's decisions back to the hooks."""
+    scenario = make_scenario({"planner.movement": movement, "decision.strategy": "dmmd", "run.stop_at_consensus": False,
                               "run.map_error_every": every})
-    at_once, apart = Simulation(scenario, seed=6, record_trace=True), Simulation(scenario, seed=6, record_trace=True)
-    assert at_once._at_once
-    apart._at_once = False
-    calls = []
-    sense = at_once.radio.sense
+    sims = {way: Simulation(scenario, seed=6, record_trace=True) for way in ("act", "sense", "apart")}
+    assert all(sim._acts and sim._at_once for sim in sims.values())
+    sims["sense"]._acts = False
+    sims["apart"]._acts = sims["apart"]._at_once = False
+    calls = {"act": [], "sense": []}
 
-    def counted(*args):
-        out = sense(*args)
-        calls.append(out is not None)
-        return out
+    def counting(way, call):
+        def counted(*args):
+            out = call(*args)
+            calls[way].append(out is not None)
+            return out
+        return counted
 
-    at_once.radio.sense = counted
-    for sim in (at_once, apart):
+    sims["act"]._act = counting("act", sims["act"]._act)
+    sims["sense"].radio.sense = counting("sense", sims["sense"].radio.sense)
+    full = []
+    resume = sims["act"].loop.resume
+    sims["act"].loop.resume = lambda *args: full.append(args[5]) or resume(*args)
+    for sim in sims.values():
+        sim.decisions.beliefs = BeliefSet(sim.count, slots=1)
         sim.run(max_steps=60)
-    assert sum(calls) > 10 and not all(calls)  # mostly at once; rebuilds and map errors apart
-    assert at_once.trajectory_hash == apart.trajectory_hash
-    mine, theirs = at_once.result(), apart.result()
-    assert repr(mine) == repr(theirs)  # (NaN fields compare equal by their text)
-    ours, others = at_once.trace.as_arrays(), apart.trace.as_arrays()
-    assert ours.keys() == others.keys()
-    assert all(np.array_equal(ours[k], others[k], equal_nan=ours[k].dtype.kind == "f") for k in ours)
-    for name in STREAMS:
-        assert getattr(at_once.streams, name).bit_generator.state == getattr(apart.streams, name).bit_generator.state
+    sampled = sum(t % every == 0 for t in range(60)) if every else 0  # steps of the map error: never in one call
+    if movement == "rb":  # every other step in one call, and some of them handed back at a full B
+        assert calls["act"] == [True] * (60 - sampled) and full
+    else:  # CA-Co plans with the GP's rewards: never in one call
+        assert calls["act"] == [False] * (60 - sampled)
+    assert sum(calls["sense"]) > 10 and not all(calls["sense"])  # mostly at once; rebuilds and map errors apart
+    for way in ("act", "sense"):
+        sim, apart = sims[way], sims["apart"]
+        assert sim.trajectory_hash == apart.trajectory_hash
+        assert repr(sim.result()) == repr(apart.result())  # (NaN fields compare equal by their text)
+        ours, others = sim.trace.as_arrays(), apart.trace.as_arrays()
+        assert ours.keys() == others.keys()
+        assert all(np.array_equal(ours[k], others[k], equal_nan=ours[k].dtype.kind == "f") for k in ours)
+        for name in STREAMS:
+            assert getattr(sim.streams, name).bit_generator.state == getattr(apart.streams, name).bit_generator.state

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from swarmsim.config import Scenario
-from swarmsim.simulation import Snapshot
+from swarmsim.outcomes import Snapshot
 
 #: Arena layers: key -> label shown in the layer selector.
 LAYERS: dict[str, str] = {

@@ -6,6 +6,7 @@ own the state and call them. Importing this package registers every kernel.
 """
 
 from swarmsim.kernels import (
+    act,
     choice,
     decision,
     diagnostics,
@@ -15,8 +16,10 @@ from swarmsim.kernels import (
     motion,
     planning,
     radio,
+    sense,
     store,
     world,
 )
 
-__all__ = ["choice", "decision", "diagnostics", "factor", "gp", "matern", "motion", "planning", "radio", "store", "world"]
+__all__ = ["act", "choice", "decision", "diagnostics", "factor", "gp", "matern", "motion", "planning", "radio", "sense", "store",
+           "world"]

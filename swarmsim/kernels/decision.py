@@ -243,6 +243,14 @@ def decide(sender, receiver, state, belief, estimate, b_sender, b_opinion, b_rho
     and enter D for ``g = rho``, and those whose D ended take the majority of B and their own belief
     and enter E. Returns ``len(sender)``, or where a full B stopped the recording (nothing else done:
     the caller grows B and goes on as :class:`swarmsim.decision.DecisionLoop` does)."""
+    return _decide(sender, receiver, state, belief, estimate, b_sender, b_opinion, b_rho, b_size, phase_t, phase_len,
+                   samples_one, samples_total, features, last_g, explore_steps, disseminate_steps, rule)
+
+
+@inner
+def _decide(sender, receiver, state, belief, estimate, b_sender, b_opinion, b_rho, b_size, phase_t, phase_len,
+            samples_one, samples_total, features, last_g, explore_steps, disseminate_steps, rule):
+    """The body of :func:`decide`."""
     taken = np.empty(len(sender), np.bool_)
     start = _record(sender, receiver, belief, state, belief, estimate, b_sender, b_opinion, b_rho, b_size, taken, 0)
     if start < len(sender):

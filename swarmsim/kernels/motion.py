@@ -43,6 +43,12 @@ def planning(positions, waypoints, has_waypoint, since_plan, tolerance, replan_a
     """The robots that plan (without a waypoint, within ``tolerance`` of it, or ``replan_after``
     steps past their last plan; ascending), their positions and whether each is exploring (its
     ``state`` is not D: it plans with the GP's uncertainty)."""
+    return _planning(positions, waypoints, has_waypoint, since_plan, tolerance, replan_after, state)
+
+
+@inner
+def _planning(positions, waypoints, has_waypoint, since_plan, tolerance, replan_after, state):
+    """The body of :func:`planning`."""
     idx = _need_plan(positions, waypoints, has_waypoint, since_plan, tolerance, replan_after)
     here = np.empty((len(idx), 2))
     exploring = np.empty(len(idx), np.bool_)
@@ -56,6 +62,12 @@ def planning(positions, waypoints, has_waypoint, since_plan, tolerance, replan_a
 def candidate_flags(positions, centroids, size, centre):
     """Which areas (centroid offsets ``centroids``) each robot may choose: centroid inside
     ``[0, size]^2`` and not the area ``centre`` (-1: none excluded)."""
+    return _candidate_flags(positions, centroids, size, centre)
+
+
+@inner
+def _candidate_flags(positions, centroids, size, centre):
+    """The body of :func:`candidate_flags`."""
     k, areas = positions.shape[0], centroids.shape[0]
     out = np.empty((k, areas), np.bool_)
     for r in range(k):
@@ -80,6 +92,14 @@ def choose_waypoints(idx, here, rewards, valid, words, rule, tolerance, centroid
     """A built-in planner's choice (``rule``, :func:`swarmsim.kernels.choice.choose`; one uniform per
     robot drawn here from the stream ``words``, :mod:`swarmsim.kernels.pcg`) and then
     :func:`set_waypoints`: the planner's call and the waypoints' in one."""
+    _choose_waypoints(idx, here, rewards, valid, words, rule, tolerance, centroids, low, high, waypoints, has_waypoint,
+                      since_plan)
+
+
+@inner
+def _choose_waypoints(idx, here, rewards, valid, words, rule, tolerance, centroids, low, high, waypoints, has_waypoint,
+                      since_plan):
+    """The body of :func:`choose_waypoints`."""
     u = np.empty(len(idx))
     fill(words, u)
     choice = choose(rule, rewards, valid, u, tolerance)
@@ -111,6 +131,12 @@ def steer(positions, waypoints, pair_i, pair_j, pair_d, max_speed, avoid_distanc
 @kernel("void(f8[:, ::1], f8[:, ::1], i8[::1], i8[::1], f8[::1], f8, f8, f8[:, ::1], i8[::1])")
 def steer_and_count(positions, waypoints, pair_i, pair_j, pair_d, max_speed, avoid_distance, v, since_plan):
     """:func:`steer`, and every robot's plan counter one step on (the step's two calls after planning)."""
+    _steer_and_count(positions, waypoints, pair_i, pair_j, pair_d, max_speed, avoid_distance, v, since_plan)
+
+
+@inner
+def _steer_and_count(positions, waypoints, pair_i, pair_j, pair_d, max_speed, avoid_distance, v, since_plan):
+    """The body of :func:`steer_and_count`."""
     _steer(positions, waypoints, pair_i, pair_j, pair_d, max_speed, avoid_distance, v)
     for i in range(len(since_plan)):
         since_plan[i] += 1

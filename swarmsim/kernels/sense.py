@@ -42,6 +42,14 @@ def sense(cand_i, cand_j, positions, built, limit, radius, packed, state, in_d, 
     step's diagnostic counts (:func:`swarmsim.kernels.diagnostics.sample_packed_and_count`), and
     :func:`exchange_and_log` over those pairs. Returns True, the pairs and their distances, q_c and
     the features under the robots, obs_c, the heartbeats delivered, the messages and the offers."""
+    return _sense(cand_i, cand_j, positions, built, limit, radius, packed, state, in_d, counts, sums, radio_words, rule,
+                  skip_empty, t, store_words, held, capacity, log, pending)
+
+
+@inner
+def _sense(cand_i, cand_j, positions, built, limit, radius, packed, state, in_d, counts, sums, radio_words, rule,
+           skip_empty, t, store_words, held, capacity, log, pending):
+    """The body of :func:`sense`."""
     if not _moved_within(positions, built, limit):
         none, nothing = np.empty(0, np.int64), np.empty(0)
         return False, none, none, nothing, nothing, np.empty(0, np.int8), nothing, none, none, 0, 0
