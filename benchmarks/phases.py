@@ -79,14 +79,14 @@ def instrument(sim: Simulation, timers: Timers) -> None:
     if hasattr(simmodule, "kact"):  # (an engine before Simulation._act)
         simmodule.kact.act = timers.wrap("act kernel", simmodule.kact.act)
     targets = {
-        sim: ("_act", "_observe_map_error", "_plan", "_check_consensus", "_change_map"),
+        sim: ("_act", "_observe_map_error", "_sense_apart", "_plan", "_check_consensus", "_change_map"),
         sim.diagnostics: ("observe_states", "sample_and_observe", "visit_at", "visit_and_record"), sim.store: ("add", "flush"), sim.loop: ("step",),
         sim.radio: ("exchange", "exchange_and_log", "sense"),
         # (a wrapped plan() would take the step off a built-in planner's compiled choice, choose_waypoints)
         sim.planner: ("plan", "on_links") if getattr(sim, "_choice_rule", None) is None else ("on_links",),
         sim.gp: ("window_rewards", "sync", "_predict_kernel", "_rewards_kernel"),
         sim.arena: ("set_velocities", "step", "positions"), sim._hash: ("update",),
-        sim._near: ("pairs",),
+        sim._near: ("pairs", "rebuild"),
     }
     labels = {sim.radio: "radio.", sim.diagnostics: "diagnostics.", sim.store: "store.", sim.loop: "decisions.", sim.planner: "planner.",
               sim.gp: "gp.", sim.arena: "arena.", sim._hash: "hash.", sim._near: "neighbours.", sim: ""}

@@ -99,3 +99,28 @@ def test_against_compares_the_engines_pair_by_pair(targets):
     assert targets._row("paper", theirs, None, engine="../old").startswith("| [../old] 36 robots")
     with pytest.raises(ValueError):
         targets.paired_difference(mine, theirs[:2])
+
+
+@pytest.fixture
+def outside(monkeypatch):
+    monkeypatch.syspath_prepend(str(REPO / "benchmarks"))
+    spec = importlib.util.spec_from_file_location("outside_benchmark", REPO / "benchmarks" / "outside.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_rest_of_a_step_is_the_step_less_pymunks_and_runs_the_same_run(outside, monkeypatch):
+    from swarmsim import Simulation, load_scenario
+
+    monkeypatch.chdir(REPO)
+    out = outside._one(36, "rb", 3, 20, ["run.map_error_every=0"])
+    assert out["pymunk_us"] > 0 and out["rest_us"] > 0
+    assert out["step_us"] == pytest.approx(out["pymunk_us"] + out["rest_us"])
+    scenario = load_scenario("scenarios/continuous.yaml", [
+        "swarm.count=36", "arena.size=64", "planner.movement=rb", "decision.strategy=dmmd",
+        "run.stop_at_consensus=false", "run.map_error_every=0"])
+    sim = Simulation(scenario, seed=1)
+    for _ in range(23):
+        sim.step()
+    assert out["hash"] == sim.trajectory_hash[:12]  # timing pymunk's step changes nothing
