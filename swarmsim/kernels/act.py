@@ -6,7 +6,7 @@ heartbeats delivered, then :func:`swarmsim.kernels.motion.planning` and, for the
 :func:`~swarmsim.kernels.motion.candidate_flags` and
 :func:`~swarmsim.kernels.motion.choose_waypoints`, then
 :func:`~swarmsim.kernels.motion.steer_and_count`: the calls :class:`swarmsim.simulation.Simulation`
-makes one by one where a part has no compiled form (docs/architecture.md, "The step"), in the same
+makes one by one where a part has no compiled form (``Simulation._sense_and_steer``), in the same
 order, with the same draws from the same streams, so the same run. It serves the strategies with a
 compiled rule and the planners that need no rewards and have a compiled choice (RB).
 """
