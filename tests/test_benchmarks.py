@@ -16,14 +16,19 @@ REPO = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.usefixtures("one_blas_thread")
 
 
-@pytest.fixture
-def floor(monkeypatch):
+def _benchmark(monkeypatch, name: str):
+    """benchmarks/NAME.py as a module, imported as when run as ``python benchmarks/NAME.py`` from the root."""
     monkeypatch.chdir(REPO)
-    monkeypatch.syspath_prepend(str(REPO / "benchmarks"))  # as when run as python benchmarks/floor.py
-    spec = importlib.util.spec_from_file_location("floor_benchmark", REPO / "benchmarks" / "floor.py")
+    monkeypatch.syspath_prepend(str(REPO / "benchmarks"))
+    spec = importlib.util.spec_from_file_location(f"{name}_benchmark", REPO / "benchmarks" / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+@pytest.fixture
+def floor(monkeypatch):
+    return _benchmark(monkeypatch, "floor")
 
 
 def test_replay_counts_each_planning_robot_by_state(floor):
@@ -79,11 +84,7 @@ def test_the_floors_cross_kernel_rows_are_the_kernel_from_positions(floor):
 
 @pytest.fixture
 def targets(monkeypatch):
-    monkeypatch.syspath_prepend(str(REPO / "benchmarks"))
-    spec = importlib.util.spec_from_file_location("targets_benchmark", REPO / "benchmarks" / "targets.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return _benchmark(monkeypatch, "targets")
 
 
 def _pairs(ratios, digest="h"):
@@ -103,17 +104,12 @@ def test_against_compares_the_engines_pair_by_pair(targets):
 
 @pytest.fixture
 def outside(monkeypatch):
-    monkeypatch.syspath_prepend(str(REPO / "benchmarks"))
-    spec = importlib.util.spec_from_file_location("outside_benchmark", REPO / "benchmarks" / "outside.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return _benchmark(monkeypatch, "outside")
 
 
-def test_the_rest_of_a_step_is_the_step_less_pymunks_and_runs_the_same_run(outside, monkeypatch):
-    from swarmsim import Simulation, load_scenario
+def test_the_rest_of_a_step_is_the_step_less_pymunks_and_runs_the_same_run(outside):
+    from swarmsim import load_scenario
 
-    monkeypatch.chdir(REPO)
     out = outside._one(36, "rb", 3, 20, ["run.map_error_every=0"])
     assert out["pymunk_us"] > 0 and out["rest_us"] > 0
     assert out["step_us"] == pytest.approx(out["pymunk_us"] + out["rest_us"])
