@@ -160,14 +160,10 @@ class Simulation(Reading):
         due = self.map_error.due(self.t)
         acted = self._acts and not due and self._act(pos)  # senses, decisions, plans, steering: one call, or None
         if acted:
-            obs_c, senders, receivers, messages, pairs = acted
+            obs_c, messages, pairs = acted
             map_error, step_diag = float("nan"), self.diagnostics.values(pairs) if self.trace is not None else None
         else:
-            obs_c, senders, receivers, messages, map_error, step_diag = self._sense_and_steer(pos, due)
-        self.obs_c = obs_c
-        self._link_sender, self._link_receiver = senders, receivers
-        self.messages_delivered = messages
-        self.total_messages += messages
+            obs_c, messages, map_error, step_diag = self._sense_and_steer(pos, due)
         arena = self.arena
         arena.set_velocities(arena.velocity)
         arena.step()
@@ -194,13 +190,13 @@ class Simulation(Reading):
 
     def _act(self, pos: np.ndarray) -> tuple | None:
         """The step's senses, decisions, plans and steering in one compiled call (:func:`swarmsim.kernels.act.act`)
-        where each has its compiled form: obs_c, the heartbeats delivered, the messages, the pairs; else None."""
-        rule, choice = self.loop.compiled(), self._choice()
-        if rule is None or choice is None or self.planner.needs_rewards or self.planner.hears_links:
+        where each has its compiled form: obs_c, the messages delivered and the number of pairs; else None."""
+        rule, choice, radio = self.loop.compiled(), self._choice(), self.radio.compiled
+        if rule is None or choice is None or radio is None or self.planner.needs_rewards or self.planner.hears_links:
             return None
         d, b, near, pos = self.decisions, self.decisions.beliefs, self._near, arg(pos, np.float64)
         packed, counts, sums = self.diagnostics.counting(self.maps)
-        rest = (packed, d.state, DISSEMINATION, counts, sums, self._words[0], *self.radio.compiled, self.t,
+        rest = (packed, d.state, DISSEMINATION, counts, sums, self._words[0], *radio, self.t,
                 self._words[1], *self.store.log_room(), d.belief, d.estimate, b.sender, b.opinion, b.rho, b.size,
                 d.phase_t, d.phase_len, d.samples_one, d.samples_total, d.g, self.loop.explore_steps,
                 self.loop.disseminate_steps, rule, self.waypoints, self.has_waypoint, self.since_plan, *self._replanning,
@@ -213,13 +209,16 @@ class Simulation(Reading):
             held = near.candidates(pos)
             out = kact.act(*held[:2], pos, *held[2:], *rest)
         done, start, pi, pj, pd, features, obs_c, senders, receivers, messages, offers = out
+        if done == kact.NOTHING:  # (a fresh list always holds: NaN positions)
+            raise RuntimeError(f"step {self.t}: the neighbour candidates do not hold the positions they were built at")
         self.store.logged(int(offers))
+        messages = self._heard(obs_c, senders, receivers, messages)
         if done == kact.DECIDING:  # a full B: the decisions' hooks from there, then the plans and the steering
             self.loop.resume(d, self.t, senders, receivers, features, start, self.streams.strategy)
             self._plan(pos)
             kmotion.steer_and_count(pos, self.waypoints, pi, pj, pd, *self._steering, self.arena.velocity,
                                     self.since_plan)
-        return obs_c, senders, receivers, int(messages), len(pi)
+        return obs_c, messages, len(pi)
 
     def _sense_and_steer(self, pos: np.ndarray, due: bool) -> tuple:
         """What :meth:`_act` does, call by call: the senses (:meth:`Radio.sense` in one call where it can),
@@ -233,13 +232,23 @@ class Simulation(Reading):
             map_error, step_diag = float("nan"), self.diagnostics.values(len(near)) if self.trace is not None else None
         else:
             near, features, obs_c, senders, receivers, messages, map_error, step_diag = self._sense_apart(pos)
+        messages = self._heard(obs_c, senders, receivers, messages)
         self.loop.step(d, self.t, senders, receivers, features, self.streams.strategy)
         if self.planner.hears_links:
             self.planner.on_links(self.t, senders, receivers, pos)
         self._plan(pos)
         kmotion.steer_and_count(pos, self.waypoints, near.i, near.j, near.distance, *self._steering,  # physics.steer
                                 self.arena.velocity, self.since_plan)  # and since_plan += 1
-        return obs_c, senders, receivers, messages, map_error, step_diag
+        return obs_c, messages, map_error, step_diag
+
+    def _heard(self, obs_c: np.ndarray, senders: np.ndarray, receivers: np.ndarray, messages) -> int:
+        """Keep the step's radio outcome (obs_c, the heartbeats delivered, the messages) where the
+        snapshots and the hooks that run after it read it; returns the messages."""
+        self.obs_c = obs_c
+        self._link_sender, self._link_receiver = senders, receivers
+        self.messages_delivered = messages = int(messages)
+        self.total_messages += messages
+        return messages
 
     def _sense_apart(self, pos: np.ndarray) -> tuple:
         """The step's senses call by call: neighbours, the maps and counts, the map error, the exchange and
@@ -249,11 +258,15 @@ class Simulation(Reading):
         radio_pairs = near if self._radio_range is None else near.within(self._radio_range)
         quality, features, _, step_diag = self.diagnostics.sample_and_observe(  # world.sample_maps_at and the counts
             self.maps, pos, radio_pairs.i, radio_pairs.j, d.state, DISSEMINATION, self.trace is not None)
-        map_error = self.map_error.sample(self.t, self.gp, self.store, self.positions, quality)  # NaN: not sampled
+        map_error = self._observe_map_error(quality)
         sensed = self._drawn and self.radio.exchange_and_log(radio_pairs, quality, self._words[0], self.store, pos,
                                                              self.t, self._words[1])  # one call, or None / False
         obs_c, senders, receivers, messages = sensed or self._sense(radio_pairs, quality, pos)
         return near, features, obs_c, senders, receivers, messages, map_error, step_diag
+
+    def _observe_map_error(self, quality: np.ndarray) -> float:
+        """This step's map error (NaN on a step that is not sampled); draws no random number."""
+        return self.map_error.sample(self.t, self.gp, self.store, self.positions, quality)
 
     def _sense(self, radio_pairs, quality: np.ndarray, pos: np.ndarray) -> tuple:
         """The exchange and the store's offers as two calls (a plug-in's loss model; Python draws)."""

@@ -420,3 +420,16 @@ def test_one_call_senses_at_once_or_call_by_call_are_the_same_run(make_scenario,
         assert all(np.array_equal(ours[k], others[k], equal_nan=ours[k].dtype.kind == "f") for k in ours)
         for name in STREAMS:
             assert getattr(sim.streams, name).bit_generator.state == getattr(apart.streams, name).bit_generator.state
+
+
+def test_the_hooks_see_the_steps_own_radio_outcome(make_scenario):
+    """A strategy's hooks run after the exchange: sim.messages_delivered, sim.links and sim.obs_c
+    are this step's by then (as the step's trace row records them), not the step before's."""
+    sim = Simulation(make_scenario({"decision.strategy": "dmmd", "planner.movement": "rb"}), seed=3, record_trace=True)
+    seen = []
+    after_step = sim.strategy.after_step
+    sim.strategy.after_step = lambda d, t: seen.append((sim.messages_delivered, len(sim.links))) or after_step(d, t)
+    sim.run(max_steps=20)
+    trace = sim.trace.as_arrays()
+    assert [m for m, _ in seen] == list(trace["messages_delivered"]) and any(m for m, _ in seen)
+    assert all(links <= messages for messages, links in seen)  # heartbeats delivered are messages too
