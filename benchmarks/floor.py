@@ -59,7 +59,7 @@ def lattice_counts(positions, geometry, size, include_centre) -> np.ndarray:
     k, (areas, samples) = len(positions), geometry.points.shape[:2]
     points, counts = np.empty((k, areas * samples, 2)), np.empty(k, dtype=np.int64)
     kplanning.lattice(np.ascontiguousarray(positions, dtype=np.float64), geometry.centroids, geometry.points,
-                      float(size), -1 if include_centre else geometry.centre, points, counts,
+                      float(size), geometry.left_out(include_centre), points, counts,
                       np.empty(points.shape[:2], dtype=np.int64), np.empty((k, areas), dtype=bool))
     return counts
 

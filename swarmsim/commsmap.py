@@ -85,9 +85,8 @@ class GPBackend:
         points = np.empty((k, geometry.points.shape[0] * geometry.points.shape[1], 2))
         counts, area_of = np.empty(k, dtype=np.int64), np.empty(points.shape[:2], dtype=np.int64)
         valid = np.empty((k, areas), dtype=bool)
-        centre = -1 if include_centre else geometry.centre
-        kplanning.lattice(arg(positions, np.float64), geometry.centroids, geometry.points, float(size), centre,
-                          points, counts, area_of, valid)
+        kplanning.lattice(arg(positions, np.float64), geometry.centroids, geometry.points, float(size),
+                          geometry.left_out(include_centre), points, counts, area_of, valid)
         mean, std = self.predict_lattice(store, idx, points, counts, exploring)
         rewards = np.empty((k, areas))
         explore = kplanning.CERTAINTY if explore_reward == "certainty" else kplanning.UNCERTAINTY
@@ -183,7 +182,7 @@ class BatchedGP(GPBackend):
         k, areas = len(idx), len(geometry.centroids)
         rewards, valid = np.empty((k, areas)), np.empty((k, areas), dtype=bool)
         self._rewards_kernel(store, arg(idx, np.int64), arg(positions, np.float64), arg(exploring, bool), geometry,
-                             float(size), -1 if include_centre else geometry.centre,
+                             float(size), geometry.left_out(include_centre),
                              kplanning.CERTAINTY if explore_reward == "certainty" else kplanning.UNCERTAINTY,
                              rewards, valid)
         return rewards, valid

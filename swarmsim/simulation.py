@@ -139,8 +139,8 @@ class Simulation(Reading):
         self._drawn = self._words[0] is not None and self._words[1] is not None  # exchange_and_log can
         self._at_once = self._drawn and self._radio_range is None  # and Radio.sense (every pair a radio pair)
         self._choice_rule, self._planner_hooks = self.planner.compiled_rule(), vars(self.planner)  # None: plan()
-        self._centre = -1 if p.include_centre else self.window_geometry.centre  # the area a plan leaves out
-        self._acts = self._at_once and self.radio.compiled is not None  # Simulation._act may (if the hooks allow)
+        self._centre = self.window_geometry.left_out(p.include_centre)
+        self._acts = self._at_once  # Simulation._act may, where the hooks allow (tests switch it off)
 
     # -- the loop -------------------------------------------------------------------------
 
@@ -215,9 +215,7 @@ class Simulation(Reading):
         messages = self._heard(obs_c, senders, receivers, messages)
         if done == kact.DECIDING:  # a full B: the decisions' hooks from there, then the plans and the steering
             self.loop.resume(d, self.t, senders, receivers, features, start, self.streams.strategy)
-            self._plan(pos)
-            kmotion.steer_and_count(pos, self.waypoints, pi, pj, pd, *self._steering, self.arena.velocity,
-                                    self.since_plan)
+            self._plan_and_steer(pos, pi, pj, pd)
         return obs_c, messages, len(pi)
 
     def _sense_and_steer(self, pos: np.ndarray, due: bool) -> tuple:
@@ -236,10 +234,15 @@ class Simulation(Reading):
         self.loop.step(d, self.t, senders, receivers, features, self.streams.strategy)
         if self.planner.hears_links:
             self.planner.on_links(self.t, senders, receivers, pos)
-        self._plan(pos)
-        kmotion.steer_and_count(pos, self.waypoints, near.i, near.j, near.distance, *self._steering,  # physics.steer
-                                self.arena.velocity, self.since_plan)  # and since_plan += 1
+        self._plan_and_steer(pos, near.i, near.j, near.distance)
         return obs_c, messages, map_error, step_diag
+
+    def _plan_and_steer(self, pos: np.ndarray, pair_i: np.ndarray, pair_j: np.ndarray, pair_d: np.ndarray) -> None:
+        """The plans, then the velocities toward the waypoints (:func:`swarmsim.physics.steer`, avoiding the
+        pairs within ``robot.avoid_distance``) and every robot's plan counter one step on."""
+        self._plan(pos)
+        kmotion.steer_and_count(pos, self.waypoints, pair_i, pair_j, pair_d, *self._steering, self.arena.velocity,
+                                self.since_plan)
 
     def _heard(self, obs_c: np.ndarray, senders: np.ndarray, receivers: np.ndarray, messages) -> int:
         """Keep the step's radio outcome (obs_c, the heartbeats delivered, the messages) where the
@@ -305,8 +308,7 @@ class Simulation(Reading):
             rewards, valid = self.gp.window_rewards(self.store, idx, here, exploring, geometry, size,
                                                     self._include_centre, self._explore_reward)
         else:
-            centre = -1 if self._include_centre else geometry.centre
-            valid = kmotion.candidate_flags(here, geometry.centroids, size, centre)
+            valid = kmotion.candidate_flags(here, geometry.centroids, size, self._centre)
         rule = self._choice()
         if rule is not None:
             kmotion.choose_waypoints(idx, here, _NO_REWARDS if rewards is None else rewards, valid, self._words[2],

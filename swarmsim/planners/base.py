@@ -63,6 +63,10 @@ class WindowGeometry:
         centre = (side_n * side_n) // 2 if side_n % 2 else -1
         return cls(centroids=centroids, points=points, centre=centre)
 
+    def left_out(self, include_centre: bool) -> int:
+        """The area a plan may not choose: :attr:`centre` unless ``planner.include_centre`` (-1: none)."""
+        return -1 if include_centre else self.centre
+
 
 def pick_among(mask: np.ndarray, u: np.ndarray) -> np.ndarray:
     """For each row, the ``floor(u * count)``-th True entry of ``mask`` (uniform among them)."""
