@@ -13,7 +13,7 @@ import argparse
 import cProfile
 import pstats
 
-from common import paper_density_side
+from common import add_run_arguments, paper_run
 
 from swarmsim import Simulation, load_scenario
 from swarmsim.process import one_blas_thread
@@ -21,16 +21,10 @@ from swarmsim.process import one_blas_thread
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--robots", type=int, default=36)
-    parser.add_argument("--movement", default="caco")
-    parser.add_argument("--warmup", type=int, default=300)
-    parser.add_argument("--steps", type=int, default=1000)
+    add_run_arguments(parser, robots=36, movement="caco", warmup=300, steps=1000)
     parser.add_argument("--top", type=int, default=15)
     args = parser.parse_args()
-    size = paper_density_side(args.robots)
-    overrides = [f"swarm.count={args.robots}", f"arena.size={size}", f"planner.movement={args.movement}",
-                 "decision.strategy=dmmd", "run.stop_at_consensus=false"]
-    sim = Simulation(load_scenario("scenarios/continuous.yaml", overrides), seed=1)
+    sim = Simulation(load_scenario("scenarios/continuous.yaml", paper_run(args.robots, args.movement)), seed=1)
     with one_blas_thread():
         for _ in range(args.warmup):
             sim.step()

@@ -23,16 +23,14 @@ import subprocess
 import sys
 import time
 
-from common import paper_density_side
+from common import add_run_arguments, paper_run
 
 
 def _one(robots: int, movement: str, warmup: int, steps: int, extra: list[str]) -> dict:
     from swarmsim import Simulation, load_scenario
     from swarmsim.process import one_blas_thread
 
-    scenario = load_scenario("scenarios/continuous.yaml", [
-        f"swarm.count={robots}", f"arena.size={paper_density_side(robots)}", f"planner.movement={movement}",
-        "decision.strategy=dmmd", "run.stop_at_consensus=false", *extra])
+    scenario = load_scenario("scenarios/continuous.yaml", paper_run(robots, movement, extra))
     with one_blas_thread():
         sim = Simulation(scenario, seed=1)
         for _ in range(warmup):
@@ -73,10 +71,7 @@ def _summary(values: list[float]) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--robots", type=int, default=1000)
-    parser.add_argument("--movement", default="rb")
-    parser.add_argument("--warmup", type=int, default=150)
-    parser.add_argument("--steps", type=int, default=400)
+    add_run_arguments(parser, robots=1000, movement="rb", warmup=150, steps=400)
     parser.add_argument("--pairs", type=int, default=10, help="runs of each variant (default 10)")
     parser.add_argument("--against", metavar="CHECKOUT", help="another checkout's engine (a git worktree), alternated")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",

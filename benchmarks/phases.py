@@ -18,7 +18,7 @@ import os
 import time
 from collections import defaultdict
 
-from common import paper_density_side
+from common import add_run_arguments, paper_run
 
 from swarmsim import Simulation, load_scenario
 from swarmsim import simulation as simmodule
@@ -98,15 +98,10 @@ def instrument(sim: Simulation, timers: Timers) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--robots", type=int, default=36)
-    parser.add_argument("--movement", default="caco")
-    parser.add_argument("--warmup", type=int, default=300)
-    parser.add_argument("--steps", type=int, default=2000)
+    add_run_arguments(parser, robots=36, movement="caco", warmup=300, steps=2000)
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="more scenario overrides")
     args = parser.parse_args()
-    overrides = [f"swarm.count={args.robots}", f"arena.size={paper_density_side(args.robots)}",
-                 f"planner.movement={args.movement}", "decision.strategy=dmmd", "run.stop_at_consensus=false",
-                 *args.set]
+    overrides = paper_run(args.robots, args.movement, args.set)
     with one_blas_thread():
         sim = Simulation(load_scenario("scenarios/continuous.yaml", overrides), seed=1)
         for _ in range(args.warmup):

@@ -32,7 +32,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from common import paper_density_side
+from common import paper_run
 from pymunk._chipmunk import lib
 
 from swarmsim import Simulation, load_scenario
@@ -41,9 +41,7 @@ from swarmsim.process import one_blas_thread
 
 
 def record(robots: int, warmup: int, steps: int) -> tuple[Simulation, np.ndarray, list[np.ndarray]]:
-    scenario = load_scenario("scenarios/continuous.yaml", [
-        f"swarm.count={robots}", f"arena.size={paper_density_side(robots)}", "planner.movement=rb",
-        "decision.strategy=dmmd", "run.stop_at_consensus=false", "run.map_error_every=0"])
+    scenario = load_scenario("scenarios/continuous.yaml", paper_run(robots, "rb", ["run.map_error_every=0"]))
     sim = Simulation(scenario, seed=1)
     for _ in range(warmup):
         sim.step()

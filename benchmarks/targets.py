@@ -44,7 +44,7 @@ import subprocess
 import sys
 import time
 
-from common import paper_density_side
+from common import paper_run
 
 TARGETS = {"paper": 0.75, "rb1000": 0.80, "rb1000-long": 0.80, "caco1000": 0.80, "rb10000": 0.70, "rb10000-late": 0.70}
 PEAK_MB = 4096  # rb10000's memory target
@@ -53,9 +53,7 @@ PEAK_MB = 4096  # rb10000's memory target
 def _scenario(robots: int, movement: str, extra=()):
     from swarmsim import load_scenario
 
-    return load_scenario("scenarios/continuous.yaml", [
-        f"swarm.count={robots}", f"arena.size={paper_density_side(robots)}", f"planner.movement={movement}",
-        "decision.strategy=dmmd", "run.stop_at_consensus=false", *extra])
+    return load_scenario("scenarios/continuous.yaml", paper_run(robots, movement, extra))
 
 
 def _timed_run(scenario, warmup: int, steps: int, record: bool = False):
