@@ -252,7 +252,7 @@ def _offer(i, x, y, v, t, draw, xy, xs, ys, value, time, count, version, slot_ve
         if not draw < 0.5:  # the first slot nearest to a
             _squares(xs, ys, i, n, xs[i, a], ys[i, a], other)
             other[a] = np.inf
-            slot = _first_root(other, n, math.sqrt(_least(other, n)))
+            slot = _first_root(other, n, limit)  # nn[i, a] = limit is that distance, exactly
     else:
         _squares(xs, ys, i, n, x, y, square)
     # The slots whose nearest point was the replaced one (their distance to it equals nn)
