@@ -156,8 +156,10 @@ def test_a_kernel_that_does_not_compile_is_reported_in_one_line(tmp_path):
     """)
     path = tmp_path / "broken.py"
     path.write_text(script)
+    # the suite's own cache: the real kernels load from it, and only the broken one compiles (and
+    # fails, writing nothing); a fresh cache would compile every kernel first, a minute on CI
     proc = subprocess.run([sys.executable, str(path), *RUN[3:]], capture_output=True, text=True,
-                          env=_env(**{jit.CACHE_ENV: str(tmp_path / "cache")}), cwd=tmp_path, timeout=300)
+                          env=_env(**{jit.CACHE_ENV: str(jit.cache_dir())}), cwd=tmp_path, timeout=300)
     assert proc.returncode == 1
     lines = [line for line in proc.stderr.strip().splitlines() if jit.COMPILING_MESSAGE not in line]
     assert len(lines) == 1, proc.stderr
