@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import json
 import math
+import os
+import subprocess
 
 
 def paper_density_side(robots: int) -> int:
@@ -24,3 +27,14 @@ def add_run_arguments(parser: argparse.ArgumentParser, robots: int, movement: st
     parser.add_argument("--movement", default=movement)
     parser.add_argument("--warmup", type=int, default=warmup)
     parser.add_argument("--steps", type=int, default=steps)
+
+
+def run_child(command: list[str], tree: str | None = None) -> dict:
+    """Run ``command`` in a fresh process and return the last line it prints, read as JSON; with
+    ``tree`` (another checkout), in that folder with its package first on the path."""
+    cwd = env = None
+    if tree is not None:
+        cwd = os.path.abspath(tree)
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in (cwd, os.environ.get("PYTHONPATH", "")) if p)}
+    done = subprocess.run(command, cwd=cwd, env=env, stdout=subprocess.PIPE, text=True, check=True)
+    return json.loads(done.stdout.strip().splitlines()[-1])

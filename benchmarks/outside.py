@@ -19,11 +19,10 @@ import argparse
 import json
 import os
 import statistics
-import subprocess
 import sys
 import time
 
-from common import add_run_arguments, paper_run
+from common import add_run_arguments, paper_run, run_child
 
 
 def _one(robots: int, movement: str, warmup: int, steps: int, extra: list[str]) -> dict:
@@ -57,12 +56,7 @@ def _child(args, extra: list[str], tree: str | None) -> dict:
     command = [sys.executable, os.path.abspath(__file__), "--one", "--robots", str(args.robots), "--movement",
                args.movement, "--warmup", str(args.warmup), "--steps", str(args.steps)]
     command += [item for key in extra for item in ("--set", key)]
-    env = None
-    if tree is not None:
-        tree = os.path.abspath(tree)
-        env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in (tree, os.environ.get("PYTHONPATH", "")) if p)}
-    done = subprocess.run(command, cwd=tree, env=env, stdout=subprocess.PIPE, text=True, check=True)
-    return json.loads(done.stdout.strip().splitlines()[-1])
+    return run_child(command, tree)
 
 
 def _summary(values: list[float]) -> str:

@@ -44,7 +44,7 @@ import subprocess
 import sys
 import time
 
-from common import paper_run
+from common import paper_run, run_child
 
 TARGETS = {"paper": 0.75, "rb1000": 0.80, "rb1000-long": 0.80, "caco1000": 0.80, "rb10000": 0.70, "rb10000-late": 0.70}
 PEAK_MB = 4096  # rb10000's memory target
@@ -144,15 +144,8 @@ def _row(name: str, pairs: list[dict], off: list[dict] | None, engine: str = "")
 def _child(name: str, tree: str | None = None) -> dict:
     """One pair in a fresh process: this checkout's engine, or that of the checkout ``tree`` (its own
     targets.py, run in it with its package first on the path)."""
-    if tree is None:
-        command, cwd, env = [sys.executable, __file__, "--one", name], None, None
-    else:
-        tree = os.path.abspath(tree)
-        command = [sys.executable, os.path.join(tree, "benchmarks", "targets.py"), "--one", name]
-        path = os.pathsep.join(p for p in (tree, os.environ.get("PYTHONPATH", "")) if p)
-        cwd, env = tree, {**os.environ, "PYTHONPATH": path}
-    done = subprocess.run(command, cwd=cwd, env=env, stdout=subprocess.PIPE, text=True, check=True)
-    return json.loads(done.stdout.strip().splitlines()[-1])
+    script = __file__ if tree is None else os.path.join(os.path.abspath(tree), "benchmarks", "targets.py")
+    return run_child([sys.executable, script, "--one", name], tree)
 
 
 def paired_difference(mine: list[dict], theirs: list[dict]) -> tuple[float, float, float]:
