@@ -211,8 +211,9 @@ def kernels(sim: Simulation, n: int, points: int, repeats: int) -> dict:
     }
 
 
-def physics(sim: Simulation, start: np.ndarray, velocities: list[np.ndarray]) -> float:
-    """Seconds per timestep of pymunk alone, replaying the velocities the run set.
+def physics_replays(sim: Simulation, start: np.ndarray, velocities: list[np.ndarray], rounds: int) -> list[float]:
+    """Seconds per timestep of pymunk alone, replaying the velocities the run set, ``rounds`` times
+    (each on a fresh arena from ``start``).
 
     The sub-steps call chipmunk's C step directly, without pymunk's Python wrapper.
     """
@@ -232,7 +233,12 @@ def physics(sim: Simulation, start: np.ndarray, velocities: list[np.ndarray]) ->
                 lib.cpSpaceStep(space, dt)
         return (time.process_time() - begin) / len(velocities)
 
-    return min(replay_all() for _ in range(3))
+    return [replay_all() for _ in range(rounds)]
+
+
+def physics(sim: Simulation, start: np.ndarray, velocities: list[np.ndarray]) -> float:
+    """The best of three :func:`physics_replays`."""
+    return min(physics_replays(sim, start, velocities, 3))
 
 
 def peak_flops() -> float:

@@ -10,7 +10,15 @@ its floor are measured in that same process, one after the other (peak memory: t
 That process is one *pair*: this VM's speed drifts by up to 40 % within minutes, so only a run and
 a floor measured side by side make a ratio. ``--pairs N`` (default 5) takes N pairs of each
 variant, the variants in turn (A B A B ...), and a row gives the median of the pairs' ratios
-(their range beside it); its speeds are the medians of the pairs' speeds:
+(their range beside it); its speeds are the medians of the pairs' speeds.
+
+Within a pair each side is the best of its timings: the floor's are best-of (``floor.py`` takes the
+least of its kernels' rounds and of three physics replays), so the run is timed ``--runs K``
+times too (default 3: fresh simulations on the same seed, which must run the same trajectory) and
+the least taken. A single run against a best-of floor read low by the timings' spread: over 1000
+RB's 100 steps the least of three replays lay 1-3 % below their median (docs/performance.md). For
+RB each run is followed by one replay of its own velocities, so that a drift reaches both alike;
+``--runs 1`` is one run against one replay. The rows:
 
 - ``paper``: 36 robots, DMMD + CA-Co, continuous, the whole 9000-step run, against
   ``floor.py``'s floor of the same run (the exact GP's kernels on OpenBLAS + pymunk's C step);
@@ -28,7 +36,8 @@ The ratio is floor time / measured time (1.0 = at the floor); the target is judg
 ratio. Prints the load average (the largest seen over the row's pairs) with every row.
 
 ``--against CHECKOUT`` measures another checkout's engine too (``git worktree add --detach DIR
-COMMIT``), each of its pairs right after this engine's, and prints its rows and, per row, the median
+COMMIT``; this script's measurement, that checkout's package first on the path, run in that
+folder), each of its pairs right after this engine's, and prints its rows and, per row, the median
 (and range) of the pairs' ratio differences: the one number that says whether a change moved a row
 on a VM whose speed drifts more than the change.
 """
@@ -48,6 +57,10 @@ from common import paper_run, run_child
 
 TARGETS = {"paper": 0.75, "rb1000": 0.80, "rb1000-long": 0.80, "caco1000": 0.80, "rb10000": 0.70, "rb10000-late": 0.70}
 PEAK_MB = 4096  # rb10000's memory target
+#: The rows' runs: robots, warm-up steps, timed steps (CA-Co against floor.py's floor; RB against the physics).
+CA_ROWS = {"paper": (36, 0, 9000), "caco1000": (1000, 500, 100)}
+RB_ROWS = {"rb1000": (1000, 150, 100), "rb1000-long": (1000, 150, 400), "rb10000": (10000, 0, 100),
+           "rb10000-late": (10000, 300, 100)}
 
 
 def _scenario(robots: int, movement: str, extra=()):
@@ -75,33 +88,44 @@ def _timed_run(scenario, warmup: int, steps: int, record: bool = False):
     return cpu, sim, start, velocities
 
 
-def _one(name: str) -> dict:
-    """One row, in this process (``NAME:off``: with ``run.map_error_every=0``)."""
-    from floor import measure_floor, physics
+def _one(name: str, runs: int) -> dict:
+    """One pair, in this process (``NAME:off``: with ``run.map_error_every=0``): the run ``runs``
+    times (fresh simulations on the same seed, which must run the same trajectory) against its
+    floor, each side the best of its timings (``runs_s``, ``replays_s``: all of them, for RB)."""
+    from floor import measure_floor, physics_replays
 
     from swarmsim.process import one_blas_thread
 
     name, _, off = name.partition(":")
     extra = ("run.map_error_every=0",) if off else ()
-    out: dict = {"load": os.getloadavg()[0]}
-    if name in ("paper", "caco1000"):
-        robots, warmup, steps = (36, 0, 9000) if name == "paper" else (1000, 500, 100)
+    out: dict = {"load": os.getloadavg()[0], "runs_s": [], "replays_s": []}
+
+    def timed(robots, movement, warmup, steps, record=False):
         with one_blas_thread():
-            out["measured_s"], sim, _, _ = _timed_run(_scenario(robots, "caco", extra), warmup, steps)
-        out["hash"] = sim.trajectory_hash
-        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+            cpu, sim, start, velocities = _timed_run(_scenario(robots, movement, extra), warmup, steps, record)
+        if "hash" not in out:
+            out["hash"] = sim.trajectory_hash
+            out["peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # the run's own
+        elif sim.trajectory_hash != out["hash"]:
+            raise RuntimeError(f"{name}: the same seed ran two trajectories")
+        out["runs_s"].append(cpu)
+        return sim, start, velocities
+
+    if name in CA_ROWS:
+        robots, warmup, steps = CA_ROWS[name]
+        for _ in range(runs):
+            timed(robots, "caco", warmup, steps)
         floor = measure_floor(robots, warmup, steps, seed=1, repeats=300 if robots <= 100 else 30)
         out.update(floor_s=floor["floor_s"], physics_s=floor["physics_s"])
     else:
-        robots, warmup, steps = {"rb1000": (1000, 150, 100), "rb1000-long": (1000, 150, 400), "rb10000": (10000, 0, 100),
-                                 "rb10000-late": (10000, 300, 100)}[name]
-        with one_blas_thread():
-            out["measured_s"], sim, start, velocities = _timed_run(_scenario(robots, "rb", extra), warmup, steps,
-                                                                   record=True)
-            out["hash"] = sim.trajectory_hash
-            peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-            out["floor_s"] = out["physics_s"] = physics(sim, start, velocities)
-    out["peak_mb"] = peak  # the run's own (the floor's replay comes after)
+        robots, warmup, steps = RB_ROWS[name]
+        for _ in range(runs):  # each run then a replay of its physics, so that a drift reaches both alike
+            sim, start, velocities = timed(robots, "rb", warmup, steps, record=True)
+            with one_blas_thread():
+                out["replays_s"] += physics_replays(sim, start, velocities, 1)
+            del sim, start, velocities
+        out["floor_s"] = out["physics_s"] = min(out["replays_s"])
+    out["measured_s"] = min(out["runs_s"])
     return out
 
 
@@ -141,11 +165,10 @@ def _row(name: str, pairs: list[dict], off: list[dict] | None, engine: str = "")
     return "\n".join(lines)
 
 
-def _child(name: str, tree: str | None = None) -> dict:
-    """One pair in a fresh process: this checkout's engine, or that of the checkout ``tree`` (its own
-    targets.py, run in it with its package first on the path)."""
-    script = __file__ if tree is None else os.path.join(os.path.abspath(tree), "benchmarks", "targets.py")
-    return run_child([sys.executable, script, "--one", name], tree)
+def _child(name: str, runs: int, tree: str | None = None) -> dict:
+    """One pair in a fresh process: this checkout's engine, or that of the checkout ``tree`` (run in
+    it with its package first on the path), measured by this script either way."""
+    return run_child([sys.executable, os.path.abspath(__file__), "--one", name, "--runs", str(runs)], tree)
 
 
 def paired_difference(mine: list[dict], theirs: list[dict]) -> tuple[float, float, float]:
@@ -178,13 +201,16 @@ def main() -> None:
     parser.add_argument("--against", metavar="CHECKOUT",
                         help="also measure another checkout's engine (a git worktree of an older commit), pair by "
                              "pair next to this one, and print the median of the pairs' ratio differences")
+    parser.add_argument("--runs", type=int, default=3,
+                        help="timed runs per pair; the pair's run is the best of them, as its floor is the best of "
+                             "its timings (default 3; 1: one run against one replay of its physics, for RB)")
     parser.add_argument("--one", help=argparse.SUPPRESS)  # a row in this process (the parent's child)
     args = parser.parse_args()
     if args.one:
-        print(json.dumps(_one(args.one)))
+        print(json.dumps(_one(args.one, args.runs)))
         return
-    if args.pairs < 1:
-        parser.error("--pairs must be at least 1")
+    if args.pairs < 1 or args.runs < 1:
+        parser.error("--pairs and --runs must be at least 1")
     if args.against and not os.path.isfile(os.path.join(args.against, "benchmarks", "targets.py")):
         parser.error(f"--against {args.against}: no benchmarks/targets.py there (give a checkout of swarmsim)")
     print("| run | steps/s (CPU time) | floor steps/s | floor / measured, median (range) | pairs | target | "
@@ -201,9 +227,9 @@ def main() -> None:
         other: dict[str, list[dict]] = {v: [] for v in variants}
         for _ in range(args.pairs):  # the variants (and engines) in turn, so that a drift of the machine reaches all
             for v in variants:
-                pairs[v].append(_child(v))
+                pairs[v].append(_child(v, args.runs))
                 if args.against:
-                    other[v].append(_child(v, args.against))
+                    other[v].append(_child(v, args.runs, args.against))
         print(_row(name, pairs[name], pairs.get(f"{name}:off")), flush=True)
         if args.against:
             print(_row(name, other[name], other.get(f"{name}:off"), engine=args.against), flush=True)

@@ -102,6 +102,17 @@ def test_against_compares_the_engines_pair_by_pair(targets):
         targets.paired_difference(mine, theirs[:2])
 
 
+def test_a_pair_is_the_best_of_its_runs_against_the_best_of_their_replays(targets, monkeypatch):
+    monkeypatch.setitem(targets.RB_ROWS, "rb1000", (36, 5, 10))
+    out = targets._one("rb1000", 2)
+    assert len(out["runs_s"]) == len(out["replays_s"]) == 2
+    assert out["measured_s"] == min(out["runs_s"]) and out["floor_s"] == out["physics_s"] == min(out["replays_s"])
+    sim = Simulation(targets._scenario(36, "rb"), seed=1)
+    for _ in range(15):
+        sim.step()
+    assert out["hash"] == sim.trajectory_hash  # both runs ran it (a second trajectory raises)
+
+
 @pytest.fixture
 def outside(monkeypatch):
     return _benchmark(monkeypatch, "outside")
