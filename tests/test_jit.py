@@ -1,7 +1,7 @@
 """The compiled engine's set-up (swarmsim/jit.py): cache location, the compile notice, failures.
 
-The subprocess tests compile every kernel from scratch into a temporary cache (about
-20 s each on the development machine); nothing here asserts a timing.
+The subprocess tests compile every kernel from scratch into a temporary cache (about a
+minute of one core each on CI), two at a time; nothing here asserts a timing.
 """
 
 from __future__ import annotations
@@ -65,16 +65,38 @@ def test_the_versions_line_names_platform_and_packages():
     assert "\n" not in message and "something broke" in message and "platform" in message
 
 
+@pytest.fixture(scope="module")
+def fresh_compiles(tmp_path_factory):
+    """Two runs that compile every kernel from scratch, started side by side (each is about a
+    minute of one core on CI): ``first`` into a fresh cache, ``unwritable`` with a cache path
+    below a file. Each test reads its own (``communicate()``)."""
+    root = tmp_path_factory.mktemp("compiles")
+    blocker = root / "a-file"
+    blocker.write_text("not a directory\n")  # no directory can be made below a file, even as root
+    caches = {"first": root / "cache", "unwritable": blocker / "cache"}
+    procs = {name: subprocess.Popen(RUN, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=root,
+                                    env=_env(**{jit.CACHE_ENV: str(cache)}))
+             for name, cache in caches.items()}
+    yield {name: (proc, caches[name], root) for name, proc in procs.items()}
+    for proc in procs.values():
+        proc.kill()
+        proc.wait()
+
+
+def _finished(proc: subprocess.Popen) -> subprocess.CompletedProcess:
+    out, err = proc.communicate(timeout=300)
+    return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
+
+
 @pytest.mark.slow
-def test_first_run_compiles_once_into_the_user_cache_then_loads_it(tmp_path):
-    cache = tmp_path / "cache"
-    first = subprocess.run(RUN, capture_output=True, text=True, env=_env(**{jit.CACHE_ENV: str(cache)}),
-                           cwd=tmp_path, timeout=300)
+def test_first_run_compiles_once_into_the_user_cache_then_loads_it(fresh_compiles):
+    proc, cache, cwd = fresh_compiles["first"]
+    first = _finished(proc)
     assert first.returncode == 0, first.stderr
     assert first.stderr.count(jit.COMPILING_MESSAGE) == 1
     assert _cache_files(cache), "nothing was cached"
     second = subprocess.run(RUN, capture_output=True, text=True, env=_env(**{jit.CACHE_ENV: str(cache)}),
-                            cwd=tmp_path, timeout=300)
+                            cwd=cwd, timeout=300)
     assert second.returncode == 0, second.stderr
     assert jit.COMPILING_MESSAGE not in second.stderr
     assert second.stdout.split("hash")[-1] == first.stdout.split("hash")[-1]  # the same run
@@ -118,13 +140,10 @@ def test_the_same_seed_gives_the_same_run_whatever_cpu_the_kernels_are_compiled_
 
 
 @pytest.mark.slow
-def test_an_unwritable_cache_still_runs_compiling_in_memory(tmp_path):
-    blocker = tmp_path / "a-file"
-    blocker.write_text("not a directory\n")  # no directory can be made below a file, even as root
-    proc = subprocess.run(RUN, capture_output=True, text=True, env=_env(**{jit.CACHE_ENV: str(blocker / "cache")}),
-                          cwd=tmp_path, timeout=300)
-    assert proc.returncode == 0, proc.stderr
-    assert jit.COMPILING_MESSAGE in proc.stderr and "not writable" in proc.stderr
+def test_an_unwritable_cache_still_runs_compiling_in_memory(fresh_compiles):
+    done = _finished(fresh_compiles["unwritable"][0])
+    assert done.returncode == 0, done.stderr
+    assert jit.COMPILING_MESSAGE in done.stderr and "not writable" in done.stderr
     assert not _cache_files(REPO / "swarmsim")
 
 
