@@ -27,6 +27,7 @@ import numpy as np
 
 from swarmsim.jit import arg
 from swarmsim.kernels import diagnostics as kdiag
+from swarmsim.world import cells_of
 
 #: The diagnostics of a run, in the order results and traces list them.
 DIAGNOSTIC_FIELDS = (
@@ -181,14 +182,13 @@ class MapError:
     def sample(self, t: int, gp, store, positions: np.ndarray, quality: np.ndarray) -> float:
         """The step's sample after ``t`` completed steps (NaN if not :meth:`due`): the GP mean of
         ``gp`` (a :class:`swarmsim.commsmap.GPBackend` over ``store``) of each sampled robot at its
-        position (``positions``, every robot's) against ``quality`` (q_c at every robot)."""
+        position (``positions``, every robot's) against q_c of its cell (``quality``, the map's)."""
         if not self.due(t):
             return float("nan")
-        if self._every_robot:
-            here, truth = positions[:, None, :], quality
-        else:
-            here, truth = np.ascontiguousarray(positions[self.robots, None, :]), quality[self.robots]
-        return self.observe(gp.predict_mean(store, self.robots, here)[:, 0], truth)
+        here = positions if self._every_robot else positions[self.robots]
+        ix, iy = cells_of(here, quality.shape[0])
+        return self.observe(gp.predict_mean(store, self.robots, np.ascontiguousarray(here[:, None, :]))[:, 0],
+                            quality[ix, iy])
 
     def observe(self, mean: np.ndarray, truth: np.ndarray) -> float:
         """Account for one sample: each robot's GP mean and the true q_c at its cell; returns its mean error."""

@@ -157,13 +157,13 @@ class Simulation(Reading):
         pos = self.positions
         self.store.now = self.t  # maps are read at the current step (forgetting, docs/model.md)
         denied_ratio = self.denied_ratio if self.trace is not None else None  # before the map changes
-        due = self.map_error.due(self.t)
-        acted = self._acts and not due and self._act(pos)  # senses, decisions, plans, steering: one call, or None
+        map_error = self._observe_map_error(pos)  # first: it reads the stores as the last step left them
+        acted = self._acts and self._act(pos)  # senses, decisions, plans, steering: one call, or None
         if acted:
             obs_c, messages, pairs = acted
-            map_error, step_diag = float("nan"), self.diagnostics.values(pairs) if self.trace is not None else None
+            step_diag = self.diagnostics.values(pairs) if self.trace is not None else None
         else:
-            obs_c, messages, map_error, step_diag = self._sense_and_steer(pos, due)
+            obs_c, messages, step_diag = self._sense_and_steer(pos)
         arena = self.arena
         arena.set_velocities(arena.velocity)
         arena.step()
@@ -218,24 +218,24 @@ class Simulation(Reading):
             self._plan_and_steer(pos, pi, pj, pd)
         return obs_c, messages, len(pi)
 
-    def _sense_and_steer(self, pos: np.ndarray, due: bool) -> tuple:
+    def _sense_and_steer(self, pos: np.ndarray) -> tuple:
         """What :meth:`_act` does, call by call: the senses (:meth:`Radio.sense` in one call where it can),
         the decisions, the planner's links, the plans and the steering."""
         d = self.decisions
-        at_once = self._at_once and not due and self.radio.sense(
+        at_once = self._at_once and self.radio.sense(
             self._near, pos, self.diagnostics.counting(self.maps), d.state, DISSEMINATION, self._words[0], self.store,
             self.t, self._words[1])
         if at_once:
             near, _, features, obs_c, senders, receivers, messages = at_once
-            map_error, step_diag = float("nan"), self.diagnostics.values(len(near)) if self.trace is not None else None
+            step_diag = self.diagnostics.values(len(near)) if self.trace is not None else None
         else:
-            near, features, obs_c, senders, receivers, messages, map_error, step_diag = self._sense_apart(pos)
+            near, features, obs_c, senders, receivers, messages, step_diag = self._sense_apart(pos)
         messages = self._heard(obs_c, senders, receivers, messages)
         self.loop.step(d, self.t, senders, receivers, features, self.streams.strategy)
         if self.planner.hears_links:
             self.planner.on_links(self.t, senders, receivers, pos)
         self._plan_and_steer(pos, near.i, near.j, near.distance)
-        return obs_c, messages, map_error, step_diag
+        return obs_c, messages, step_diag
 
     def _plan_and_steer(self, pos: np.ndarray, pair_i: np.ndarray, pair_j: np.ndarray, pair_d: np.ndarray) -> None:
         """The plans, then the velocities toward the waypoints (:func:`swarmsim.physics.steer`, avoiding the
@@ -254,22 +254,23 @@ class Simulation(Reading):
         return messages
 
     def _sense_apart(self, pos: np.ndarray) -> tuple:
-        """The step's senses call by call: neighbours, the maps and counts, the map error, the exchange and
-        the store's log (what :meth:`Radio.sense` does in one call where it can)."""
+        """The step's senses call by call: neighbours, the maps and counts, the exchange and the store's
+        log (what :meth:`Radio.sense` does in one call where it can)."""
         d = self.decisions
         near = self._near.pairs(pos)
         radio_pairs = near if self._radio_range is None else near.within(self._radio_range)
         quality, features, _, step_diag = self.diagnostics.sample_and_observe(  # world.sample_maps_at and the counts
             self.maps, pos, radio_pairs.i, radio_pairs.j, d.state, DISSEMINATION, self.trace is not None)
-        map_error = self._observe_map_error(quality)
         sensed = self._drawn and self.radio.exchange_and_log(radio_pairs, quality, self._words[0], self.store, pos,
                                                              self.t, self._words[1])  # one call, or None / False
         obs_c, senders, receivers, messages = sensed or self._sense(radio_pairs, quality, pos)
-        return near, features, obs_c, senders, receivers, messages, map_error, step_diag
+        return near, features, obs_c, senders, receivers, messages, step_diag
 
-    def _observe_map_error(self, quality: np.ndarray) -> float:
-        """This step's map error (NaN on a step that is not sampled); draws no random number."""
-        return self.map_error.sample(self.t, self.gp, self.store, self.positions, quality)
+    def _observe_map_error(self, pos: np.ndarray) -> float:
+        """This step's map error (NaN on a step that is not sampled), at the start of the step: the
+        positions ``pos``, the current maps and the stores before the step's observations (its senses
+        come after, in whichever way the step makes them). It draws no random number."""
+        return self.map_error.sample(self.t, self.gp, self.store, pos, self.maps.quality)
 
     def _sense(self, radio_pairs, quality: np.ndarray, pos: np.ndarray) -> tuple:
         """The exchange and the store's offers as two calls (a plug-in's loss model; Python draws)."""

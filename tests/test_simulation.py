@@ -380,8 +380,8 @@ def test_a_lone_robot_records_zero_or_nothing(make_scenario, rule, stored):
 def test_one_call_senses_at_once_or_call_by_call_are_the_same_run(make_scenario, movement, every):
     """Simulation._act (senses, decisions, plans and steering in one call: RB's planner and DMMD's
     rule), Radio.sense (neighbours, maps, counts, exchange and the store's log in one call, where the
-    candidates hold and the map error is not due) and the calls one by one: the same run, trace and
-    streams. B starts with one slot, so that a full B hands the one call's decisions back to the hooks."""
+    candidates hold) and the calls one by one, the map error sampled before them on its steps: the
+    same run, trace and streams. B starts with one slot, so that a full B hands the one call's decisions back to the hooks."""
     scenario = make_scenario({"planner.movement": movement, "decision.strategy": "dmmd", "run.stop_at_consensus": False,
                               "run.map_error_every": every})
     sims = {way: Simulation(scenario, seed=6, record_trace=True) for way in ("act", "sense", "apart")}
@@ -405,12 +405,11 @@ def test_one_call_senses_at_once_or_call_by_call_are_the_same_run(make_scenario,
     for sim in sims.values():
         sim.decisions.beliefs = BeliefSet(sim.count, slots=1)
         sim.run(max_steps=60)
-    sampled = sum(t % every == 0 for t in range(60)) if every else 0  # steps of the map error: never in one call
-    if movement == "rb":  # every other step in one call, and some of them handed back at a full B
-        assert calls["act"] == [True] * (60 - sampled) and full
+    if movement == "rb":  # every step in one call (the map error's too), and some of them handed back at a full B
+        assert calls["act"] == [True] * 60 and full
     else:  # CA-Co plans with the GP's rewards: never in one call
-        assert calls["act"] == [False] * (60 - sampled)
-    assert sum(calls["sense"]) > 10 and not all(calls["sense"])  # mostly at once; rebuilds and map errors apart
+        assert calls["act"] == [False] * 60
+    assert sum(calls["sense"]) > 10 and not all(calls["sense"])  # mostly at once; the rebuilds apart
     for way in ("act", "sense"):
         sim, apart = sims[way], sims["apart"]
         assert sim.trajectory_hash == apart.trajectory_hash
