@@ -157,7 +157,8 @@ class Simulation(Reading):
         pos = self.positions
         self.store.now = self.t  # maps are read at the current step (forgetting, docs/model.md)
         denied_ratio = self.denied_ratio if self.trace is not None else None  # before the map changes
-        map_error = self._observe_map_error(pos)  # first: it reads the stores as the last step left them
+        # first: the map error reads the stores as the last step left them
+        map_error = self._observe_map_error(pos) if self.map_error.due(self.t) else float("nan")
         acted = self._acts and self._act(pos)  # senses, decisions, plans, steering: one call, or None
         if acted:
             obs_c, messages, pairs = acted
