@@ -29,6 +29,12 @@ def add_run_arguments(parser: argparse.ArgumentParser, robots: int, movement: st
     parser.add_argument("--steps", type=int, default=steps)
 
 
+def check_checkout(parser: argparse.ArgumentParser, tree: str | None) -> None:
+    """``--against TREE``: a parser error unless ``tree`` (if given) holds an engine to measure."""
+    if tree and not os.path.isfile(os.path.join(tree, "swarmsim", "simulation.py")):
+        parser.error(f"--against {tree}: no swarmsim/simulation.py there (give a checkout of swarmsim)")
+
+
 def run_child(command: list[str], tree: str | None = None) -> dict:
     """Run ``command`` in a fresh process and return the last line it prints, read as JSON; with
     ``tree`` (another checkout), in that folder with its package first on the path."""

@@ -22,7 +22,7 @@ import statistics
 import sys
 import time
 
-from common import add_run_arguments, paper_run, run_child
+from common import add_run_arguments, check_checkout, paper_run, run_child
 
 
 def _one(robots: int, movement: str, warmup: int, steps: int, extra: list[str]) -> dict:
@@ -77,8 +77,7 @@ def main() -> None:
         return
     if args.pairs < 1:
         parser.error("--pairs must be at least 1")
-    if args.against and not os.path.isfile(os.path.join(args.against, "swarmsim", "simulation.py")):
-        parser.error(f"--against {args.against}: no swarmsim/simulation.py there (give a checkout of swarmsim)")
+    check_checkout(parser, args.against)
     if args.against:
         variants = [("this engine", args.set, None), (args.against, args.set, args.against)]
     else:

@@ -53,7 +53,7 @@ import subprocess
 import sys
 import time
 
-from common import paper_run, run_child
+from common import check_checkout, paper_run, run_child
 
 TARGETS = {"paper": 0.75, "rb1000": 0.80, "rb1000-long": 0.80, "caco1000": 0.80, "rb10000": 0.70, "rb10000-late": 0.70}
 PEAK_MB = 4096  # rb10000's memory target
@@ -211,8 +211,7 @@ def main() -> None:
         return
     if args.pairs < 1 or args.runs < 1:
         parser.error("--pairs and --runs must be at least 1")
-    if args.against and not os.path.isfile(os.path.join(args.against, "benchmarks", "targets.py")):
-        parser.error(f"--against {args.against}: no benchmarks/targets.py there (give a checkout of swarmsim)")
+    check_checkout(parser, args.against)  # its engine is measured by this script
     print("| run | steps/s (CPU time) | floor steps/s | floor / measured, median (range) | pairs | target | "
           "peak MB | load |")
     print("|---|---:|---:|---:|---:|---|---:|---:|")
